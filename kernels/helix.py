@@ -1,0 +1,176 @@
+"""The helix thread model: an engaged nut keeps to the bolt's helix; above the thread it flies free.
+
+Runs after every physics step, one thread per world. While engaged, the nut has one degree of
+freedom, its thread angle theta [rad]: centre at height z0 + k theta on the bolt axis and yaw
+yaw0 + theta, with lead k = pitch / (2 pi) (negative for a left-hand thread). The solver has just
+integrated the nut as a free body under gravity, finger contacts and applied wrenches; we keep the
+part of that motion which the thread allows, the inelastic (mass-weighted) projection of its
+twist onto the screw axis:
+
+    s = (I_a w_z + m k v_z) / (I_a + m k^2)
+
+then thread friction (Coulomb T, viscous c) takes its impulse, never reversing s, and theta
+advances by s dt. The nut is released when its centre rises past the separation height, and
+re-threads when a free nut comes down onto the top of the thread near the axis and upright.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+
+@wp.struct
+class HelixSpec:
+    """Thread geometry and friction, shared by all worlds (SI units)."""
+
+    lead: float
+    """Rise per radian k = pitch / (2 pi) [m/rad], signed by hand."""
+    start_height: float
+    """Nut-centre height above the bolt base at theta = 0 [m]."""
+    start_yaw: float
+    """Nut yaw at theta = 0 [rad]."""
+    separation_height: float
+    """Nut-centre height at which the thread lets go [m]."""
+    seat_height: float
+    """Lowest nut-centre height: the nut sits on the bolt head [m]."""
+    friction_torque: float
+    """Coulomb thread friction T [N m]."""
+    viscous: float
+    """Viscous thread friction c [N m s/rad]."""
+    engage_radius: float
+    """A free nut re-threads within this distance of the axis [m] ..."""
+    engage_cos_tilt: float
+    """... with cos(tilt) above this [-]."""
+    mass: float
+    """Nut mass m [kg]."""
+    axial_inertia: float
+    """Nut inertia about its axis I_a [kg m^2]."""
+
+
+@wp.func
+def screw_speed(spec: HelixSpec, w_axial: float, v_axial: float) -> float:
+    """Mass-weighted projection of a twist onto the screw axis [rad/s]."""
+    k = spec.lead
+    return (spec.axial_inertia * w_axial + spec.mass * k * v_axial) / (spec.axial_inertia + spec.mass * k * k)
+
+
+@wp.func
+def apply_thread_friction(spec: HelixSpec, s: float, dt: float) -> float:
+    """Screw speed after one step of Coulomb and then (implicit) viscous thread friction [rad/s].
+
+    Solves I (s' - s) = -(T sgn s' + c s') dt without letting Coulomb friction reverse s.
+    """
+    inertia = spec.axial_inertia + spec.mass * spec.lead * spec.lead
+    slip = spec.friction_torque * dt / inertia
+    if wp.abs(s) <= slip:
+        return 0.0
+    s = s - wp.sign(s) * slip
+    return s / (1.0 + spec.viscous * dt / inertia)
+
+
+@wp.func
+def yaw_about_z(q: wp.quat) -> float:
+    """Twist angle of rotation q about +z (swing-twist decomposition) [rad]."""
+    return 2.0 * wp.atan2(q[2], q[3])
+
+
+@wp.func
+def wrap_angle(a: float) -> float:
+    return a - 6.283185307179586 * wp.round(a / 6.283185307179586)
+
+
+@wp.func
+def thread_angle_for(spec: HelixSpec, height: float, yaw: float) -> float:
+    """The thread angle whose yaw matches `yaw` and whose height is nearest `height` [rad]."""
+    base = wrap_angle(yaw - spec.start_yaw)
+    turns_off = ((height - spec.start_height) / spec.lead - base) / 6.283185307179586
+    return base + 6.283185307179586 * wp.round(turns_off)
+
+
+@wp.kernel
+def helix_thread_kernel(
+    spec: HelixSpec,
+    dt: float,
+    nut_body: wp.array[wp.int32],
+    nut_coord: wp.array[wp.int32],
+    nut_dof: wp.array[wp.int32],
+    bolt_position: wp.array[wp.vec3],
+    enabled: wp.array[wp.int32],
+    # outputs
+    body_q: wp.array[wp.transform],
+    body_qd: wp.array[wp.spatial_vector],
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    engaged: wp.array[wp.int32],
+    thread_angle: wp.array[float],
+):
+    w = wp.tid()
+    if enabled[w] == 0:
+        return
+    b = nut_body[w]
+    pose = body_q[b]
+    origin = bolt_position[w]
+    local = wp.transform_get_translation(pose) - origin
+    rot = wp.transform_get_rotation(pose)
+    twist = body_qd[b]
+    v = wp.spatial_top(twist)
+    om = wp.spatial_bottom(twist)
+
+    theta = thread_angle[w]
+    if engaged[w] == 0:
+        axis = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, 1.0))
+        radial = wp.sqrt(local[0] * local[0] + local[1] * local[1])
+        near_top = local[2] < spec.separation_height and local[2] > spec.separation_height - 0.5 * wp.abs(6.283185307179586 * spec.lead)
+        if near_top and radial < spec.engage_radius and axis[2] > spec.engage_cos_tilt:
+            theta = thread_angle_for(spec, local[2], yaw_about_z(rot))
+            engaged[w] = 1
+        else:
+            return
+
+    s = apply_thread_friction(spec, screw_speed(spec, om[2], v[2]), dt)
+    theta = theta + s * dt
+    height = spec.start_height + spec.lead * theta
+    if height < spec.seat_height:
+        # Seated on the head: the nut cannot screw further down.
+        theta = (spec.seat_height - spec.start_height) / spec.lead
+        height = spec.seat_height
+        s = 0.0
+    thread_angle[w] = theta
+    if height >= spec.separation_height:
+        engaged[w] = 0  # free from here on; the solver carries its last screw velocity
+
+    p = origin + wp.vec3(0.0, 0.0, height)
+    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), spec.start_yaw + theta)
+    lin = wp.vec3(0.0, 0.0, spec.lead * s)
+    ang = wp.vec3(0.0, 0.0, s)
+    body_q[b] = wp.transform(p, q)
+    body_qd[b] = wp.spatial_vector(lin, ang)
+    # The solver reads the free joint's coordinates (COM position, xyzw quaternion, COM velocity,
+    # world angular velocity); the nut's COM is its frame origin.
+    c = nut_coord[w]
+    joint_q[c + 0] = p[0]
+    joint_q[c + 1] = p[1]
+    joint_q[c + 2] = p[2]
+    joint_q[c + 3] = q[0]
+    joint_q[c + 4] = q[1]
+    joint_q[c + 5] = q[2]
+    joint_q[c + 6] = q[3]
+    d = nut_dof[w]
+    joint_qd[d + 0] = lin[0]
+    joint_qd[d + 1] = lin[1]
+    joint_qd[d + 2] = lin[2]
+    joint_qd[d + 3] = ang[0]
+    joint_qd[d + 4] = ang[1]
+    joint_qd[d + 5] = ang[2]
+
+
+@wp.kernel
+def nut_torque_kernel(
+    nut_body: wp.array[wp.int32],
+    torque: wp.array[float],
+    # outputs
+    body_f: wp.array[wp.spatial_vector],
+):
+    """Set the external wrench on each world's nut to a torque about +z [N m] (tests and benches)."""
+    w = wp.tid()
+    body_f[nut_body[w]] = wp.spatial_vector(wp.vec3(0.0), wp.vec3(0.0, 0.0, torque[w]))

@@ -1,0 +1,1 @@
+"""Viewers and exporters: they read episode files, never a live environment."""

@@ -1,0 +1,241 @@
+"""Frozen configuration of the physical world: robot, gripper, nut/bolt and simulation.
+
+Every number that shapes the scene lives here, in SI units (metres, kilograms, seconds,
+radians, newtons). Variants are presets of these dataclasses, never branches in the code.
+Defaults are the paper's system-identified values ("Can Policy Learning with Time Limits be
+used for Contact-rich Industrial Manipulation?", Sec. II-A).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+THREAD_MODELS = ("helix", "sdf")
+DEVICES = ("cpu", "cuda")
+
+
+class ConfigError(ValueError):
+    """A configuration field holds a value outside its allowed set or range."""
+
+
+@dataclass(frozen=True)
+class UR5eParams:
+    """UR5e kinematics (public DH table), limits and identified dynamics."""
+
+    dh_d: tuple[float, ...] = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+    """DH offsets d_i along the previous z axis [m], joints 1..6."""
+    dh_a: tuple[float, ...] = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+    """DH lengths a_i along the new x axis [m]."""
+    dh_alpha: tuple[float, ...] = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+    """DH twists alpha_i about the new x axis [rad]."""
+    joint_lower: tuple[float, ...] = (-2 * math.pi, -2 * math.pi, -math.pi, -2 * math.pi, -2 * math.pi, -2 * math.pi)
+    """Joint lower limits [rad]; the elbow is limited to +-pi, the others to +-2 pi."""
+    joint_upper: tuple[float, ...] = (2 * math.pi, 2 * math.pi, math.pi, 2 * math.pi, 2 * math.pi, 2 * math.pi)
+    """Joint upper limits [rad]."""
+    velocity_limit: float = math.radians(180.0)
+    """Per-joint speed limit [rad/s] (UR5e: 180 deg/s on every joint)."""
+    effort_limit: tuple[float, ...] = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
+    """Joint torque limits [N m]."""
+    link_masses: tuple[float, ...] = (3.768, 7.958, 2.746, 1.269, 1.200, 0.315)
+    """Identified masses of links 1..6 [kg]."""
+    stiffness: tuple[float, float] = (24868.0, 5652.27)
+    """Identified PD stiffness [N m/rad] for joints 1-3 and joints 4-6."""
+    friction: tuple[float, float] = (2.0, 0.1)
+    """Identified joint friction [N m] for joints 1-3 and joints 4-6."""
+    damping: tuple[float, float] = (600.0, 40.0)
+    """PD damping [N m s/rad] for joints 1-3 and 4-6, near critical for the arm's reflected inertia."""
+    link_radii: tuple[float, ...] = (0.075, 0.06, 0.05, 0.045, 0.045, 0.04)
+    """Capsule radii of links 1..6 [m], from the UR5e's public outline."""
+    armature: tuple[float, float] = (0.2, 0.1)
+    """Reflected rotor inertia [kg m^2] for joints 1-3 and 4-6. The gearboxes' real value; it also
+    keeps the stiff drives of the light wrist stable at the paper's 1/120 s step."""
+
+    def _group(self, pair: tuple[float, float], j: int) -> float:
+        return pair[0 if j < 3 else 1]
+
+    def joint_stiffness(self, j: int) -> float:
+        return self._group(self.stiffness, j)
+
+    def joint_damping(self, j: int) -> float:
+        return self._group(self.damping, j)
+
+    def joint_friction(self, j: int) -> float:
+        return self._group(self.friction, j)
+
+    def joint_armature(self, j: int) -> float:
+        return self._group(self.armature, j)
+
+
+@dataclass(frozen=True)
+class HandEParams:
+    """Robotiq Hand-E parallel gripper, built from boxes."""
+
+    mass: float = 1.399
+    """Identified gripper mass [kg] (housing plus both fingers)."""
+    finger_mass: float = 0.05
+    """Mass of each finger [kg], included in `mass`."""
+    body_half_extents: tuple[float, float, float] = (0.0375, 0.045, 0.05)
+    """Housing half sizes (x, y along the stroke, z along the tool axis) [m]."""
+    stroke_per_finger: float = 0.025
+    """Travel of each finger from closed to open [m] (50 mm total stroke)."""
+    grip_force: float = 130.0
+    """Maximum force of each finger [N]."""
+    finger_speed: float = 0.15
+    """Maximum finger speed [m/s]."""
+    finger_stiffness: float = 8000.0
+    """Finger position-drive stiffness [N/m]; a target 12 mm inside the nut squeezes ~100 N."""
+    finger_damping: float = 100.0
+    """Finger drive damping [N s/m]."""
+    finger_armature: float = 0.5
+    """Reflected inertia of each finger's drive train [kg]."""
+    pad_half_extents: tuple[float, float, float] = (0.0105, 0.004, 0.02)
+    """Finger half sizes: x across the pad (21 mm wide), y along the stroke, z along the tool axis [m]."""
+    tcp_offset: float = 0.146
+    """Tool centre point (between the fingertip pads) beyond the flange along the tool axis [m]."""
+    pad_friction: float = 1.0
+    """Coulomb friction coefficient of the finger pads against steel [-]."""
+
+
+@dataclass(frozen=True)
+class NutBoltSpec:
+    """ISO metric nut and hex bolt, generated procedurally (see assets/nut_bolt_mesh.py)."""
+
+    major_diameter: float = 0.016
+    """Nominal (major) thread diameter D [m]; M16."""
+    pitch: float = 0.002
+    """Thread pitch P [m]; the nut advances one pitch per turn."""
+    right_hand: bool = True
+    """Right-hand thread: a positive turn about the bolt's +z axis raises the nut."""
+    nut_across_flats: float = 0.024
+    """Nut width across flats [m]."""
+    nut_height: float = 0.013
+    """Nut height [m]."""
+    shank_length: float = 0.025
+    """Threaded shank length above the head [m]."""
+    head_across_flats: float = 0.024
+    """Bolt head width across flats [m]."""
+    head_height: float = 0.010
+    """Bolt head height [m]."""
+    radial_clearance: float = 0.0001
+    """Radial gap between the nut's and the bolt's thread flanks [m]."""
+    segments_per_turn: int = 48
+    """Mesh resolution around the axis (a multiple of 12 puts the hex corners on vertices)."""
+    nut_density: float = 7850.0
+    """Steel density [kg/m^3]."""
+    start_height: float = 0.004
+    """Gap between the head's top and the nut's bottom face at the start [m]."""
+
+    @property
+    def thread_top(self) -> float:
+        """Height of the shank's top above the bolt's base [m]."""
+        return self.head_height + self.shank_length
+
+    @property
+    def separation_height(self) -> float:
+        """Nut-centre height above the bolt base at which the last thread lets go [m]."""
+        return self.thread_top + 0.5 * self.nut_height
+
+    @property
+    def start_nut_height(self) -> float:
+        """Nut-centre height above the bolt base at the start [m]."""
+        return self.head_height + self.start_height + 0.5 * self.nut_height
+
+
+@dataclass(frozen=True)
+class HelixParams:
+    """Our CPU/CUDA thread model: the engaged nut slides along the bolt's helix."""
+
+    friction_torque: float = 0.15
+    """Coulomb thread-friction torque that resists turning [N m] (a lightly oiled M16)."""
+    viscous: float = 0.002
+    """Viscous thread friction [N m s/rad]."""
+    engage_radius: float = 0.0015
+    """A free nut re-threads when its centre is within this distance of the bolt axis [m]."""
+    engage_tilt: float = 0.15
+    """... and its axis within this angle of the bolt's [rad]."""
+
+
+@dataclass(frozen=True)
+class SdfParams:
+    """Newton SDF mesh contact between nut and bolt (CUDA only)."""
+
+    max_resolution: int = 512
+    narrow_band: tuple[float, float] = (-0.005, 0.005)
+    contact_gap: float = 0.005
+    thread_friction: float = 0.05
+    """Steel-on-steel (oiled) friction coefficient on the thread flanks [-]."""
+    contacts_per_world: int = 500
+    """Contact and constraint capacity per world; overflow raises, never drops silently."""
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Placement of the robot and the bolt, and the start pose."""
+
+    bolt_position: tuple[float, float, float] = (0.45, 0.10, 0.0)
+    """Bolt base position in the robot base frame [m] (bolt axis along +z)."""
+    start_joint_q: tuple[float, ...] = (0.0, -1.9, 1.9, -1.571, -1.571, 0.0)
+    """Rough seed for the start pose [rad]; the IK refines it to put the tool above the nut."""
+    start_tcp_clearance: float = 0.06
+    """Height of the tool centre point above the nut centre in the start pose [m]."""
+    world_spacing: float = 1.5
+    """Distance between replicated worlds, for viewing only [m]."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything the simulator needs; one instance builds one batched scene."""
+
+    worlds: int = 4
+    device: str = "cpu"
+    thread: str = "helix"
+    physics_dt: float = 1.0 / 120.0
+    """Physics step [s] (paper: 1/120 s)."""
+    substeps: int = 6
+    """Physics steps per policy step (paper: 20 Hz policy)."""
+    solver_iterations: int = 20
+    solver_ls_iterations: int = 20
+    contacts_per_world: int = 64
+    """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
+    graph_capture: bool = True
+    robot: UR5eParams = field(default_factory=UR5eParams)
+    gripper: HandEParams = field(default_factory=HandEParams)
+    nut_bolt: NutBoltSpec = field(default_factory=NutBoltSpec)
+    helix: HelixParams = field(default_factory=HelixParams)
+    sdf: SdfParams = field(default_factory=SdfParams)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def policy_dt(self) -> float:
+        return self.physics_dt * self.substeps
+
+    def replace(self, **changes) -> SimConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def validate(cfg: SimConfig) -> None:
+    """Raise ConfigError naming the field and its allowed values."""
+    if cfg.thread not in THREAD_MODELS:
+        raise ConfigError(f"thread={cfg.thread!r} is not a thread model; allowed: {', '.join(THREAD_MODELS)}")
+    if cfg.device.split(":")[0] not in DEVICES:
+        raise ConfigError(f"device={cfg.device!r} is not supported; allowed: cpu, cuda or cuda:N")
+    if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
+        raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
+    if cfg.substeps < 1:
+        raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
+    if not (0.0 < cfg.physics_dt <= 0.05):
+        raise ConfigError(f"physics_dt={cfg.physics_dt!r} must lie in (0, 0.05] s")
+    spec = cfg.nut_bolt
+    if spec.segments_per_turn % 12 or spec.segments_per_turn < 12:
+        raise ConfigError(f"nut_bolt.segments_per_turn={spec.segments_per_turn} must be a multiple of 12")
+    if spec.pitch <= 0.0 or spec.pitch > 0.25 * spec.major_diameter:
+        raise ConfigError(f"nut_bolt.pitch={spec.pitch} must lie in (0, D/4]")
+    if spec.nut_across_flats <= spec.major_diameter:
+        raise ConfigError("nut_bolt.nut_across_flats must exceed nut_bolt.major_diameter")
+    if spec.nut_across_flats >= 2 * cfg.gripper.stroke_per_finger:
+        raise ConfigError("nut_bolt.nut_across_flats must be smaller than the gripper's 2 x stroke_per_finger")

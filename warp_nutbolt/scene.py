@@ -1,0 +1,225 @@
+"""Build the batched scene: per world a UR5e with a Hand-E, a fixed bolt and a nut on its thread.
+
+Worlds are copies of one world builder (`ModelBuilder.replicate`); a global ground plane catches
+dropped nuts. Collision groups (Newton: a positive group meets itself and negative groups; a
+negative group meets everything but itself):
+
+    arm + gripper  -2   never themselves, nor the ground
+    ground         -2
+    nut             1
+    bolt            2 (helix: the thread model owns nut-bolt contact) or 1 (sdf: real contact)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+import warp as wp
+
+import newton
+from warp_nutbolt.assets.hand_e import GripperHandles, add_hand_e
+from warp_nutbolt.assets.nut_bolt_mesh import build_hex_prism, cached_mesh, nut_yaw_on_thread
+from warp_nutbolt.assets.ur5e import ArmHandles, add_ur5e
+from warp_nutbolt.config import SimConfig
+
+GROUP_ROBOT = -2
+GROUP_NUT = 1
+GROUP_BOLT_HELIX = 2
+
+
+@dataclass(frozen=True)
+class WorldLayout:
+    """Indices inside one world (before replication) and the counts that stride them."""
+
+    arm: ArmHandles
+    gripper: GripperHandles
+    nut_body: int
+    nut_shape: int
+    bolt_shapes: tuple[int, ...]
+    bodies: int
+    shapes: int
+    joints: int
+    joint_coords: int
+    joint_dofs: int
+
+
+@dataclass(frozen=True)
+class NutProperties:
+    """Mass properties of the threaded nut, from its mesh."""
+
+    mass: float
+    """[kg]"""
+    axial_inertia: float
+    """About the nut's axis through its centre [kg m^2]."""
+    inertia: np.ndarray
+    """Full inertia about the centre, shape (3, 3) [kg m^2]."""
+
+
+@dataclass
+class Scene:
+    """A finalized batched model and where each world's parts sit in its arrays."""
+
+    model: newton.Model
+    cfg: SimConfig
+    layout: WorldLayout
+    global_shapes: int
+    nut: NutProperties
+    nut_meshes: dict
+    """'nut' and 'bolt' TriangleMesh of the real geometry (for viewers, SDF and USD)."""
+    start_nut_yaw: float
+    """Nut yaw [rad] at the start height where its thread meets the bolt's."""
+
+    @property
+    def worlds(self) -> int:
+        return self.cfg.worlds
+
+    def body_index(self, local: int) -> np.ndarray:
+        """Global body index of a per-world body in each world, shape (worlds,), int32."""
+        return (np.arange(self.worlds) * self.layout.bodies + local).astype(np.int32)
+
+    def shape_index(self, local: int) -> np.ndarray:
+        return (self.global_shapes + np.arange(self.worlds) * self.layout.shapes + local).astype(np.int32)
+
+    def coord_index(self, local: int) -> np.ndarray:
+        return (np.arange(self.worlds) * self.layout.joint_coords + local).astype(np.int32)
+
+    def dof_index(self, local: int) -> np.ndarray:
+        return (np.arange(self.worlds) * self.layout.joint_dofs + local).astype(np.int32)
+
+    def bolt_positions(self) -> np.ndarray:
+        """Bolt base position in the world per world [m], shape (worlds, 3), float64; bolts are upright.
+
+        Read from the bolt's static shape, so it includes whatever offset replicate gave each world.
+        """
+        xf = self.model.shape_transform.numpy()[self.shape_index(self.layout.bolt_shapes[0])]
+        return xf[:, :3].astype(np.float64)
+
+    def world_origins(self) -> np.ndarray:
+        """Origin of each world's robot base in the world [m], shape (worlds, 3)."""
+        return self.bolt_positions() - np.asarray(self.cfg.scene.bolt_position)
+
+
+def nut_mass_properties(spec) -> NutProperties:
+    mesh = cached_mesh("nut", spec)
+    tm = trimesh.Trimesh(mesh.vertices, mesh.triangles, process=False)
+    tm.density = spec.nut_density
+    inertia = np.asarray(tm.moment_inertia)  # about the centre of mass, which is the origin
+    return NutProperties(mass=float(tm.mass), axial_inertia=float(inertia[2, 2]), inertia=inertia)
+
+
+def _newton_mesh(mesh) -> newton.Mesh:
+    return newton.Mesh(mesh.vertices.astype(np.float32), mesh.triangles.flatten())
+
+
+def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float) -> tuple[newton.ModelBuilder, WorldLayout]:
+    """One world: arm, gripper, bolt and nut, in the arm's base frame."""
+    spec = cfg.nut_bolt
+    builder = newton.ModelBuilder()
+    robot_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=0.5)
+    pad_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=cfg.gripper.pad_friction, mu_torsional=0.002)
+
+    arm = add_ur5e(builder, cfg.robot, wp.transform_identity(), robot_cfg)
+    gripper = add_hand_e(builder, cfg.gripper, arm.links[-1], robot_cfg, pad_cfg)
+    builder.add_articulation([*arm.joints, gripper.mount_joint, *gripper.finger_joints], label="ur5e_hande")
+
+    bolt_pos = wp.vec3(*cfg.scene.bolt_position)
+    bolt_xf = wp.transform(bolt_pos, wp.quat_identity())
+    if cfg.thread == "sdf":
+        sdf = cfg.sdf
+        thread_cfg = newton.ModelBuilder.ShapeConfig(
+            density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0
+        )
+        bolt_mesh = _newton_mesh(meshes["bolt"])
+        bolt_mesh.build_sdf(max_resolution=sdf.max_resolution, narrow_band_range=sdf.narrow_band, margin=sdf.contact_gap)
+        bolt_shapes = (builder.add_shape_mesh(-1, xform=bolt_xf, mesh=bolt_mesh, cfg=thread_cfg, label="bolt"),)
+    else:
+        bolt_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_BOLT_HELIX, mu=0.5)
+        r_minor = 0.5 * spec.major_diameter - 0.625 * 0.5 * math.sqrt(3.0) * spec.pitch
+        head = _newton_mesh(build_hex_prism(spec.head_across_flats, spec.head_height, 0.0))
+        bolt_shapes = (
+            builder.add_shape_convex_hull(-1, xform=bolt_xf, mesh=head, cfg=bolt_cfg, label="bolt_head"),
+            builder.add_shape_cylinder(
+                -1,
+                xform=wp.transform(bolt_pos + wp.vec3(0.0, 0.0, spec.head_height + 0.5 * spec.shank_length), wp.quat_identity()),
+                radius=r_minor,
+                half_height=0.5 * spec.shank_length,
+                cfg=bolt_cfg,
+                label="bolt_shank",
+            ),
+        )
+
+    nut_start = wp.transform(
+        bolt_pos + wp.vec3(0.0, 0.0, spec.start_nut_height), wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), nut_yaw)
+    )
+    nut_body = builder.add_body(
+        xform=nut_start,
+        mass=nut.mass,
+        inertia=wp.mat33(*nut.inertia.flatten().tolist()),
+        lock_inertia=True,
+        label="nut",
+    )
+    if cfg.thread == "sdf":
+        nut_mesh = _newton_mesh(meshes["nut"])
+        nut_mesh.build_sdf(max_resolution=cfg.sdf.max_resolution, narrow_band_range=cfg.sdf.narrow_band, margin=cfg.sdf.contact_gap)
+        nut_cfg = newton.ModelBuilder.ShapeConfig(
+            density=0.0, collision_group=GROUP_NUT, mu=cfg.sdf.thread_friction, gap=cfg.sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0
+        )
+        nut_shape = builder.add_shape_mesh(nut_body, mesh=nut_mesh, cfg=nut_cfg, label="nut")
+    else:
+        # The fingers meet only the outer flats: a convex hex prism is exact there and cheap.
+        nut_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=0.5)
+        prism = _newton_mesh(build_hex_prism(spec.nut_across_flats, spec.nut_height, -0.5 * spec.nut_height))
+        nut_shape = builder.add_shape_convex_hull(nut_body, mesh=prism, cfg=nut_cfg, label="nut")
+
+    layout = WorldLayout(
+        arm=arm,
+        gripper=gripper,
+        nut_body=nut_body,
+        nut_shape=nut_shape,
+        bolt_shapes=bolt_shapes,
+        bodies=builder.body_count,
+        shapes=builder.shape_count,
+        joints=builder.joint_count,
+        joint_coords=builder.joint_coord_count,
+        joint_dofs=builder.joint_dof_count,
+    )
+    return builder, layout
+
+
+def build_scene(cfg: SimConfig) -> Scene:
+    """Finalize `cfg.worlds` copies of the world on `cfg.device`."""
+    if cfg.thread == "sdf" and not cfg.device.startswith("cuda"):
+        from warp_nutbolt.config import ConfigError
+
+        raise ConfigError(
+            "thread='sdf' needs CUDA: Newton's SDF mesh contact does not run on the CPU. "
+            "Use thread='helix' (our thread model, CPU and CUDA) or device='cuda'."
+        )
+    meshes = {kind: cached_mesh(kind, cfg.nut_bolt) for kind in ("nut", "bolt")}
+    nut = nut_mass_properties(cfg.nut_bolt)
+    nut_yaw = nut_yaw_on_thread(cfg.nut_bolt.start_nut_height, cfg.nut_bolt.pitch, cfg.nut_bolt.right_hand)
+    world, layout = build_world(cfg, nut, meshes, nut_yaw)
+
+    scene = newton.ModelBuilder()
+    scene.add_ground_plane(cfg=newton.ModelBuilder.ShapeConfig(collision_group=GROUP_ROBOT, mu=0.5), label="ground")
+    global_shapes = scene.shape_count
+    scene.replicate(world, copy_count=cfg.worlds, spacing=(cfg.scene.world_spacing, cfg.scene.world_spacing, 0.0))
+    model = scene.finalize(device=cfg.device)
+    built = Scene(model=model, cfg=cfg, layout=layout, global_shapes=global_shapes, nut=nut, nut_meshes=meshes, start_nut_yaw=nut_yaw)
+    _check_layout(built)
+    return built
+
+
+def _check_layout(scene: Scene) -> None:
+    """The index arithmetic above must match what replicate did; fail loudly if Newton changes it."""
+    labels = scene.model.body_label
+    last = scene.worlds - 1
+    nut = int(scene.body_index(scene.layout.nut_body)[last])
+    if not labels[nut].endswith("nut"):
+        raise RuntimeError(f"scene layout mismatch: body {nut} is {labels[nut]!r}, expected the nut of world {last}")
+    world = scene.model.body_world.numpy()
+    if world[nut] != last:
+        raise RuntimeError(f"scene layout mismatch: body {nut} belongs to world {world[nut]}, expected {last}")

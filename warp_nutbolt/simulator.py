@@ -1,0 +1,220 @@
+"""The batched simulator: Newton's MuJoCo-Warp solver, Newton's collision pipeline, our thread model.
+
+One `Simulator` holds the model, two states, a control, the contact buffers and our per-world
+thread buffers (`ThreadState`), all on one device. `step()` advances one policy step
+(`cfg.substeps` physics steps of `cfg.physics_dt`); it is graph-captured on first use where the
+device allows, so nothing inside may depend on a Python value that changes between calls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+import newton
+from warp_nutbolt.config import SimConfig
+from warp_nutbolt.kernels.helix import HelixSpec, helix_thread_kernel, nut_torque_kernel
+from warp_nutbolt.scene import Scene, build_scene
+
+
+class CapacityOverflow(RuntimeError):
+    """A contact or constraint buffer overflowed: contacts were dropped and the physics is wrong."""
+
+
+@dataclass
+class ThreadState:
+    """Per-world thread-model buffers, each shape (worlds,) on the simulator's device."""
+
+    engaged: wp.array
+    """1 while the nut is on the thread, 0 once free, int32."""
+    thread_angle: wp.array
+    """Thread angle theta since the start pose [rad], float32; turns = theta / (2 pi)."""
+    enabled: wp.array
+    """1 where the thread model acts (tests switch single worlds off), int32."""
+    nut_torque: wp.array
+    """External torque about the bolt axis applied to the nut [N m], float32."""
+
+
+@dataclass(frozen=True)
+class SceneIndices:
+    """Global indices of each world's parts, each shape (worlds,), int32, on device."""
+
+    nut_body: wp.array
+    nut_coord: wp.array
+    nut_dof: wp.array
+    bolt_position: wp.array
+    """Bolt base position [m], vec3."""
+
+
+def helix_spec(scene: Scene) -> HelixSpec:
+    cfg = scene.cfg
+    nb, hx = cfg.nut_bolt, cfg.helix
+    spec = HelixSpec()
+    spec.lead = (nb.pitch if nb.right_hand else -nb.pitch) / (2 * math.pi)
+    spec.start_height = nb.start_nut_height
+    spec.start_yaw = scene.start_nut_yaw
+    spec.separation_height = nb.separation_height
+    spec.seat_height = nb.head_height + 0.5 * nb.nut_height
+    spec.friction_torque = hx.friction_torque
+    spec.viscous = hx.viscous
+    spec.engage_radius = hx.engage_radius
+    spec.engage_cos_tilt = math.cos(hx.engage_tilt)
+    spec.mass = scene.nut.mass
+    spec.axial_inertia = scene.nut.axial_inertia
+    return spec
+
+
+class Simulator:
+    """Batched UR5e + Hand-E + nut/bolt worlds on one device."""
+
+    def __init__(self, cfg: SimConfig):
+        self.cfg = cfg
+        self.device = wp.get_device(cfg.device)
+        self.scene = build_scene(cfg)
+        model = self.model = self.scene.model
+        worlds = cfg.worlds
+        per_world = cfg.sdf.contacts_per_world if cfg.thread == "sdf" else cfg.contacts_per_world
+        self.collision = newton.CollisionPipeline(model, rigid_contact_max=per_world * worlds, broad_phase="nxn")
+        self.contacts = self.collision.contacts()
+        # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
+        # (normal + 2 friction, condim 3) plus joint limits, friction loss and the finger coupling.
+        self.solver = newton.solvers.SolverMuJoCo(
+            model,
+            use_mujoco_contacts=False,
+            solver="newton",
+            integrator="implicitfast",
+            cone="elliptic",
+            nconmax=per_world,
+            njmax=6 * per_world + 4 * model.joint_dof_count // worlds,
+            iterations=cfg.solver_iterations,
+            ls_iterations=cfg.solver_ls_iterations,
+            strict_capacity=True,
+        )
+        self.observables = self.solver.observables({self.solver.ObservableKind.OVERFLOW})
+        self.state_0 = model.state()
+        self.state_1 = model.state()
+        self.control = model.control()
+        newton.eval_fk(model, model.joint_q, model.joint_qd, self.state_0)
+
+        s = self.scene
+        with wp.ScopedDevice(self.device):
+            self.indices = SceneIndices(
+                nut_body=wp.array(s.body_index(s.layout.nut_body), dtype=wp.int32),
+                nut_coord=wp.array(s.coord_index(self._nut_coord_local()), dtype=wp.int32),
+                nut_dof=wp.array(s.dof_index(self._nut_dof_local()), dtype=wp.int32),
+                bolt_position=wp.array(s.bolt_positions().astype(np.float32), dtype=wp.vec3),
+            )
+            self.thread = ThreadState(
+                engaged=wp.ones(worlds, dtype=wp.int32),
+                thread_angle=wp.zeros(worlds, dtype=float),
+                enabled=wp.full(worlds, 1 if cfg.thread == "helix" else 0, dtype=wp.int32),
+                nut_torque=wp.zeros(worlds, dtype=float),
+            )
+            self.overflow_seen = wp.zeros(worlds, dtype=wp.int32)
+        self.helix = helix_spec(self.scene)
+        self._graph = None
+        self.physics_steps = 0
+
+    def _nut_coord_local(self) -> int:
+        joint = self._nut_joint_local()
+        return int(self.model.joint_q_start.numpy()[joint])
+
+    def _nut_dof_local(self) -> int:
+        return int(self.model.joint_qd_start.numpy()[self._nut_joint_local()])
+
+    def _nut_joint_local(self) -> int:
+        child = self.model.joint_child.numpy()[: self.scene.layout.joints]
+        return int(np.flatnonzero(child == self.scene.layout.nut_body)[0])
+
+    # --- stepping -------------------------------------------------------------------------
+
+    def _physics_step(self) -> None:
+        dt = self.cfg.physics_dt
+        wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.thread.nut_torque], outputs=[self.state_0.body_f])
+        self.collision.collide(self.state_0, self.contacts)
+        self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=self.observables)
+        wp.launch(_accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow], outputs=[self.overflow_seen])
+        i = self.indices
+        wp.launch(
+            helix_thread_kernel,
+            dim=self.cfg.worlds,
+            inputs=[self.helix, dt, i.nut_body, i.nut_coord, i.nut_dof, i.bolt_position, self.thread.enabled],
+            outputs=[
+                self.state_1.body_q,
+                self.state_1.body_qd,
+                self.state_1.joint_q,
+                self.state_1.joint_qd,
+                self.thread.engaged,
+                self.thread.thread_angle,
+            ],
+        )
+        self.state_0, self.state_1 = self.state_1, self.state_0
+
+    def _policy_step(self) -> None:
+        for _ in range(self.cfg.substeps):
+            self._physics_step()
+        if self.cfg.substeps % 2:
+            # Keep state_0 the same array after every policy step, as a captured graph needs.
+            self.state_1.assign(self.state_0)
+            self.state_0, self.state_1 = self.state_1, self.state_0
+
+    def step(self) -> None:
+        """Advance one policy step (`cfg.substeps` physics steps). No host synchronisation."""
+        if self.cfg.graph_capture and self._graph is None and self._can_capture():
+            self._policy_step()  # compile every kernel before capture
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._policy_step()
+            self._graph = capture.graph
+        elif self._graph is None:
+            self._policy_step()
+            self.physics_steps += self.cfg.substeps
+            return
+        wp.capture_launch(self._graph)
+        self.physics_steps += self.cfg.substeps
+
+    def _can_capture(self) -> bool:
+        # CPU graphs record launches too, but MuJoCo-Warp's CPU path allocates inside its step.
+        return self.device.is_cuda
+
+    def check_capacity(self) -> None:
+        """Raise CapacityOverflow if any world overflowed a contact or constraint buffer (one sync)."""
+        seen = self.overflow_seen.numpy()
+        bad = np.flatnonzero(seen)
+        if bad.size:
+            raise CapacityOverflow(
+                f"contact/constraint buffers overflowed in {bad.size} world(s) (first: world {bad[0]}, bits "
+                f"{seen[bad[0]]:#x}); raise contacts_per_world (now {self._per_world_capacity()})"
+            )
+
+    def _per_world_capacity(self) -> int:
+        return self.cfg.sdf.contacts_per_world if self.cfg.thread == "sdf" else self.cfg.contacts_per_world
+
+    # --- host-side views (each is one device-to-host copy; not for the hot loop) ------------
+
+    def nut_pose(self) -> np.ndarray:
+        """Nut pose in its bolt's frame per world: position [m] (3) + xyzw quaternion, shape (worlds, 7)."""
+        q = self.state_0.body_q.numpy()[self.indices.nut_body.numpy()].astype(np.float64)
+        q[:, :3] -= self.indices.bolt_position.numpy()
+        return q
+
+    def thread_turns(self) -> np.ndarray:
+        """Turns of the nut along the thread since the start, shape (worlds,)."""
+        return self.thread.thread_angle.numpy().astype(np.float64) / (2 * math.pi)
+
+    def set_nut_torque(self, torque) -> None:
+        """External torque about each world's bolt axis on its nut [N m], scalar or shape (worlds,)."""
+        t = np.broadcast_to(np.asarray(torque, dtype=np.float32), (self.cfg.worlds,))
+        self.thread.nut_torque.assign(t)
+
+
+@wp.kernel
+def _accumulate_overflow_kernel(
+    overflow: wp.array[wp.int32],
+    # outputs
+    seen: wp.array[wp.int32],
+):
+    w = wp.tid()
+    seen[w] = seen[w] | overflow[w]
