@@ -4,14 +4,16 @@ Runs after every physics step, one thread per world. While engaged, the nut has 
 freedom, its thread angle theta [rad]: centre at height z0 + k theta on the bolt axis and yaw
 yaw0 + theta, with lead k = pitch / (2 pi) (negative for a left-hand thread). The solver has just
 integrated the nut as a free body under gravity, finger contacts and applied wrenches; we keep the
-part of that motion which the thread allows, the inelastic (mass-weighted) projection of its
-twist onto the screw axis:
+part of that motion which the thread allows: the spin s = w . z_bolt, and theta advances by s dt.
+An M16 x 2 thread is self-locking (lead angle 2.3 deg, below a steel friction angle of 6-9 deg),
+so axial forces, gravity included, never turn the nut: its axial velocity is slaved, v_z = k s. The nut is released when its centre rises past the separation
+height, and re-threads when a free nut comes down onto the top of the thread, near the axis and
+upright.
 
-    s = (I_a w_z + m k v_z) / (I_a + m k^2)
-
-then thread friction (Coulomb T, viscous c) takes its impulse, never reversing s, and theta
-advances by s dt. The nut is released when its centre rises past the separation height, and
-re-threads when a free nut comes down onto the top of the thread near the axis and upright.
+Thread friction must act inside the solver's constraint solve, where the fingers push against it;
+applied afterwards it would only brake the 33 g nut. So while a world's nut is engaged this kernel
+sets the solver's per-world friction loss (Coulomb torque T) and damping (viscous c) of the nut's
+spin DOF; both are zero while it is free.
 """
 
 from __future__ import annotations
@@ -41,31 +43,6 @@ class HelixSpec:
     """A free nut re-threads within this distance of the axis [m] ..."""
     engage_cos_tilt: float
     """... with cos(tilt) above this [-]."""
-    mass: float
-    """Nut mass m [kg]."""
-    axial_inertia: float
-    """Nut inertia about its axis I_a [kg m^2]."""
-
-
-@wp.func
-def screw_speed(spec: HelixSpec, w_axial: float, v_axial: float) -> float:
-    """Mass-weighted projection of a twist onto the screw axis [rad/s]."""
-    k = spec.lead
-    return (spec.axial_inertia * w_axial + spec.mass * k * v_axial) / (spec.axial_inertia + spec.mass * k * k)
-
-
-@wp.func
-def apply_thread_friction(spec: HelixSpec, s: float, dt: float) -> float:
-    """Screw speed after one step of Coulomb and then (implicit) viscous thread friction [rad/s].
-
-    Solves I (s' - s) = -(T sgn s' + c s') dt without letting Coulomb friction reverse s.
-    """
-    inertia = spec.axial_inertia + spec.mass * spec.lead * spec.lead
-    slip = spec.friction_torque * dt / inertia
-    if wp.abs(s) <= slip:
-        return 0.0
-    s = s - wp.sign(s) * slip
-    return s / (1.0 + spec.viscous * dt / inertia)
 
 
 @wp.func
@@ -87,6 +64,20 @@ def thread_angle_for(spec: HelixSpec, height: float, yaw: float) -> float:
     return base + 6.283185307179586 * wp.round(turns_off)
 
 
+@wp.func
+def set_thread_friction(
+    spec: HelixSpec,
+    on: float,
+    w: int,
+    spin: int,
+    dof_frictionloss: wp.array2d[float],
+    dof_damping: wp.array2d[float],
+):
+    """Switch the solver's thread friction for world w's nut on (on = 1) or off (on = 0)."""
+    dof_frictionloss[w, spin] = on * spec.friction_torque
+    dof_damping[w, spin] = on * spec.viscous
+
+
 @wp.kernel
 def helix_thread_kernel(
     spec: HelixSpec,
@@ -96,6 +87,7 @@ def helix_thread_kernel(
     nut_dof: wp.array[wp.int32],
     bolt_position: wp.array[wp.vec3],
     enabled: wp.array[wp.int32],
+    spin_dof: wp.array[wp.int32],
     # outputs
     body_q: wp.array[wp.transform],
     body_qd: wp.array[wp.spatial_vector],
@@ -103,6 +95,8 @@ def helix_thread_kernel(
     joint_qd: wp.array[float],
     engaged: wp.array[wp.int32],
     thread_angle: wp.array[float],
+    dof_frictionloss: wp.array2d[float],
+    dof_damping: wp.array2d[float],
 ):
     w = wp.tid()
     if enabled[w] == 0:
@@ -112,9 +106,7 @@ def helix_thread_kernel(
     origin = bolt_position[w]
     local = wp.transform_get_translation(pose) - origin
     rot = wp.transform_get_rotation(pose)
-    twist = body_qd[b]
-    v = wp.spatial_top(twist)
-    om = wp.spatial_bottom(twist)
+    om = wp.spatial_bottom(body_qd[b])
 
     theta = thread_angle[w]
     if engaged[w] == 0:
@@ -125,9 +117,10 @@ def helix_thread_kernel(
             theta = thread_angle_for(spec, local[2], yaw_about_z(rot))
             engaged[w] = 1
         else:
+            set_thread_friction(spec, 0.0, w, spin_dof[w], dof_frictionloss, dof_damping)
             return
 
-    s = apply_thread_friction(spec, screw_speed(spec, om[2], v[2]), dt)
+    s = om[2]
     theta = theta + s * dt
     height = spec.start_height + spec.lead * theta
     if height < spec.seat_height:
@@ -136,8 +129,11 @@ def helix_thread_kernel(
         height = spec.seat_height
         s = 0.0
     thread_angle[w] = theta
+    on_thread = 1.0
     if height >= spec.separation_height:
         engaged[w] = 0  # free from here on; the solver carries its last screw velocity
+        on_thread = 0.0
+    set_thread_friction(spec, on_thread, w, spin_dof[w], dof_frictionloss, dof_damping)
 
     p = origin + wp.vec3(0.0, 0.0, height)
     q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), spec.start_yaw + theta)

@@ -90,8 +90,9 @@ class HandEParams:
     """Finger drive damping [N s/m]."""
     finger_armature: float = 0.5
     """Reflected inertia of each finger's drive train [kg]."""
-    pad_half_extents: tuple[float, float, float] = (0.0105, 0.004, 0.02)
-    """Finger half sizes: x across the pad (21 mm wide), y along the stroke, z along the tool axis [m]."""
+    pad_half_extents: tuple[float, float, float] = (0.0105, 0.003, 0.008)
+    """Finger pad half sizes: x across (21 mm wide), y along the stroke (6 mm thick), z along the
+    tool axis (16 mm tall, short enough to clear the bolt head while gripping a 13 mm nut) [m]."""
     tcp_offset: float = 0.146
     """Tool centre point (between the fingertip pads) beyond the flange along the tool axis [m]."""
     pad_friction: float = 1.0
@@ -124,7 +125,7 @@ class NutBoltSpec:
     """Mesh resolution around the axis (a multiple of 12 puts the hex corners on vertices)."""
     nut_density: float = 7850.0
     """Steel density [kg/m^3]."""
-    start_height: float = 0.004
+    start_height: float = 0.006
     """Gap between the head's top and the nut's bottom face at the start [m]."""
 
     @property
@@ -151,6 +152,8 @@ class HelixParams:
     """Coulomb thread-friction torque that resists turning [N m] (a lightly oiled M16)."""
     viscous: float = 0.002
     """Viscous thread friction [N m s/rad]."""
+    friction_solimp: tuple[float, ...] = (0.999, 0.9999, 0.001, 0.5, 2.0)
+    """MuJoCo impedance of the thread's friction loss (d0, dmax, width, mid, power) [-]."""
     engage_radius: float = 0.0015
     """A free nut re-threads when its centre is within this distance of the bolt axis [m]."""
     engage_tilt: float = 0.15
@@ -176,8 +179,10 @@ class SceneConfig:
 
     bolt_position: tuple[float, float, float] = (0.45, 0.10, 0.0)
     """Bolt base position in the robot base frame [m] (bolt axis along +z)."""
-    start_joint_q: tuple[float, ...] = (0.0, -1.9, 1.9, -1.571, -1.571, 0.0)
-    """Rough seed for the start pose [rad]; the IK refines it to put the tool above the nut."""
+    ik_seed: tuple[float, ...] = (math.pi, -1.9, 1.6, -1.3, -math.pi / 2, 0.0)
+    """Elbow-up seed [rad] from which the IK finds the start pose (tool down, above the nut)."""
+    start_finger_opening: float = 0.02
+    """Opening of each finger in the start pose [m]."""
     start_tcp_clearance: float = 0.06
     """Height of the tool centre point above the nut centre in the start pose [m]."""
     world_spacing: float = 1.5
@@ -196,9 +201,11 @@ class SimConfig:
     substeps: int = 6
     """Physics steps per policy step (paper: 20 Hz policy)."""
     solver_iterations: int = 20
-    solver_ls_iterations: int = 20
-    contacts_per_world: int = 64
+    solver_ls_iterations: int = 50
+    contacts_per_world: int = 96
     """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
+    contact_gap: float = 0.002
+    """Distance below which two shapes report a (speculative) contact [m]; the helix scene's own."""
     graph_capture: bool = True
     robot: UR5eParams = field(default_factory=UR5eParams)
     gripper: HandEParams = field(default_factory=HandEParams)

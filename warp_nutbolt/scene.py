@@ -114,16 +114,36 @@ def _newton_mesh(mesh) -> newton.Mesh:
     return newton.Mesh(mesh.vertices.astype(np.float32), mesh.triangles.flatten())
 
 
+def grasp_yaw(nut_yaw: float) -> float:
+    """Tool yaw [rad] (tool pointing down) at which the finger pads face two of the nut's flats."""
+    return nut_yaw + 0.5 * math.pi
+
+
+def start_arm_pose(cfg: SimConfig, nut_yaw: float) -> np.ndarray:
+    """Arm joint angles [rad], shape (6,): tool pointing down, `start_tcp_clearance` above the nut."""
+    from warp_nutbolt.arm_ik import ArmIK, tool_down_quat
+
+    target = np.asarray(cfg.scene.bolt_position) + [0.0, 0.0, cfg.nut_bolt.start_nut_height + cfg.scene.start_tcp_clearance]
+    ik = ArmIK(cfg, 1)
+    q = ik.solve(target[None], tool_down_quat(grasp_yaw(nut_yaw))[None], np.asarray(cfg.scene.ik_seed)[None])
+    return q[0]
+
+
 def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float) -> tuple[newton.ModelBuilder, WorldLayout]:
-    """One world: arm, gripper, bolt and nut, in the arm's base frame."""
+    """One world: arm, gripper, bolt and nut, in the arm's base frame, the arm in its start pose."""
     spec = cfg.nut_bolt
     builder = newton.ModelBuilder()
+    builder.rigid_gap = cfg.contact_gap
     robot_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=0.5)
     pad_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=cfg.gripper.pad_friction, mu_torsional=0.002)
 
     arm = add_ur5e(builder, cfg.robot, wp.transform_identity(), robot_cfg)
     gripper = add_hand_e(builder, cfg.gripper, arm.links[-1], robot_cfg, pad_cfg)
     builder.add_articulation([*arm.joints, gripper.mount_joint, *gripper.finger_joints], label="ur5e_hande")
+    for joint, angle in zip(arm.joints, start_arm_pose(cfg, nut_yaw)):
+        builder.joint_q[builder.joint_q_start[joint]] = float(angle)
+    for joint in gripper.finger_joints:
+        builder.joint_q[builder.joint_q_start[joint]] = cfg.scene.start_finger_opening
 
     bolt_pos = wp.vec3(*cfg.scene.bolt_position)
     bolt_xf = wp.transform(bolt_pos, wp.quat_identity())
@@ -204,6 +224,7 @@ def build_scene(cfg: SimConfig) -> Scene:
     world, layout = build_world(cfg, nut, meshes, nut_yaw)
 
     scene = newton.ModelBuilder()
+    scene.rigid_gap = cfg.contact_gap
     scene.add_ground_plane(cfg=newton.ModelBuilder.ShapeConfig(collision_group=GROUP_ROBOT, mu=0.5), label="ground")
     global_shapes = scene.shape_count
     scene.replicate(world, copy_count=cfg.worlds, spacing=(cfg.scene.world_spacing, cfg.scene.world_spacing, 0.0))

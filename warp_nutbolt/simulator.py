@@ -17,11 +17,31 @@ import warp as wp
 import newton
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.helix import HelixSpec, helix_thread_kernel, nut_torque_kernel
+from warp_nutbolt.kernels.overflow import accumulate_overflow_kernel
 from warp_nutbolt.scene import Scene, build_scene
 
 
 class CapacityOverflow(RuntimeError):
     """A contact or constraint buffer overflowed: contacts were dropped and the physics is wrong."""
+
+
+def capacity_overflow_mask() -> int:
+    """Overflow bits that mean lost contacts or constraints (not a solver's iteration cap)."""
+    import mujoco_warp as mjw
+
+    t = mjw.OverflowType
+    bits = newton.solvers.SolverMuJoCo.OverflowBits
+    return int(t.NEFC | t.NJMAX_NNZ | t.BROADPHASE | t.NARROWPHASE | t.NVMAX) | int(bits.CONTACT_PIPELINE | bits.SOLVER_NCONMAX)
+
+
+def quiet_iteration_warnings(solver) -> None:
+    """MuJoCo-Warp prints a line per step when a solve hits its iteration cap; that is a
+    convergence notice, not lost physics, so keep only the capacity warnings."""
+    import mujoco_warp as mjw
+
+    t = mjw.OverflowType
+    opt = solver.mjw_model.opt
+    opt.warn_overflow = int(opt.warn_overflow) & ~int(t.ITERATIONS | t.LS_ITERATIONS)
 
 
 @dataclass
@@ -62,8 +82,6 @@ def helix_spec(scene: Scene) -> HelixSpec:
     spec.viscous = hx.viscous
     spec.engage_radius = hx.engage_radius
     spec.engage_cos_tilt = math.cos(hx.engage_tilt)
-    spec.mass = scene.nut.mass
-    spec.axial_inertia = scene.nut.axial_inertia
     return spec
 
 
@@ -93,11 +111,14 @@ class Simulator:
             ls_iterations=cfg.solver_ls_iterations,
             strict_capacity=True,
         )
+        quiet_iteration_warnings(self.solver)
         self.observables = self.solver.observables({self.solver.ObservableKind.OVERFLOW})
+        self.overflow_mask = capacity_overflow_mask()
         self.state_0 = model.state()
         self.state_1 = model.state()
         self.control = model.control()
         newton.eval_fk(model, model.joint_q, model.joint_qd, self.state_0)
+        self.control.joint_target_q.assign(model.joint_q)  # hold the start pose
 
         s = self.scene
         with wp.ScopedDevice(self.device):
@@ -115,8 +136,38 @@ class Simulator:
             )
             self.overflow_seen = wp.zeros(worlds, dtype=wp.int32)
         self.helix = helix_spec(self.scene)
+        self.nut_spin_dof = self._solver_nut_spin_dof()
+        if cfg.thread == "helix":
+            self._stiffen_thread_friction()
         self._graph = None
         self.physics_steps = 0
+        self._apply_thread_model(self.state_0, 0.0)  # switch the thread friction on before the first step
+
+    def _solver_nut_spin_dof(self) -> wp.array:
+        """Per world, the solver's DOF index of the nut's spin about its own axis, int32.
+
+        MuJoCo orders a free joint's DOFs as world-frame linear x, y, z, then body-frame angular
+        x, y, z; the nut's body z is its axis, Newton's DOF 5 of the joint.
+        """
+        to_newton = self.solver.mjc_dof_to_newton_dof.numpy()
+        nut_dof = self.indices.nut_dof.numpy()
+        spin = [list(to_newton[w]).index(nut_dof[w] + 5) for w in range(self.cfg.worlds)]
+        with wp.ScopedDevice(self.device):
+            return wp.array(spin, dtype=wp.int32)
+
+    def _stiffen_thread_friction(self) -> None:
+        """Make the thread's friction loss nearly hard (impedance 0.999), once, at start-up.
+
+        MuJoCo's default friction-loss impedance (0.9-0.95) lets a DOF creep under any load
+        below the friction limit, at a speed that grows with its inverse inertia; for a 33 g
+        nut that creep is 0.1 rad/s, a turn a minute. Newton exposes no per-DOF solimp, so we
+        write MuJoCo-Warp's own per-world `dof_solimp` for the nut's spin DOF.
+        """
+        m = self.solver.mjw_model
+        solimp = m.dof_solimp.numpy()
+        spin = self.nut_spin_dof.numpy()
+        solimp[np.arange(self.cfg.worlds), spin] = self.cfg.helix.friction_solimp
+        m.dof_solimp.assign(solimp)
 
     def _nut_coord_local(self) -> int:
         joint = self._nut_joint_local()
@@ -136,22 +187,36 @@ class Simulator:
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.thread.nut_torque], outputs=[self.state_0.body_f])
         self.collision.collide(self.state_0, self.contacts)
         self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=self.observables)
-        wp.launch(_accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow], outputs=[self.overflow_seen])
+        wp.launch(accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow, self.overflow_mask], outputs=[self.overflow_seen])
+        self._apply_thread_model(self.state_1, dt)
+        self.state_0, self.state_1 = self.state_1, self.state_0
+
+    def _apply_thread_model(self, state: newton.State, dt: float) -> None:
         i = self.indices
         wp.launch(
             helix_thread_kernel,
             dim=self.cfg.worlds,
-            inputs=[self.helix, dt, i.nut_body, i.nut_coord, i.nut_dof, i.bolt_position, self.thread.enabled],
+            inputs=[
+                self.helix,
+                dt,
+                i.nut_body,
+                i.nut_coord,
+                i.nut_dof,
+                i.bolt_position,
+                self.thread.enabled,
+                self.nut_spin_dof,
+            ],
             outputs=[
-                self.state_1.body_q,
-                self.state_1.body_qd,
-                self.state_1.joint_q,
-                self.state_1.joint_qd,
+                state.body_q,
+                state.body_qd,
+                state.joint_q,
+                state.joint_qd,
                 self.thread.engaged,
                 self.thread.thread_angle,
+                self.solver.mjw_model.dof_frictionloss,
+                self.solver.mjw_model.dof_damping,
             ],
         )
-        self.state_0, self.state_1 = self.state_1, self.state_0
 
     def _policy_step(self) -> None:
         for _ in range(self.cfg.substeps):
@@ -204,17 +269,19 @@ class Simulator:
         """Turns of the nut along the thread since the start, shape (worlds,)."""
         return self.thread.thread_angle.numpy().astype(np.float64) / (2 * math.pi)
 
+    def arm_coords(self) -> np.ndarray:
+        """joint_q / joint_target_q index of each arm joint per world, shape (worlds, 6), int32."""
+        starts = self.model.joint_q_start.numpy()
+        return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.arm.joints], axis=1)
+
+    def finger_coords(self) -> np.ndarray:
+        """joint_q index of both fingers per world, shape (worlds, 2), int32."""
+        starts = self.model.joint_q_start.numpy()
+        return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.gripper.finger_joints], axis=1)
+
     def set_nut_torque(self, torque) -> None:
         """External torque about each world's bolt axis on its nut [N m], scalar or shape (worlds,)."""
         t = np.broadcast_to(np.asarray(torque, dtype=np.float32), (self.cfg.worlds,))
         self.thread.nut_torque.assign(t)
 
 
-@wp.kernel
-def _accumulate_overflow_kernel(
-    overflow: wp.array[wp.int32],
-    # outputs
-    seen: wp.array[wp.int32],
-):
-    w = wp.tid()
-    seen[w] = seen[w] | overflow[w]
