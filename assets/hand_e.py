@@ -88,5 +88,5 @@ def add_hand_e(builder: newton.ModelBuilder, params, flange_body: int, shape_cfg
         fingers.append(finger)
         joints.append(joint)
         shapes += [pad, stem]
-    builder.add_constraint_mimic(joints[1], joints[0], coef0=0.0, coef1=1.0, label="hande_finger_coupling")
+    builder.set_joint_mimic(joints[1], joints[0], coeffs=(0.0, 1.0))
     return GripperHandles(housing=housing, mount_joint=mount, fingers=tuple(fingers), finger_joints=tuple(joints), finger_shapes=tuple(shapes))

@@ -8,7 +8,8 @@ part of that motion which the thread allows: the spin s = w . z_bolt, and theta 
 An M16 x 2 thread is self-locking (lead angle 2.3 deg, below a steel friction angle of 6-9 deg),
 so axial forces, gravity included, never turn the nut: its axial velocity is slaved, v_z = k s. The nut is released when its centre rises past the separation
 height, and re-threads when a free nut comes down onto the top of the thread, near the axis and
-upright.
+upright. Off the axis a free nut passes the bolt: nut-bolt contact belongs to this model, and it
+models only the thread.
 
 Thread friction must act inside the solver's constraint solve, where the fingers push against it;
 applied afterwards it would only brake the 33 g nut. So while a world's nut is engaged this kernel
@@ -112,9 +113,13 @@ def helix_thread_kernel(
     if engaged[w] == 0:
         axis = wp.quat_rotate(rot, wp.vec3(0.0, 0.0, 1.0))
         radial = wp.sqrt(local[0] * local[0] + local[1] * local[1])
-        near_top = local[2] < spec.separation_height and local[2] > spec.separation_height - 0.5 * wp.abs(6.283185307179586 * spec.lead)
-        if near_top and radial < spec.engage_radius and axis[2] > spec.engage_cos_tilt:
-            theta = thread_angle_for(spec, local[2], yaw_about_z(rot))
+        if local[2] < spec.separation_height and radial < spec.engage_radius and axis[2] > spec.engage_cos_tilt:
+            # The bolt is solid: a nut that came down on the axis is caught by the thread's top
+            # turn, however far it fell within this step.
+            catch = wp.min(local[2], spec.separation_height - 1.0e-4)
+            theta = thread_angle_for(spec, catch, yaw_about_z(rot))
+            if spec.start_height + spec.lead * theta >= spec.separation_height:
+                theta = theta - 6.283185307179586 * wp.sign(spec.lead)
             engaged[w] = 1
         else:
             set_thread_friction(spec, 0.0, w, spin_dof[w], dof_frictionloss, dof_damping)

@@ -148,10 +148,12 @@ class NutBoltSpec:
 class HelixParams:
     """Our CPU/CUDA thread model: the engaged nut slides along the bolt's helix."""
 
-    friction_torque: float = 0.15
-    """Coulomb thread-friction torque that resists turning [N m] (a lightly oiled M16)."""
-    viscous: float = 0.002
-    """Viscous thread friction [N m s/rad]."""
+    flank_friction: float = 0.05
+    """Coulomb friction coefficient on the thread flanks [-] (oiled steel; as SdfParams)."""
+    prevailing_torque: float = 0.0
+    """Extra torque to turn, independent of load [N m] (a lock nut's insert; 0 for a plain nut)."""
+    viscous: float = 0.0001
+    """Viscous thread friction [N m s/rad] (the oil film)."""
     friction_solimp: tuple[float, ...] = (0.999, 0.9999, 0.001, 0.5, 2.0)
     """MuJoCo impedance of the thread's friction loss (d0, dmax, width, mid, power) [-]."""
     engage_radius: float = 0.0015
@@ -231,6 +233,11 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"thread={cfg.thread!r} is not a thread model; allowed: {', '.join(THREAD_MODELS)}")
     if cfg.device.split(":")[0] not in DEVICES:
         raise ConfigError(f"device={cfg.device!r} is not supported; allowed: cpu, cuda or cuda:N")
+    if cfg.thread == "sdf" and not cfg.device.startswith("cuda"):
+        raise ConfigError(
+            f"thread='sdf' needs CUDA (Newton's SDF mesh contact does not run on {cfg.device!r}); "
+            "use thread='helix', our thread model for CPU and CUDA, or device='cuda'"
+        )
     if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
     if cfg.substeps < 1:

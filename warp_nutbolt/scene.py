@@ -211,13 +211,6 @@ def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float
 
 def build_scene(cfg: SimConfig) -> Scene:
     """Finalize `cfg.worlds` copies of the world on `cfg.device`."""
-    if cfg.thread == "sdf" and not cfg.device.startswith("cuda"):
-        from warp_nutbolt.config import ConfigError
-
-        raise ConfigError(
-            "thread='sdf' needs CUDA: Newton's SDF mesh contact does not run on the CPU. "
-            "Use thread='helix' (our thread model, CPU and CUDA) or device='cuda'."
-        )
     meshes = {kind: cached_mesh(kind, cfg.nut_bolt) for kind in ("nut", "bolt")}
     nut = nut_mass_properties(cfg.nut_bolt)
     nut_yaw = nut_yaw_on_thread(cfg.nut_bolt.start_nut_height, cfg.nut_bolt.pitch, cfg.nut_bolt.right_hand)

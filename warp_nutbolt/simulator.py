@@ -69,6 +69,23 @@ class SceneIndices:
     """Bolt base position [m], vec3."""
 
 
+GRAVITY = 9.81
+
+
+def thread_friction_torque(spec, flank_friction: float, axial_load: float) -> float:
+    """Torque to raise `axial_load` [N] on a 60-degree thread (the screw-jack law) [N m].
+
+    T = F r2 (mu sec a + tan l) / (1 - mu sec a tan l), with r2 the pitch radius, a = 30 deg the
+    flank half-angle and l the lead angle. Unscrewing the nut lifts its own weight.
+    """
+    from warp_nutbolt.assets.thread_profile import pitch_diameter
+
+    d2 = pitch_diameter(spec.major_diameter, spec.pitch)
+    tan_lead = spec.pitch / (math.pi * d2)
+    mu_sec = flank_friction / math.cos(math.radians(30.0))
+    return axial_load * 0.5 * d2 * (mu_sec + tan_lead) / (1.0 - mu_sec * tan_lead)
+
+
 def helix_spec(scene: Scene) -> HelixSpec:
     cfg = scene.cfg
     nb, hx = cfg.nut_bolt, cfg.helix
@@ -78,7 +95,7 @@ def helix_spec(scene: Scene) -> HelixSpec:
     spec.start_yaw = scene.start_nut_yaw
     spec.separation_height = nb.separation_height
     spec.seat_height = nb.head_height + 0.5 * nb.nut_height
-    spec.friction_torque = hx.friction_torque
+    spec.friction_torque = hx.prevailing_torque + thread_friction_torque(nb, hx.flank_friction, scene.nut.mass * GRAVITY)
     spec.viscous = hx.viscous
     spec.engage_radius = hx.engage_radius
     spec.engage_cos_tilt = math.cos(hx.engage_tilt)

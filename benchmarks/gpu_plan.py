@@ -1,0 +1,109 @@
+"""The GPU measurement plan, in one process: thread-model agreement, then throughput.
+
+1. Torque sweep: each world's nut gets its own constant torque (log-spaced); over `--seconds`
+   we measure turns (unwrapped yaw) and rise, for `helix` and `sdf` on the same scene. The
+   torque to turn is the smallest torque that turns the nut at least 0.05 turn; rise per turn is
+   taken over worlds that turned at least half a turn and stayed on the thread.
+2. `warp-nutbolt bench` records for both thread models at several world counts.
+
+Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from warp_nutbolt.bench import run_bench, write_json_atomic
+from warp_nutbolt.config import SimConfig
+from warp_nutbolt.simulator import Simulator
+
+
+def torque_sweep(thread: str, torques: np.ndarray, seconds: float) -> dict:
+    cfg = SimConfig(worlds=len(torques), device="cuda", thread=thread)
+    sim = Simulator(cfg)
+    sim.set_nut_torque(torques)
+    start = sim.nut_pose()
+    prev = 2 * np.arctan2(start[:, 5], start[:, 6])
+    turns = np.zeros(len(torques))
+    steps = int(round(seconds / cfg.policy_dt))
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+        pose = sim.nut_pose()
+        yaw = 2 * np.arctan2(pose[:, 5], pose[:, 6])
+        turns += ((yaw - prev + math.pi) % (2 * math.pi) - math.pi) / (2 * math.pi)
+        prev = yaw
+    wall = time.perf_counter() - t0
+    sim.check_capacity()
+    rise = pose[:, 2] - start[:, 2]
+    radial = np.hypot(pose[:, 0], pose[:, 1])
+    turned = turns >= 0.05
+    on_thread = (turns >= 0.5) & (rise < cfg.nut_bolt.shank_length - cfg.nut_bolt.start_height - 0.002) & (radial < 0.001)
+    return {
+        "thread": thread,
+        "seconds": seconds,
+        "wall_s": wall,
+        "torques_Nm": torques.tolist(),
+        "turns": turns.tolist(),
+        "rise_mm": (1000 * rise).tolist(),
+        "radial_offset_mm": (1000 * radial).tolist(),
+        "torque_to_turn_Nm": float(torques[turned].min()) if turned.any() else None,
+        "rise_per_turn_mm": float(np.median(1000 * rise[on_thread] / turns[on_thread])) if on_thread.any() else None,
+        "worlds_on_thread_used": int(on_thread.sum()),
+        "helix_friction_torque_Nm": float(sim.helix.friction_torque),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--worlds", type=int, nargs="+", default=[256, 1024, 4096])
+    ap.add_argument("--threads", nargs="+", default=["helix", "sdf"])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    ap.add_argument("--skip-sweep", action="store_true")
+    ap.add_argument("--steps", type=int, default=30)
+    args = ap.parse_args()
+    wp.init()
+    results = {"device_name": wp.get_device("cuda").name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": []}
+    out = args.out / "gpu_results.json"
+    torques = np.logspace(-5, -2, 32)
+    if not args.skip_sweep:
+        for thread in args.threads:
+            try:
+                results["sweeps"].append(torque_sweep(thread, torques, args.seconds))
+            except Exception as err:  # keep measuring the rest; the error goes into the record
+                traceback.print_exc()
+                results["sweeps"].append({"thread": thread, "error": repr(err)})
+            write_json_atomic(out, results)
+    for thread in args.threads:
+        for worlds in args.worlds:
+            try:
+                r = run_bench(SimConfig(worlds=worlds, device="cuda", thread=thread), steps=args.steps, warmup=3)
+            except Exception as err:
+                traceback.print_exc()
+                r = {"thread": thread, "worlds": worlds, "error": repr(err)}
+            results["bench"].append(r)
+            write_json_atomic(out, results)
+            print(json.dumps(r), flush=True)
+    print(f"\ncard: {results['device_name']}  date: {results['date']}")
+    for s in results["sweeps"]:
+        print(f"sweep {s['thread']:5s}: torque to turn {s.get('torque_to_turn_Nm')}, rise/turn {s.get('rise_per_turn_mm')} mm, error {s.get('error')}")
+    print(f"{'thread':6s} {'worlds':>6s} {'policy steps/s':>15s} {'physics steps/s':>16s} {'peak MiB':>9s}")
+    for r in results["bench"]:
+        if "error" in r:
+            print(f"{r['thread']:6s} {r['worlds']:6d}  error {r['error'][:80]}")
+            continue
+        mem = (r["peak_device_memory_bytes"] or 0) / 2**20
+        print(f"{r['thread']:6s} {r['worlds']:6d} {r['policy_steps_per_s']:15,.0f} {r['physics_steps_per_s']:16,.0f} {mem:9.0f}")
+
+
+if __name__ == "__main__":
+    main()

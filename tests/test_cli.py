@@ -1,0 +1,51 @@
+"""Every CLI path the README shows, at a small size; misuse exits 2 with a useful message."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from warp_nutbolt.cli import main
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "warp_nutbolt", *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["demo", "--worlds", "0"], "must be at least 1"),
+        (["demo", "--worlds", "four"], "not an integer"),
+        (["bench", "--thread", "sdf"], "use thread='helix'"),
+        (["bench", "--thread", "screw"], "invalid choice"),
+        (["demo", "--device", "tpu"], "use cpu, cuda or cuda:N"),
+        (["bench", "--device", "cuda"], "no CUDA device"),
+        ([], "required"),
+    ],
+)
+def test_misuse_exits_2_and_names_the_fix(args, message):
+    run = _cli(*args)
+    assert run.returncode == 2
+    assert message in run.stderr
+
+
+def test_demo_command_last_line_is_json(capsys):
+    assert main(["demo", "--device", "cpu", "--worlds", "1", "--grasps", "2"]) == 0
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert {"turns", "rise_mm", "rise_per_turn_mm"} <= result.keys()
+    assert result["turns"] > 0.9
+    assert abs(result["rise_per_turn_mm"] - 2.0) < 0.04
+
+
+def test_bench_command_writes_json(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--device", "cpu", "--worlds", "2", "--steps", "2", "--warmup", "1", "--out", str(out)]) == 0
+    printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    written = json.loads(out.read_text())
+    for key in ("policy_steps_per_s", "physics_steps_per_s", "device_name", "worlds", "thread", "peak_device_memory_bytes"):
+        assert key in written
+    assert written["worlds"] == 2 and written["thread"] == "helix"
+    assert abs(written["physics_steps_per_s"] - 6 * written["policy_steps_per_s"]) < 1e-6 * written["physics_steps_per_s"]
+    assert printed["policy_steps_per_s"] == written["policy_steps_per_s"]

@@ -1,0 +1,25 @@
+import pytest
+
+from warp_nutbolt.config import ConfigError, NutBoltSpec, SimConfig
+
+
+@pytest.mark.parametrize(
+    "changes, field",
+    [
+        ({"thread": "screw"}, "thread='screw'"),
+        ({"worlds": 0}, "worlds=0"),
+        ({"device": "tpu"}, "device='tpu'"),
+        ({"thread": "sdf", "device": "cpu"}, "use thread='helix'"),
+        ({"nut_bolt": NutBoltSpec(segments_per_turn=50)}, "segments_per_turn"),
+        ({"nut_bolt": NutBoltSpec(nut_across_flats=0.06)}, "nut_across_flats"),
+    ],
+)
+def test_errors_name_the_field(changes, field):
+    with pytest.raises(ConfigError, match=field.replace("(", r"\(").replace(")", r"\)")):
+        SimConfig(**changes)
+
+
+def test_paper_timing():
+    cfg = SimConfig()
+    assert cfg.physics_dt == 1 / 120 and cfg.substeps == 6
+    assert abs(cfg.policy_dt - 0.05) < 1e-12  # 20 Hz

@@ -1,0 +1,27 @@
+"""Layering: kernels import only warp; assets know nothing of the simulator above them."""
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _imports(path: Path) -> set[str]:
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module if node.module.startswith("warp_nutbolt") else node.module.split(".")[0])
+    return names
+
+
+def test_kernels_import_only_warp():
+    for path in (ROOT / "kernels").glob("*.py"):
+        assert _imports(path) <= {"warp", "__future__"}, path
+
+
+def test_assets_do_not_import_upper_layers():
+    for path in (ROOT / "assets").glob("*.py"):
+        upper = {n for n in _imports(path) if n.startswith("warp_nutbolt") and not n.startswith("warp_nutbolt.assets")}
+        assert not upper, (path, upper)

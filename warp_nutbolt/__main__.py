@@ -1,0 +1,7 @@
+"""`python -m warp_nutbolt` is the `warp-nutbolt` command."""
+
+import sys
+
+from warp_nutbolt.cli import main
+
+sys.exit(main())
