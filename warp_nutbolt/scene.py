@@ -52,8 +52,6 @@ class NutProperties:
 
     mass: float
     """[kg]"""
-    axial_inertia: float
-    """About the nut's axis through its centre [kg m^2]."""
     inertia: np.ndarray
     """Full inertia about the centre, shape (3, 3) [kg m^2]."""
 
@@ -97,17 +95,13 @@ class Scene:
         xf = self.model.shape_transform.numpy()[self.shape_index(self.layout.bolt_shapes[0])]
         return xf[:, :3].astype(np.float64)
 
-    def world_origins(self) -> np.ndarray:
-        """Origin of each world's robot base in the world [m], shape (worlds, 3)."""
-        return self.bolt_positions() - np.asarray(self.cfg.scene.bolt_position)
-
 
 def nut_mass_properties(spec) -> NutProperties:
     mesh = cached_mesh("nut", spec)
     tm = trimesh.Trimesh(mesh.vertices, mesh.triangles, process=False)
     tm.density = spec.nut_density
     inertia = np.asarray(tm.moment_inertia)  # about the centre of mass, which is the origin
-    return NutProperties(mass=float(tm.mass), axial_inertia=float(inertia[2, 2]), inertia=inertia)
+    return NutProperties(mass=float(tm.mass), inertia=inertia)
 
 
 def _newton_mesh(mesh) -> newton.Mesh:
