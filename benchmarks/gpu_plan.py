@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 import traceback
 from pathlib import Path
@@ -24,6 +23,7 @@ import warp as wp
 from warp_nutbolt.bench import run_bench, write_json_atomic
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.turn_counter import TurnCounter
 
 
 def torque_sweep(thread: str, torques: np.ndarray, seconds: float) -> dict:
@@ -31,18 +31,16 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float) -> dict:
     sim = Simulator(cfg)
     sim.set_nut_torque(torques)
     start = sim.nut_pose()
-    prev = 2 * np.arctan2(start[:, 5], start[:, 6])
-    turns = np.zeros(len(torques))
+    counter = TurnCounter(start)
     steps = int(round(seconds / cfg.policy_dt))
     t0 = time.perf_counter()
     for _ in range(steps):
         sim.step()
         pose = sim.nut_pose()
-        yaw = 2 * np.arctan2(pose[:, 5], pose[:, 6])
-        turns += ((yaw - prev + math.pi) % (2 * math.pi) - math.pi) / (2 * math.pi)
-        prev = yaw
+        counter.update(pose)
     wall = time.perf_counter() - t0
     sim.check_capacity()
+    turns = counter.turns
     rise = pose[:, 2] - start[:, 2]
     radial = np.hypot(pose[:, 0], pose[:, 1])
     turned = turns >= 0.05

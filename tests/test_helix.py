@@ -7,24 +7,18 @@ import pytest
 
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.simulator import CapacityOverflow, Simulator
+from warp_nutbolt.turn_counter import TurnCounter
 
 CFG = SimConfig(worlds=4)
 
 
-def _yaw(pose):
-    return 2 * np.arctan2(pose[:, 5], pose[:, 6])
-
-
 def _run(sim, policy_steps):
     """Step and return unwrapped turns (from the nut's own yaw) per world."""
-    prev = _yaw(sim.nut_pose())
-    turns = np.zeros(sim.cfg.worlds)
+    counter = TurnCounter(sim.nut_pose())
     for _ in range(policy_steps):
         sim.step()
-        yaw = _yaw(sim.nut_pose())
-        turns += ((yaw - prev + math.pi) % (2 * math.pi) - math.pi) / (2 * math.pi)
-        prev = yaw
-    return turns
+        counter.update(sim.nut_pose())
+    return counter.turns
 
 
 @pytest.fixture()

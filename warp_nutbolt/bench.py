@@ -49,7 +49,7 @@ def run_bench(cfg: SimConfig, steps: int = 20, warmup: int = 2, nut_torque: floa
         "thread": cfg.thread,
         "substeps": cfg.substeps,
         "physics_dt": cfg.physics_dt,
-        "graph_captured": sim._graph is not None,
+        "graph_captured": sim.graph_captured,
         "policy_steps_timed": steps,
         "seconds": elapsed,
         "policy_steps_per_s": world_steps / elapsed,

@@ -220,6 +220,11 @@ class SimConfig:
         validate(self)
 
     @property
+    def contact_capacity_per_world(self) -> int:
+        """Rigid contacts each world may hold under the chosen thread model."""
+        return self.sdf.contacts_per_world if self.thread == "sdf" else self.contacts_per_world
+
+    @property
     def policy_dt(self) -> float:
         return self.physics_dt * self.substeps
 

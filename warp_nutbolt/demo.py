@@ -16,6 +16,7 @@ import numpy as np
 from warp_nutbolt.arm_ik import ArmIK, tool_down_quat
 from warp_nutbolt.scene import grasp_yaw
 from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.turn_counter import TurnCounter
 
 
 @dataclass(frozen=True)
@@ -92,19 +93,16 @@ class ScriptedUnscrew:
         arm_idx, finger_idx = sim.arm_coords(), sim.finger_coords()
         targets = sim.control.joint_target_q.numpy()
         start = sim.nut_pose()
-        yaw_prev = _yaw(start)
-        unwrapped = np.zeros(sim.cfg.worlds)
+        counter = TurnCounter(start)
         for q, finger in self.frames:
             targets[arm_idx] = q
             targets[finger_idx] = finger
             sim.control.joint_target_q.assign(targets)
             sim.step()
-            yaw = _yaw(sim.nut_pose())
-            unwrapped += (yaw - yaw_prev + math.pi) % (2 * math.pi) - math.pi
-            yaw_prev = yaw
+            counter.update(sim.nut_pose())
         sim.check_capacity()
         end = sim.nut_pose()
-        turns = unwrapped / (2 * math.pi)
+        turns = counter.turns
         rise = end[:, 2] - start[:, 2]
         return {
             "worlds": sim.cfg.worlds,
@@ -118,8 +116,3 @@ class ScriptedUnscrew:
             "turns_per_world": turns.round(4).tolist(),
             "rise_mm_per_world": (1000 * rise).round(4).tolist(),
         }
-
-
-def _yaw(pose: np.ndarray) -> np.ndarray:
-    """Yaw about +z of xyzw quaternions in columns 3:7 [rad]."""
-    return 2 * np.arctan2(pose[:, 5], pose[:, 6])

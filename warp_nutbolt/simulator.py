@@ -111,7 +111,7 @@ class Simulator:
         self.scene = build_scene(cfg)
         model = self.model = self.scene.model
         worlds = cfg.worlds
-        per_world = cfg.sdf.contacts_per_world if cfg.thread == "sdf" else cfg.contacts_per_world
+        per_world = cfg.contact_capacity_per_world
         self.collision = newton.CollisionPipeline(model, rigid_contact_max=per_world * worlds, broad_phase="nxn")
         self.contacts = self.collision.contacts()
         # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
@@ -260,6 +260,11 @@ class Simulator:
                 self._graph = capture.graph
         self.physics_steps += self.cfg.substeps
 
+    @property
+    def graph_captured(self) -> bool:
+        """Whether `step` replays a captured graph."""
+        return self._graph is not None
+
     def check_capacity(self) -> None:
         """Raise CapacityOverflow if any world overflowed a contact or constraint buffer (one sync)."""
         seen = self.overflow_seen.numpy()
@@ -267,11 +272,8 @@ class Simulator:
         if bad.size:
             raise CapacityOverflow(
                 f"contact/constraint buffers overflowed in {bad.size} world(s) (first: world {bad[0]}, bits "
-                f"{seen[bad[0]]:#x}); raise contacts_per_world (now {self._per_world_capacity()})"
+                f"{seen[bad[0]]:#x}); raise contacts_per_world (now {self.cfg.contact_capacity_per_world})"
             )
-
-    def _per_world_capacity(self) -> int:
-        return self.cfg.sdf.contacts_per_world if self.cfg.thread == "sdf" else self.cfg.contacts_per_world
 
     # --- host-side views (each is one device-to-host copy; not for the hot loop) ------------
 
