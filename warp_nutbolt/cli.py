@@ -48,12 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
     _common(bench, worlds=4)
     bench.add_argument("--steps", type=_positive_int, default=20, help="timed policy steps (default 20)")
     bench.add_argument("--warmup", type=_positive_int, default=2, help="untimed policy steps first (default 2)")
+    bench.add_argument("--no-graph", action="store_true", help="launch kernels eagerly instead of replaying a captured graph")
     bench.add_argument("--out", type=Path, default=None, help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)")
     return parser
 
 
 def _config(args) -> SimConfig:
-    return SimConfig(worlds=args.worlds, device=args.device, thread=args.thread)
+    graph = not getattr(args, "no_graph", False)
+    return SimConfig(worlds=args.worlds, device=args.device, thread=args.thread, graph_capture=graph)
 
 
 def _check_device(parser: argparse.ArgumentParser, device: str) -> None:

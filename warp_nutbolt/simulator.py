@@ -248,7 +248,7 @@ class Simulator:
 
         The first call runs eagerly (compiling every kernel) and then records the step into a
         graph without executing it; later calls replay the graph. Warp graphs work on the CPU
-        too, where replay skips Python and cut our policy step ~20x (4 worlds).
+        too, where replay skips Python and cut our policy step ~18x (4 worlds, see docs/performance.md).
         """
         if self._graph is not None:
             wp.capture_launch(self._graph)
