@@ -26,8 +26,8 @@ from warp_nutbolt.simulator import Simulator
 from warp_nutbolt.turn_counter import TurnCounter
 
 
-def torque_sweep(thread: str, torques: np.ndarray, seconds: float) -> dict:
-    cfg = SimConfig(worlds=len(torques), device="cuda", thread=thread)
+def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) -> dict:
+    cfg = SimConfig(worlds=len(torques), device=device, thread=thread)
     sim = Simulator(cfg)
     sim.set_nut_torque(torques)
     start = sim.nut_pose()
@@ -68,15 +68,17 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=2.0)
     ap.add_argument("--skip-sweep", action="store_true")
     ap.add_argument("--steps", type=int, default=30)
+    ap.add_argument("--device", default="cuda", help="cpu only to check the script itself")
+    ap.add_argument("--sweep-worlds", type=int, default=32)
     args = ap.parse_args()
     wp.init()
-    results = {"device_name": wp.get_device("cuda").name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": []}
+    results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": []}
     out = args.out / "gpu_results.json"
-    torques = np.logspace(-5, -2, 32)
+    torques = np.logspace(-5, -2, args.sweep_worlds)
     if not args.skip_sweep:
         for thread in args.threads:
             try:
-                results["sweeps"].append(torque_sweep(thread, torques, args.seconds))
+                results["sweeps"].append(torque_sweep(thread, torques, args.seconds, args.device))
             except Exception as err:  # keep measuring the rest; the error goes into the record
                 traceback.print_exc()
                 results["sweeps"].append({"thread": thread, "error": repr(err)})
@@ -84,7 +86,7 @@ def main() -> None:
     for thread in args.threads:
         for worlds in args.worlds:
             try:
-                r = run_bench(SimConfig(worlds=worlds, device="cuda", thread=thread), steps=args.steps, warmup=3)
+                r = run_bench(SimConfig(worlds=worlds, device=args.device, thread=thread), steps=args.steps, warmup=3)
             except Exception as err:
                 traceback.print_exc()
                 r = {"thread": thread, "worlds": worlds, "error": repr(err)}

@@ -1,4 +1,4 @@
-"""Layering: kernels import only warp; assets know nothing of the simulator above them."""
+"""Layering: kernels import only warp (and each other); assets know nothing of the simulator above them."""
 
 import ast
 from pathlib import Path
@@ -17,8 +17,10 @@ def _imports(path: Path) -> set[str]:
 
 
 def test_kernels_import_only_warp():
+    """Kernels may share each other's Warp functions, nothing from the layers above."""
     for path in (ROOT / "kernels").glob("*.py"):
-        assert _imports(path) <= {"warp", "__future__"}, path
+        others = {n for n in _imports(path) if not n.startswith("warp_nutbolt.kernels")}
+        assert others <= {"warp", "__future__"}, path
 
 
 def test_assets_do_not_import_upper_layers():

@@ -105,7 +105,8 @@ def helix_spec(scene: Scene) -> HelixSpec:
 class Simulator:
     """Batched UR5e + Hand-E + nut/bolt worlds on one device."""
 
-    def __init__(self, cfg: SimConfig):
+    def __init__(self, cfg: SimConfig, observables: frozenset = frozenset()):
+        """`observables`: solver observables wanted beyond overflow (a contact sensor's kinds)."""
         self.cfg = cfg
         self.device = wp.get_device(cfg.device)
         self.scene = build_scene(cfg)
@@ -129,7 +130,8 @@ class Simulator:
             strict_capacity=True,
         )
         quiet_iteration_warnings(self.solver)
-        self.observables = self.solver.observables({self.solver.ObservableKind.OVERFLOW})
+        kinds = {self.solver.ObservableKind.OVERFLOW, *observables}
+        self.observables = self.solver.observables(kinds, contacts=self.contacts)
         self.overflow_mask = capacity_overflow_mask()
         self.state_0 = model.state()
         self.state_1 = model.state()
@@ -199,7 +201,8 @@ class Simulator:
 
     # --- stepping -------------------------------------------------------------------------
 
-    def _physics_step(self) -> None:
+    def physics_step(self) -> None:
+        """One physics step of `cfg.physics_dt`; swaps state_0 and state_1."""
         dt = self.cfg.physics_dt
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.thread.nut_torque], outputs=[self.state_0.body_f])
         self.collision.collide(self.state_0, self.contacts)
@@ -235,9 +238,12 @@ class Simulator:
             ],
         )
 
-    def _policy_step(self) -> None:
-        for _ in range(self.cfg.substeps):
-            self._physics_step()
+    def policy_step(self, before_substep=None) -> None:
+        """`cfg.substeps` physics steps, calling `before_substep(k)` before step k (to set targets)."""
+        for k in range(self.cfg.substeps):
+            if before_substep is not None:
+                before_substep(k)
+            self.physics_step()
         if self.cfg.substeps % 2:
             # Keep state_0 the same array after every policy step, as a captured graph needs.
             self.state_1.assign(self.state_0)
@@ -253,10 +259,10 @@ class Simulator:
         if self._graph is not None:
             wp.capture_launch(self._graph)
         else:
-            self._policy_step()
+            self.policy_step()
             if self.cfg.graph_capture:
                 with wp.ScopedCapture(device=self.device) as capture:
-                    self._policy_step()
+                    self.policy_step()
                 self._graph = capture.graph
         self.physics_steps += self.cfg.substeps
 

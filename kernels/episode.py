@@ -1,0 +1,228 @@
+"""Episode bookkeeping on device: step count, time limit, success, faults, Table I metrics, resets.
+
+`finish_step_kernel` runs after the reward and decides, per world, whether the episode ended
+(terminated, truncated at the time limit, or faulted), keeps the true final observation, and
+flags the world for reset. `reset_worlds_kernel` then re-randomises exactly the flagged worlds;
+every other world's arrays are left untouched, bit for bit.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+from warp_nutbolt.kernels.helix import HelixSpec, set_thread_friction
+
+METRIC_NAMES = ("fingertip_nut_xy", "fingertip_nut_z", "nut_target", "separated", "success")
+"""Per-step Table I quantities [m] and flags (1.0 / 0.0), columns of the metrics array."""
+
+LOG_NAMES = ("faults", "episodes", "successes", "nonfinite_actions")
+"""Counters since the environment was made (int32)."""
+
+
+@wp.struct
+class EpisodeSpec:
+    episode_length: int
+    separation_band: float
+    success_z: float
+    success_xy: float
+    terminate_on_success: int
+    max_joint_speed: float
+    max_nut_distance: float
+    target: wp.vec3
+
+
+@wp.kernel
+def advance_step_kernel(step: wp.array[wp.int32]):
+    step[wp.tid()] += 1
+
+
+@wp.func
+def world_is_sound(
+    spec: EpisodeSpec,
+    w: int,
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    arm_coords: wp.array2d[wp.int32],
+    arm_dofs: wp.array2d[wp.int32],
+    nut: wp.vec3,
+    obs: wp.array2d[float],
+    obs_dim: int,
+    reward: float,
+) -> bool:
+    for j in range(6):
+        if not wp.isfinite(joint_q[arm_coords[w, j]]):
+            return False
+        v = joint_qd[arm_dofs[w, j]]
+        if not wp.isfinite(v) or wp.abs(v) > spec.max_joint_speed:
+            return False
+    if not wp.isfinite(nut) or wp.length(nut - wp.vec3(spec.target[0], spec.target[1], 0.0)) > spec.max_nut_distance:
+        return False
+    for i in range(obs_dim):
+        if not wp.isfinite(obs[w, i]):
+            return False
+    return wp.isfinite(reward)
+
+
+@wp.kernel
+def finish_step_kernel(
+    spec: EpisodeSpec,
+    obs_dim: int,
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    arm_coords: wp.array2d[wp.int32],
+    arm_dofs: wp.array2d[wp.int32],
+    nut_pos: wp.array[wp.vec3],
+    tcp_pos: wp.array[wp.vec3],
+    step: wp.array[wp.int32],
+    obs: wp.array2d[float],
+    # outputs
+    reward: wp.array[float],
+    terms: wp.array2d[float],
+    separated: wp.array[wp.int32],
+    final_obs: wp.array2d[float],
+    terminated: wp.array[wp.bool],
+    truncated: wp.array[wp.bool],
+    fault: wp.array[wp.bool],
+    done: wp.array[wp.int32],
+    metrics: wp.array2d[float],
+    log: wp.array[wp.int32],
+):
+    w = wp.tid()
+    a = nut_pos[w]
+    ab = tcp_pos[w] - a
+    ac = spec.target - a
+    d_xy_ac = wp.sqrt(ac[0] * ac[0] + ac[1] * ac[1])
+    d_z_ac = wp.abs(ac[2])
+    if d_z_ac < spec.separation_band:
+        separated[w] = 1
+    success = d_z_ac < spec.success_z and d_xy_ac < spec.success_xy
+    metrics[w, 0] = wp.sqrt(ab[0] * ab[0] + ab[1] * ab[1])
+    metrics[w, 1] = wp.abs(ab[2])
+    metrics[w, 2] = wp.length(ac)
+    metrics[w, 3] = float(separated[w])
+    metrics[w, 4] = wp.where(success, 1.0, 0.0)
+
+    sound = world_is_sound(spec, w, joint_q, joint_qd, arm_coords, arm_dofs, a, obs, obs_dim, reward[w])
+    term = success and spec.terminate_on_success != 0
+    trunc = step[w] >= spec.episode_length
+    if not sound:
+        # A fault is no outcome of the task: end the episode as cut short, with nothing to learn from.
+        term = False
+        trunc = True
+        reward[w] = 0.0
+        for k in range(terms.shape[1]):
+            terms[w, k] = 0.0
+        wp.atomic_add(log, 0, 1)
+    for i in range(obs_dim):
+        v = obs[w, i]
+        final_obs[w, i] = wp.where(wp.isfinite(v), v, 0.0)
+    terminated[w] = term
+    truncated[w] = trunc
+    fault[w] = not sound
+    ended = term or trunc
+    done[w] = wp.where(ended, 1, 0)
+    if ended:
+        wp.atomic_add(log, 1, 1)
+        if success:
+            wp.atomic_add(log, 2, 1)
+
+
+@wp.kernel
+def count_nonfinite_actions_kernel(actions: wp.array2d[float], log: wp.array[wp.int32]):
+    w, i = wp.tid()
+    if not wp.isfinite(actions[w, i]):
+        wp.atomic_add(log, 3, 1)
+
+
+@wp.struct
+class ResetSpec:
+    seed: int
+    worlds: int
+    arm_noise: float
+    nut_turn_noise: float
+    lower: wp.array[float]
+    upper: wp.array[float]
+
+
+@wp.kernel
+def reset_worlds_kernel(
+    spec: ResetSpec,
+    helix: HelixSpec,
+    reset: wp.array[wp.int32],
+    start_command: wp.array2d[float],
+    arm_coords: wp.array2d[wp.int32],
+    arm_dofs: wp.array2d[wp.int32],
+    finger_coords: wp.array2d[wp.int32],
+    finger_dofs: wp.array2d[wp.int32],
+    nut_coord: wp.array[wp.int32],
+    nut_dof: wp.array[wp.int32],
+    bolt_position: wp.array[wp.vec3],
+    thread_enabled: wp.array[wp.int32],
+    spin_dof: wp.array[wp.int32],
+    # outputs
+    episode_index: wp.array[wp.int32],
+    joint_q: wp.array[float],
+    joint_qd: wp.array[float],
+    joint_target_q: wp.array[float],
+    command: wp.array2d[float],
+    command_start: wp.array2d[float],
+    applied_action: wp.array2d[float],
+    step: wp.array[wp.int32],
+    separated: wp.array[wp.int32],
+    wrist_direction: wp.array[wp.int32],
+    engaged: wp.array[wp.int32],
+    thread_angle: wp.array[float],
+    dof_frictionloss: wp.array2d[float],
+    dof_damping: wp.array2d[float],
+    qacc_warmstart: wp.array2d[float],
+):
+    w = wp.tid()
+    if reset[w] == 0:
+        return
+    episode_index[w] += 1
+    # One random stream per (world, episode): a world's start never depends on the others.
+    rng = wp.rand_init(spec.seed, episode_index[w] * spec.worlds + w)
+    for j in range(6):
+        qj = start_command[w, j] + spec.arm_noise * wp.randf(rng, -1.0, 1.0)
+        qj = wp.clamp(qj, spec.lower[j], spec.upper[j])
+        joint_q[arm_coords[w, j]] = qj
+        joint_qd[arm_dofs[w, j]] = 0.0
+        joint_target_q[arm_coords[w, j]] = qj
+        command[w, j] = qj
+        command_start[w, j] = qj
+    f = start_command[w, 6]
+    command[w, 6] = f
+    command_start[w, 6] = f
+    for k in range(2):
+        joint_q[finger_coords[w, k]] = f
+        joint_qd[finger_dofs[w, k]] = 0.0
+        joint_target_q[finger_coords[w, k]] = f
+    for i in range(7):
+        applied_action[w, i] = 0.0
+
+    theta = spec.nut_turn_noise * 6.283185307179586 * wp.randf(rng, -1.0, 1.0)
+    p = bolt_position[w] + wp.vec3(0.0, 0.0, helix.start_height + helix.lead * theta)
+    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), helix.start_yaw + theta)
+    c = nut_coord[w]
+    for i in range(3):
+        joint_q[c + i] = p[i]
+    for i in range(4):
+        joint_q[c + 3 + i] = q[i]
+    for i in range(6):
+        joint_qd[nut_dof[w] + i] = 0.0
+    engaged[w] = 1
+    thread_angle[w] = theta
+    if thread_enabled[w] != 0:
+        set_thread_friction(helix, 1.0, w, spin_dof[w], dof_frictionloss, dof_damping)
+    # The solver warm-starts from last step's accelerations; a faulted world's may be NaN.
+    for i in range(qacc_warmstart.shape[1]):
+        qacc_warmstart[w, i] = 0.0
+    step[w] = 0
+    separated[w] = 0
+    wrist_direction[w] = -1
+
+
+@wp.kernel
+def articulation_mask_kernel(reset: wp.array[wp.int32], articulation_world: wp.array[wp.int32], mask: wp.array[wp.bool]):
+    a = wp.tid()
+    mask[a] = reset[articulation_world[a]] != 0

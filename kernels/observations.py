@@ -1,0 +1,112 @@
+"""The policy's observation, one thread per world, in the world's robot base frame.
+
+Layout (OBS_FIELDS): nut pose, bolt pose, six arm joints and the finger opening, tool centre
+point pose, each finger's contact force from the nut (Newton's SensorContact), the previous
+action and, for the RT I variants, the remaining time (EL - CT) / EL. Poses are position [m] and
+xyzw quaternion with w >= 0 (one sign per rotation). The same pass keeps the wrist direction JT
+of eq. (10): it flips when joint 6 reaches a joint limit.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+OBS_FIELDS = (
+    ("nut_position", 3),
+    ("nut_quaternion", 4),
+    ("bolt_position", 3),
+    ("bolt_quaternion", 4),
+    ("arm_joints", 6),
+    ("finger_opening", 1),
+    ("tcp_position", 3),
+    ("tcp_quaternion", 4),
+    ("finger_force_pos_y", 3),
+    ("finger_force_neg_y", 3),
+    ("previous_action", 7),
+)
+BASE_OBS_DIM = sum(n for _, n in OBS_FIELDS)
+TIME_FIELD = ("remaining_time", 1)
+
+
+@wp.struct
+class ObsSpec:
+    tcp_offset: wp.vec3
+    bolt_local: wp.vec3
+    """Bolt base in the robot base frame [m] (the bolt is upright)."""
+    wrist_lower: float
+    """Joint 6 angle at which JT flips to +1 (winding back) [rad] ..."""
+    wrist_upper: float
+    """... and back to -1 (turning the nut off) [rad]."""
+    time_input: int
+    episode_length: int
+
+
+@wp.func
+def canonical(q: wp.quat) -> wp.quat:
+    if q[3] < 0.0:
+        return wp.quat(-q[0], -q[1], -q[2], -q[3])
+    return q
+
+
+@wp.func
+def write_pose(obs: wp.array2d[float], w: int, col: int, p: wp.vec3, q: wp.quat):
+    for i in range(3):
+        obs[w, col + i] = p[i]
+    c = canonical(q)
+    for i in range(4):
+        obs[w, col + 3 + i] = c[i]
+
+
+@wp.kernel
+def observe_kernel(
+    spec: ObsSpec,
+    body_q: wp.array[wp.transform],
+    joint_q: wp.array[float],
+    nut_body: wp.array[wp.int32],
+    housing: wp.array[wp.int32],
+    arm_coords: wp.array2d[wp.int32],
+    finger_coords: wp.array2d[wp.int32],
+    world_origin: wp.array[wp.vec3],
+    finger_force: wp.array2d[wp.vec3],
+    zero_forces: wp.array[wp.int32],
+    applied_action: wp.array2d[float],
+    step: wp.array[wp.int32],
+    # outputs
+    obs: wp.array2d[float],
+    nut_pos: wp.array[wp.vec3],
+    tcp_pos: wp.array[wp.vec3],
+    wrist_direction: wp.array[wp.int32],
+):
+    """finger_force rows 2w and 2w + 1 hold world w's +y and -y finger, column 0 the nut."""
+    w = wp.tid()
+    origin = world_origin[w]
+    nut = body_q[nut_body[w]]
+    a = wp.transform_get_translation(nut) - origin
+    hx = body_q[housing[w]]
+    b = wp.transform_point(hx, spec.tcp_offset) - origin
+    nut_pos[w] = a
+    tcp_pos[w] = b
+
+    write_pose(obs, w, 0, a, wp.transform_get_rotation(nut))
+    write_pose(obs, w, 7, spec.bolt_local, wp.quat_identity())
+    for j in range(6):
+        obs[w, 14 + j] = joint_q[arm_coords[w, j]]
+    obs[w, 20] = 0.5 * (joint_q[finger_coords[w, 0]] + joint_q[finger_coords[w, 1]])
+    write_pose(obs, w, 21, b, wp.transform_get_rotation(hx))
+    keep = 1.0
+    if zero_forces[w] != 0:
+        keep = 0.0  # a world just reset has no contact yet
+    for k in range(2):
+        f = finger_force[2 * w + k, 0] * keep
+        for i in range(3):
+            obs[w, 28 + 3 * k + i] = f[i]
+    for i in range(7):
+        obs[w, 34 + i] = applied_action[w, i]
+    if spec.time_input != 0:
+        obs[w, 41] = float(spec.episode_length - step[w]) / float(spec.episode_length)
+
+    q6 = joint_q[arm_coords[w, 5]]
+    if q6 <= spec.wrist_lower:
+        wrist_direction[w] = 1
+    elif q6 >= spec.wrist_upper:
+        wrist_direction[w] = -1

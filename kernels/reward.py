@@ -1,0 +1,147 @@
+"""The paper's reward, eqs. (1)-(11), one thread per world, each term in its own column.
+
+A is the nut centre, B the tool centre point (the fingertip midpoint), C the target above the
+bolt. NU (eq. 11) is 1 once the nut is within `separation_band` of C in z: the separation point.
+R_z and A_g are the policy's z-rotation and gripper actions in [-1, 1] (A_g < 0 closes).
+J_TH (eq. 10) is +1 while the wrist should turn the nut off (JT = -1) and -1 while it winds back.
+Which printed details we follow and which we read by their description: docs/reward.md.
+"""
+
+from __future__ import annotations
+
+import warp as wp
+
+TERM_NAMES = ("bb1", "bb2", "im", "nt1", "nt2", "b", "s", "tl")
+"""Columns of the reward-term array, in the order of eq. (1)."""
+
+
+@wp.struct
+class RewardSpec:
+    separation_band: float
+    bb_xy_scale: float
+    bb_z_scale: float
+    bb_max_after_separation: int
+    im_pre_separation: int
+    nt1_pre_separation: int
+    nt1_sign: float
+    s_rotation_threshold: float
+    tl_band: float
+    tl_bonus: float
+    time_reward: int
+    episode_length: int
+
+
+@wp.func
+def below(x: float, limit: float, yes: float, no: float) -> float:
+    """{x < limit -> {yes || no}}"""
+    if x < limit:
+        return yes
+    return no
+
+
+@wp.func
+def r_bb1(spec: RewardSpec, d_xy: float, d_z: float) -> float:
+    """Eq. (2): minus the normalised TCP-nut distance inside the boundary, -1 outside (per axis)."""
+    xy = d_xy / spec.bb_xy_scale
+    z = d_z / spec.bb_z_scale
+    return below(xy, 0.3, -xy, -1.0) + below(z, 0.15, -z, -1.0)
+
+
+@wp.func
+def r_bb2(spec: RewardSpec, d_xy: float, d_z: float) -> float:
+    """Eq. (3): 1 inside the inner boundary in both xy and z."""
+    return below(d_xy / spec.bb_xy_scale, 0.15, 1.0, 0.0) * below(d_z / spec.bb_z_scale, 0.1, 1.0, 0.0)
+
+
+@wp.func
+def r_im(j_th: float, rot_z: float, grip: float) -> float:
+    """Eq. (4) without its gate: turn with the wrist's current direction, close while turning."""
+    return below(0.0, j_th * rot_z, 3.0, -1.0) + below(j_th * grip, 0.0, 3.0, -1.0)
+
+
+@wp.func
+def r_nt1(spec: RewardSpec, d_z_ac: float) -> float:
+    """Eq. (5) without its gate: the log of the nut's z distance to C, clamped to [-2, 5]."""
+    v = spec.nt1_sign * 2.0 * wp.log10(1.0e-5 + 10.0 * wp.abs(d_z_ac)) / 0.55
+    return wp.clamp(v, -2.0, 5.0)
+
+
+@wp.func
+def r_nt2(spec: RewardSpec, d_z_ac: float) -> float:
+    """Eq. (6): linear in the progress from the separation point to C, 0 to 50."""
+    return below(d_z_ac, spec.separation_band, 50.0 * wp.abs(spec.separation_band - d_z_ac) / spec.separation_band, 0.0)
+
+
+@wp.func
+def r_s(spec: RewardSpec, d_z_ac: float, rot_z: float, grip: float) -> float:
+    """Eq. (8): after separation, pay for a still wrist and a closed gripper."""
+    held = below(wp.abs(rot_z), spec.s_rotation_threshold, 6.0, 0.0) + below(grip, 0.0, 3.0, 0.0)
+    return below(d_z_ac, spec.separation_band, held, 0.0)
+
+
+@wp.func
+def r_tl(spec: RewardSpec, d_z_ac: float, step: int) -> float:
+    """Eq. (9): the success bonus, scaled by the remaining time (EL - CT) / EL in RT R variants."""
+    scale = 1.0
+    if spec.time_reward != 0:
+        scale = float(spec.episode_length - step) / float(spec.episode_length)
+    return below(d_z_ac, spec.tl_band, spec.tl_bonus * scale, 0.0)
+
+
+@wp.kernel
+def reward_kernel(
+    spec: RewardSpec,
+    nut_pos: wp.array[wp.vec3],
+    tcp_pos: wp.array[wp.vec3],
+    target: wp.vec3,
+    actions: wp.array2d[float],
+    wrist_direction: wp.array[wp.int32],
+    separated_before: wp.array[wp.int32],
+    step: wp.array[wp.int32],
+    # outputs
+    terms: wp.array2d[float],
+    reward: wp.array[float],
+):
+    """All positions in one frame per world [m]; `step` is CT, the steps taken this episode."""
+    w = wp.tid()
+    a = nut_pos[w]
+    ab = tcp_pos[w] - a
+    d_xy = wp.sqrt(ab[0] * ab[0] + ab[1] * ab[1])
+    d_z = wp.abs(ab[2])
+    d_z_ac = wp.abs(target[2] - a[2])
+    nu = below(d_z_ac, spec.separation_band, 1.0, 0.0)
+    # JT = -1 turns the nut off; eq. (10) maps it to J_TH = +1.
+    j_th = 1.0
+    if wrist_direction[w] != -1:
+        j_th = -1.0
+    rot_z = actions[w, 5]
+    grip = actions[w, 6]
+
+    bb1 = r_bb1(spec, d_xy, d_z)
+    bb2 = r_bb2(spec, d_xy, d_z)
+    if spec.bb_max_after_separation != 0 and (nu > 0.0 or separated_before[w] != 0):
+        bb1 = 0.0
+        bb2 = 1.0
+    pre = 1.0 - nu
+    im_gate = nu
+    if spec.im_pre_separation != 0:
+        im_gate = pre
+    nt1_gate = nu
+    if spec.nt1_pre_separation != 0:
+        nt1_gate = pre
+
+    im = r_im(j_th, rot_z, grip) * im_gate
+    nt1 = r_nt1(spec, d_z_ac) * nt1_gate
+    nt2 = r_nt2(spec, d_z_ac)
+    b = below(d_z_ac, spec.separation_band, 9.0, 0.0)
+    s = r_s(spec, d_z_ac, rot_z, grip)
+    tl = r_tl(spec, d_z_ac, step[w])
+    terms[w, 0] = bb1
+    terms[w, 1] = bb2
+    terms[w, 2] = im
+    terms[w, 3] = nt1
+    terms[w, 4] = nt2
+    terms[w, 5] = b
+    terms[w, 6] = s
+    terms[w, 7] = tl
+    reward[w] = bb1 + bb2 + im + nt1 + nt2 + b + s + tl

@@ -1,0 +1,131 @@
+"""The reward kernel against a NumPy transcription of eqs. (1)-(11) at hand-picked states."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, reward_kernel
+from warp_nutbolt.task_config import RewardParams
+
+EL = 700
+TARGET = np.array([0.45, 0.10, 0.0545])  # C: separation height 41.5 mm + band 13 mm
+
+
+def reference_terms(p: RewardParams, nut, tcp, action, jt, separated_before, step, time_reward):
+    """Eqs. (2)-(11) in plain Python, with the choices documented in docs/reward.md."""
+    d_xy = math.hypot(tcp[0] - nut[0], tcp[1] - nut[1])
+    d_z = abs(tcp[2] - nut[2])
+    d = abs(TARGET[2] - nut[2])
+    nu = 1.0 if d < 0.013 else 0.0
+    j_th = 1.0 if jt == -1 else -1.0
+    rz, ag = action[5], action[6]
+    bb1 = (-d_xy / 0.707 if d_xy / 0.707 < 0.3 else -1.0) + (-d_z / 0.05 if d_z / 0.05 < 0.15 else -1.0)
+    bb2 = (1.0 if d_xy / 0.707 < 0.15 else 0.0) * (1.0 if d_z / 0.05 < 0.1 else 0.0)
+    if nu or separated_before:
+        bb1, bb2 = 0.0, 1.0
+    im = ((3.0 if j_th * rz > 0 else -1.0) + (3.0 if j_th * ag < 0 else -1.0)) * (1 - nu)
+    nt1 = min(max(-2 * math.log10(1e-5 + 10 * d) / 0.55, -2.0), 5.0) * (1 - nu)
+    nt2 = 50.0 * abs(0.013 - d) / 0.013 if d < 0.013 else 0.0
+    b = 9.0 if d < 0.013 else 0.0
+    s = ((6.0 if abs(rz) < p.s_rotation_threshold else 0.0) + (3.0 if ag < 0 else 0.0)) if d < 0.013 else 0.0
+    tl = (50.0 * ((EL - step) / EL if time_reward else 1.0)) if d < 0.005 else 0.0
+    return [bb1, bb2, im, nt1, nt2, b, s, tl]
+
+
+# (nut z, tcp offset from nut, action, JT, separated before, step): one row per world.
+CASES = [
+    (0.0225, (0.0, 0.0, 0.06), (0, 0, 0, 0, 0, 0.5, -0.5), -1, 0, 1),  # start: TCP above, outside the z boundary
+    (0.0225, (0.001, 0.002, 0.003), (0, 0, 0, 0, 0, 0.5, -0.5), -1, 0, 10),  # grasping, inside both boundaries
+    (0.0300, (0.15, 0.0, 0.004), (0, 0, 0, 0, 0, -0.2, 0.3), 1, 0, 20),  # winding back, xy between the boundaries
+    (0.0300, (0.25, 0.0, 0.0), (0, 0, 0, 0, 0, 0.2, 0.3), 1, 0, 30),  # xy outside the outer boundary
+    (0.0440, (0.0, 0.0, 0.001), (0, 0, 0, 0, 0, 0.05, -1.0), -1, 1, 300),  # just separated, held still and closed
+    (0.0520, (0.0, 0.001, 0.0), (0, 0, 0, 0, 0, 0.5, 0.5), -1, 1, 420),  # within the r_TL band, turning and open
+    (0.0545, (0.0, 0.0, 0.0), (0, 0, 0, 0, 0, 0.0, -1.0), -1, 1, 699),  # at C: success, one step before the limit
+    (0.0050, (0.0, 0.0, 0.3), (0, 0, 0, 0, 0, 0.0, 0.0), -1, 1, 500),  # dropped on the ground after separating
+]
+
+
+def run_kernel(p: RewardParams, time_reward: bool):
+    spec = RewardSpec()
+    spec.separation_band = p.separation_band
+    spec.bb_xy_scale = p.bb_xy_scale
+    spec.bb_z_scale = p.bb_z_scale
+    spec.bb_max_after_separation = int(p.bb_max_after_separation)
+    spec.im_pre_separation = int(p.im_gate == "pre_separation")
+    spec.nt1_pre_separation = int(p.nt1_gate == "pre_separation")
+    spec.nt1_sign = p.nt1_sign
+    spec.s_rotation_threshold = p.s_rotation_threshold
+    spec.tl_band = p.tl_band
+    spec.tl_bonus = p.tl_bonus
+    spec.time_reward = int(time_reward)
+    spec.episode_length = EL
+    n = len(CASES)
+    nut = np.array([[TARGET[0], TARGET[1], c[0]] for c in CASES])
+    tcp = nut + np.array([c[1] for c in CASES])
+    actions = np.array([c[2] for c in CASES], dtype=np.float32)
+    terms = wp.zeros((n, len(TERM_NAMES)), dtype=float, device="cpu")
+    reward = wp.zeros(n, dtype=float, device="cpu")
+    wp.launch(
+        reward_kernel,
+        dim=n,
+        inputs=[
+            spec,
+            wp.array(nut.astype(np.float32), dtype=wp.vec3, device="cpu"),
+            wp.array(tcp.astype(np.float32), dtype=wp.vec3, device="cpu"),
+            wp.vec3(*TARGET),
+            wp.array(actions, dtype=float, device="cpu"),
+            wp.array([c[3] for c in CASES], dtype=wp.int32, device="cpu"),
+            wp.array([c[4] for c in CASES], dtype=wp.int32, device="cpu"),
+            wp.array([c[5] for c in CASES], dtype=wp.int32, device="cpu"),
+        ],
+        outputs=[terms, reward],
+        device="cpu",
+    )
+    return nut, tcp, actions, terms.numpy(), reward.numpy()
+
+
+@pytest.mark.parametrize("time_reward", [False, True])
+def test_every_term_matches_the_reference(time_reward):
+    p = RewardParams()
+    nut, tcp, actions, terms, reward = run_kernel(p, time_reward)
+    for w, c in enumerate(CASES):
+        ref = reference_terms(p, nut[w], tcp[w], actions[w], c[3], c[4], c[5], time_reward)
+        np.testing.assert_allclose(terms[w], ref, rtol=1e-5, atol=1e-5, err_msg=f"case {w}: {dict(zip(TERM_NAMES, ref))}")
+    np.testing.assert_allclose(reward, terms.sum(axis=1), rtol=1e-6, atol=1e-5)
+
+
+def test_hand_checked_values():
+    """A few values worked out by hand from the equations, independent of the reference above."""
+    _, _, _, terms, _ = run_kernel(RewardParams(), time_reward=True)
+    t = {name: terms[:, k] for k, name in enumerate(TERM_NAMES)}
+    # Start: xy 0 -> -0; z 0.06 / 0.05 = 1.2 > 0.15 -> -1. Nut 32 mm below C:
+    # r_NT1 = -2 log10(0.32001) / 0.55 = 1.7994.
+    assert t["bb1"][0] == pytest.approx(-1.0)
+    assert t["nt1"][0] == pytest.approx(-2 * math.log10(1e-5 + 0.32) / 0.55, rel=1e-5)
+    assert t["im"][0] == pytest.approx(6.0)  # turning off (J_TH = 1, R_z > 0) with the gripper closing
+    assert t["im"][3] == pytest.approx(2.0)  # winding back (J_TH = -1): turning forward costs 1, opening pays 3
+    # Grasping: r_BB2 pays 1 inside 0.15 x 0.707 m in xy and 0.005 m in z.
+    assert t["bb2"][1] == 1.0 and t["bb2"][2] == 0.0
+    assert t["bb1"][2] == pytest.approx(-0.15 / 0.707 - 0.004 / 0.05, rel=1e-5)  # inside the outer boundary only
+    # Just separated, 10.5 mm below C: r_NT2 = 50 x 2.5 / 13, r_B = 9, r_S = 6 + 3, r_IM gated off.
+    assert t["nt2"][4] == pytest.approx(50 * 0.0025 / 0.013, rel=1e-4)
+    assert (t["b"][4], t["s"][4], t["im"][4], t["nt1"][4]) == (9.0, 9.0, 0.0, 0.0)
+    # In the band, turning: r_S pays only the closed-gripper half; r_TL = 50 x (700 - 420) / 700 = 20.
+    assert t["s"][5] == 0.0 and t["tl"][5] == pytest.approx(20.0)
+    # At C one step before the limit: r_NT2 = 50, r_TL = 50 / 700.
+    assert t["nt2"][6] == pytest.approx(50.0) and t["tl"][6] == pytest.approx(50.0 / 700)
+    # Dropped after separating: the boundary terms keep their maximum, r_B is gone.
+    assert (t["bb1"][7], t["bb2"][7], t["b"][7]) == (0.0, 1.0, 0.0)
+
+
+def test_printed_readings_are_selectable():
+    """The literal printed equations remain available as config, and they differ where we said."""
+    literal = RewardParams(im_gate="post_separation", nt1_gate="post_separation", nt1_sign=1.0, bb_max_after_separation=False)
+    _, _, _, ours, _ = run_kernel(RewardParams(), time_reward=False)
+    _, _, _, printed, _ = run_kernel(literal, time_reward=False)
+    assert printed[0, TERM_NAMES.index("nt1")] == 0.0  # printed: NU gates r_NT1 off before separation
+    assert printed[4, TERM_NAMES.index("im")] != 0.0  # printed: r_IM only after separation
+    assert printed[7, TERM_NAMES.index("bb1")] == -1.0  # the drop is penalised again (z outside the boundary)
+    assert not np.allclose(ours, printed)

@@ -1,0 +1,425 @@
+"""The unscrewing task as a batched environment, on device, zero-copy with PyTorch.
+
+`env.step(actions)` runs, per policy step and without host synchronisation on CUDA: the
+differential-IK controller, `substeps` physics steps with min-jerk target blending, Newton's
+contact sensor, the observation and reward kernels, episode bookkeeping, and a masked reset of
+every world whose episode ended. After the first call the whole chain is one captured Warp graph.
+
+Returned tensors are views of the environment's device buffers, overwritten by the next `step`
+or `reset`: clone what you keep.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+import warp as wp
+
+import newton
+from newton.sensors import SensorContact
+from warp_nutbolt.config import ConfigError, SimConfig
+from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
+from warp_nutbolt.kernels.episode import (
+    LOG_NAMES,
+    METRIC_NAMES,
+    EpisodeSpec,
+    ResetSpec,
+    advance_step_kernel,
+    articulation_mask_kernel,
+    count_nonfinite_actions_kernel,
+    finish_step_kernel,
+    reset_worlds_kernel,
+)
+from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
+from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, reward_kernel
+from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.task_config import TaskConfig
+
+
+class UnscrewEnv:
+    """Batched nut-unscrewing task over `sim_cfg.worlds` worlds."""
+
+    def __init__(self, sim_cfg: SimConfig, task_cfg: TaskConfig):
+        self.sim_cfg, self.task_cfg = sim_cfg, task_cfg
+        sim = self.sim = Simulator(sim_cfg, observables=SensorContact.solver_observable_kinds)
+        self.device = sim.device
+        self.torch_device = torch.device("cpu" if self.device.is_cpu else f"cuda:{self.device.ordinal}")
+        self.num_worlds = n = sim_cfg.worlds
+        self.action_dim = COMMANDS
+        self.obs_dim = BASE_OBS_DIM + (1 if task_cfg.time_input else 0)
+        self._build_indices()
+        with wp.ScopedDevice(self.device):
+            self._build_sensor()
+            self._build_specs()
+            self._build_buffers(n)
+        self._graph = None
+        self._steps = 0
+
+    # --- construction ---------------------------------------------------------------------
+
+    def _build_indices(self) -> None:
+        sim, scene, model = self.sim, self.sim.scene, self.sim.model
+        lay = scene.layout
+        q_start, qd_start = model.joint_q_start.numpy(), model.joint_qd_start.numpy()
+        arm, grip = lay.arm.joints, lay.gripper.finger_joints
+        n = self.num_worlds
+        first_joint = np.arange(n) * lay.joints + arm[0]
+        art_start = model.articulation_start.numpy()
+        art = np.searchsorted(art_start, first_joint, side="right") - 1
+        if not np.all(art_start[art] == first_joint):
+            raise RuntimeError("scene layout mismatch: each world's articulation must start at its arm's first joint")
+        self.index = {
+            "arm_coords": sim.arm_coords(),
+            "arm_dofs": np.stack([scene.dof_index(int(qd_start[j])) for j in arm], axis=1),
+            "finger_coords": sim.finger_coords(),
+            "finger_dofs": np.stack([scene.dof_index(int(qd_start[j])) for j in grip], axis=1),
+            "housing": scene.body_index(lay.gripper.housing),
+            "articulation": art.astype(np.int32),
+        }
+        # Within its articulation, the housing is the child of the mount joint; its Jacobian rows
+        # follow from the joint's position in the articulation, the arm's columns from its DOFs.
+        self.link_row = 6 * (lay.gripper.mount_joint - arm[0])
+        self.arm_columns = np.array([qd_start[j] - qd_start[arm[0]] for j in arm], dtype=np.int32)
+        self.world_origin = sim.indices.bolt_position.numpy() - np.asarray(self.sim_cfg.scene.bolt_position, dtype=np.float32)
+        q = model.joint_q.numpy()
+        self.start_command = np.concatenate(
+            [q[self.index["arm_coords"]], q[self.index["finger_coords"][:, :1]]], axis=1
+        ).astype(np.float32)
+
+    def _build_sensor(self) -> None:
+        scene = self.sim.scene
+        lay = scene.layout
+        fingers = np.stack([scene.body_index(b) for b in lay.gripper.fingers], axis=1).reshape(-1)
+        self.sensor = SensorContact(
+            self.sim.model,
+            sensing_bodies=[int(b) for b in fingers],
+            counterpart_bodies=[int(b) for b in scene.body_index(lay.nut_body)],
+            measure_total=False,
+            request_contact_attributes=False,
+        )
+
+    def _build_specs(self) -> None:
+        sc, tc = self.sim_cfg, self.task_cfg
+        robot, grip, nb, rw = sc.robot, sc.gripper, sc.nut_bolt, tc.reward
+        bolt = np.asarray(sc.scene.bolt_position)
+        target = wp.vec3(float(bolt[0]), float(bolt[1]), float(bolt[2] + nb.separation_height + rw.separation_band))
+        self.target = np.array(target)
+
+        c = ControllerSpec()
+        c.position_scale = tc.controller.position_scale
+        c.rotation_scale = tc.controller.rotation_scale
+        c.damping = tc.controller.ik_damping
+        c.arm_step = robot.velocity_limit * sc.policy_dt
+        c.finger_step = grip.finger_speed * sc.policy_dt
+        c.stroke = grip.stroke_per_finger
+        c.tcp_offset = wp.vec3(0.0, 0.0, grip.tcp_offset)
+        c.link_row = self.link_row
+        self.controller_spec = c
+
+        o = ObsSpec()
+        o.tcp_offset = c.tcp_offset
+        o.bolt_local = wp.vec3(*[float(x) for x in bolt])
+        o.wrist_lower = robot.joint_lower[5] + rw.wrist_flip_margin
+        o.wrist_upper = robot.joint_upper[5] - rw.wrist_flip_margin
+        o.time_input = int(tc.time_input)
+        o.episode_length = tc.episode_length
+        self.obs_spec = o
+
+        r = RewardSpec()
+        r.separation_band = rw.separation_band
+        r.bb_xy_scale = rw.bb_xy_scale
+        r.bb_z_scale = rw.bb_z_scale
+        r.bb_max_after_separation = int(rw.bb_max_after_separation)
+        r.im_pre_separation = int(rw.im_gate == "pre_separation")
+        r.nt1_pre_separation = int(rw.nt1_gate == "pre_separation")
+        r.nt1_sign = rw.nt1_sign
+        r.s_rotation_threshold = rw.s_rotation_threshold
+        r.tl_band = rw.tl_band
+        r.tl_bonus = rw.tl_bonus
+        r.time_reward = int(tc.time_reward)
+        r.episode_length = tc.episode_length
+        self.reward_spec = r
+
+        e = EpisodeSpec()
+        e.episode_length = tc.episode_length
+        e.separation_band = rw.separation_band
+        e.success_z = rw.success_z
+        e.success_xy = rw.success_xy
+        e.terminate_on_success = int(tc.terminate_on_success)
+        e.max_joint_speed = tc.faults.max_joint_speed
+        e.max_nut_distance = tc.faults.max_nut_distance
+        e.target = target
+        self.episode_spec = e
+
+        self.lower = wp.array(np.asarray(robot.joint_lower, dtype=np.float32))
+        self.upper = wp.array(np.asarray(robot.joint_upper, dtype=np.float32))
+        rs = ResetSpec()
+        rs.seed = tc.seed
+        rs.worlds = self.num_worlds
+        rs.arm_noise = tc.reset.arm_joint_noise
+        rs.nut_turn_noise = tc.reset.nut_turn_noise
+        rs.lower = self.lower
+        rs.upper = self.upper
+        self.reset_spec = rs
+
+    def _build_buffers(self, n: int) -> None:
+        i32 = wp.int32
+        self.idx = {k: wp.array(v, dtype=i32) for k, v in self.index.items()}
+        self.arm_columns_wp = wp.array(self.arm_columns, dtype=i32)
+        self.world_origin_wp = wp.array(self.world_origin, dtype=wp.vec3)
+        self.start_command_wp = wp.array(self.start_command, dtype=float)
+        model = self.sim.model
+        self.jacobian = wp.zeros((model.articulation_count, model.max_joints_per_articulation * 6, model.max_dofs_per_articulation), dtype=float)
+        self.joint_S_s = wp.zeros(model.joint_dof_count, dtype=wp.spatial_vector)
+        self.articulation_world = wp.array(model.articulation_world.numpy(), dtype=i32)
+        self.articulation_mask = wp.zeros(model.articulation_count, dtype=wp.bool)
+        self.actions = wp.zeros((n, COMMANDS), dtype=float)
+        self.applied_action = wp.zeros((n, COMMANDS), dtype=float)
+        self.command = wp.array(self.start_command, dtype=float)
+        self.command_start = wp.array(self.start_command, dtype=float)
+        self.obs = wp.zeros((n, self.obs_dim), dtype=float)
+        self.final_obs = wp.zeros((n, self.obs_dim), dtype=float)
+        self.reward = wp.zeros(n, dtype=float)
+        self.terms = wp.zeros((n, len(TERM_NAMES)), dtype=float)
+        self.metrics = wp.zeros((n, len(METRIC_NAMES)), dtype=float)
+        self.terminated = wp.zeros(n, dtype=wp.bool)
+        self.truncated = wp.zeros(n, dtype=wp.bool)
+        self.fault = wp.zeros(n, dtype=wp.bool)
+        self.done = wp.zeros(n, dtype=i32)
+        self.no_worlds = wp.zeros(n, dtype=i32)
+        self.step_count = wp.zeros(n, dtype=i32)
+        self.separated = wp.zeros(n, dtype=i32)
+        self.wrist_direction = wp.full(n, -1, dtype=i32)
+        self.episode_index = wp.full(n, -1, dtype=i32)
+        self.nut_pos = wp.zeros(n, dtype=wp.vec3)
+        self.tcp_pos = wp.zeros(n, dtype=wp.vec3)
+        self.log = wp.zeros(len(LOG_NAMES), dtype=i32)
+
+        t = wp.to_torch
+        self.actions_t = t(self.actions)
+        self.obs_t, self.final_obs_t = t(self.obs), t(self.final_obs)
+        self.reward_t, self.terminated_t, self.truncated_t = t(self.reward), t(self.terminated), t(self.truncated)
+        terms, metrics, log = t(self.terms), t(self.metrics), t(self.log)
+        self.extras = {
+            "final_obs": self.final_obs_t,
+            "reward_terms": {name: terms[:, k] for k, name in enumerate(TERM_NAMES)},
+            "metrics": {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)},
+            "fault": t(self.fault),
+            "log": {name: log[k] for k, name in enumerate(LOG_NAMES)},
+            "episode_step": t(self.step_count),
+        }
+
+    # --- the step chain ---------------------------------------------------------------------
+
+    def _observe(self, zero_forces: wp.array) -> None:
+        sim, i = self.sim, self.idx
+        wp.launch(
+            observe_kernel,
+            dim=self.num_worlds,
+            inputs=[
+                self.obs_spec,
+                sim.state_0.body_q,
+                sim.state_0.joint_q,
+                sim.indices.nut_body,
+                i["housing"],
+                i["arm_coords"],
+                i["finger_coords"],
+                self.world_origin_wp,
+                self.sensor.force_matrix,
+                zero_forces,
+                self.applied_action,
+                self.step_count,
+            ],
+            outputs=[self.obs, self.nut_pos, self.tcp_pos, self.wrist_direction],
+        )
+
+    def _reset_flagged(self) -> None:
+        """Re-randomise the worlds flagged in `self.done`, then observe."""
+        sim, i = self.sim, self.idx
+        mjw_model, mjw_data = sim.solver.mjw_model, sim.solver.mjw_data
+        wp.launch(
+            reset_worlds_kernel,
+            dim=self.num_worlds,
+            inputs=[
+                self.reset_spec,
+                sim.helix,
+                self.done,
+                self.start_command_wp,
+                i["arm_coords"],
+                i["arm_dofs"],
+                i["finger_coords"],
+                i["finger_dofs"],
+                sim.indices.nut_coord,
+                sim.indices.nut_dof,
+                sim.indices.bolt_position,
+                sim.thread.enabled,
+                sim.nut_spin_dof,
+            ],
+            outputs=[
+                self.episode_index,
+                sim.state_0.joint_q,
+                sim.state_0.joint_qd,
+                sim.control.joint_target_q,
+                self.command,
+                self.command_start,
+                self.applied_action,
+                self.step_count,
+                self.separated,
+                self.wrist_direction,
+                sim.thread.engaged,
+                sim.thread.thread_angle,
+                mjw_model.dof_frictionloss,
+                mjw_model.dof_damping,
+                mjw_data.qacc_warmstart,
+            ],
+        )
+        wp.launch(articulation_mask_kernel, dim=len(self.articulation_mask), inputs=[self.done, self.articulation_world], outputs=[self.articulation_mask])
+        newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0, mask=self.articulation_mask)
+        self._observe(self.done)
+
+    def _blend(self, k: int) -> None:
+        s = float(k + 1) / self.sim_cfg.substeps
+        wp.launch(
+            blend_targets_kernel,
+            dim=self.num_worlds,
+            inputs=[s, self.command_start, self.command, self.idx["arm_coords"], self.idx["finger_coords"]],
+            outputs=[self.sim.control.joint_target_q],
+        )
+
+    def _step_chain(self) -> None:
+        sim, i, n = self.sim, self.idx, self.num_worlds
+        wp.launch(count_nonfinite_actions_kernel, dim=(n, COMMANDS), inputs=[self.actions], outputs=[self.log])
+        newton.eval_jacobian(sim.model, sim.state_0, self.jacobian, joint_S_s=self.joint_S_s)
+        wp.launch(
+            dls_command_kernel,
+            dim=n,
+            inputs=[
+                self.controller_spec,
+                self.jacobian,
+                i["articulation"],
+                self.arm_columns_wp,
+                i["housing"],
+                sim.state_0.body_q,
+                sim.model.body_com,
+                self.actions,
+                self.lower,
+                self.upper,
+            ],
+            outputs=[self.command, self.command_start, self.applied_action],
+        )
+        sim.policy_step(before_substep=self._blend)
+        self.sensor.update(sim.state_0, sim.contacts, observables=sim.observables)
+        wp.launch(advance_step_kernel, dim=n, inputs=[self.step_count])
+        self._observe(self.no_worlds)
+        wp.launch(
+            reward_kernel,
+            dim=n,
+            inputs=[
+                self.reward_spec,
+                self.nut_pos,
+                self.tcp_pos,
+                self.episode_spec.target,
+                self.applied_action,
+                self.wrist_direction,
+                self.separated,
+                self.step_count,
+            ],
+            outputs=[self.terms, self.reward],
+        )
+        wp.launch(
+            finish_step_kernel,
+            dim=n,
+            inputs=[
+                self.episode_spec,
+                self.obs_dim,
+                sim.state_0.joint_q,
+                sim.state_0.joint_qd,
+                i["arm_coords"],
+                i["arm_dofs"],
+                self.nut_pos,
+                self.tcp_pos,
+                self.step_count,
+                self.obs,
+            ],
+            outputs=[
+                self.reward,
+                self.terms,
+                self.separated,
+                self.final_obs,
+                self.terminated,
+                self.truncated,
+                self.fault,
+                self.done,
+                self.metrics,
+                self.log,
+            ],
+        )
+        self._reset_flagged()
+
+    # --- public API -------------------------------------------------------------------------
+
+    def reset(self, mask=None) -> torch.Tensor:
+        """Reset all worlds (or those where the bool `mask` [N] is true); return the observation."""
+        flags = np.ones(self.num_worlds, dtype=np.int32)
+        if mask is not None:
+            m = torch.as_tensor(mask).detach().to("cpu").numpy()
+            if m.shape != (self.num_worlds,):
+                raise ValueError(f"reset mask has shape {tuple(m.shape)}; expected ({self.num_worlds},)")
+            flags = m.astype(bool).astype(np.int32)
+        self.done.assign(flags)
+        with wp.ScopedDevice(self.device):
+            self._reset_flagged()
+        return self.obs_t
+
+    def step(self, actions: torch.Tensor):
+        """Advance every world one policy step; return (obs, reward, terminated, truncated, extras)."""
+        if not isinstance(actions, torch.Tensor) or tuple(actions.shape) != (self.num_worlds, self.action_dim):
+            got = tuple(actions.shape) if hasattr(actions, "shape") else type(actions).__name__
+            raise ValueError(f"actions must be a torch tensor of shape ({self.num_worlds}, {self.action_dim}); got {got}")
+        self.actions_t.copy_(actions)
+        with wp.ScopedDevice(self.device):
+            if not self.device.is_cpu:
+                # Warp's stream must see torch's copy, and torch must see the results.
+                wp.get_stream().wait_stream(wp.stream_from_torch(torch.cuda.current_stream(self.torch_device)))
+            if self._graph is not None:
+                wp.capture_launch(self._graph)
+            else:
+                self._step_chain()
+                if self.sim_cfg.graph_capture:
+                    with wp.ScopedCapture() as capture:
+                        self._step_chain()
+                    self._graph = capture.graph
+            if not self.device.is_cpu:
+                wp.stream_from_torch(torch.cuda.current_stream(self.torch_device)).wait_stream(wp.get_stream())
+        self.sim.physics_steps += self.sim_cfg.substeps
+        self._steps += 1
+        if self.device.is_cpu or self._steps % self.task_cfg.capacity_check_interval == 0:
+            self.sim.check_capacity()
+        return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, self.extras
+
+    @property
+    def graph_captured(self) -> bool:
+        return self._graph is not None
+
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        return TERM_NAMES
+
+
+SIM_FIELDS = {f.name for f in dataclasses.fields(SimConfig)} - {"worlds", "device", "thread"}
+TASK_FIELDS = {f.name for f in dataclasses.fields(TaskConfig)} - {"variant", "seed"}
+
+
+def make_env(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> UnscrewEnv:
+    """Build the task. `overrides` may set any SimConfig or TaskConfig field by name
+    (e.g. `episode_length=100`, `substeps=6`, `reward=RewardParams(...)`)."""
+    unknown = sorted(set(overrides) - SIM_FIELDS - TASK_FIELDS)
+    if unknown:
+        raise ConfigError(
+            f"unknown override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(SIM_FIELDS | TASK_FIELDS))}"
+        )
+    sim_cfg = SimConfig(worlds=worlds, device=device, thread=thread, **{k: v for k, v in overrides.items() if k in SIM_FIELDS})
+    task_cfg = TaskConfig(variant=variant, seed=seed, **{k: v for k, v in overrides.items() if k in TASK_FIELDS})
+    return UnscrewEnv(sim_cfg, task_cfg)

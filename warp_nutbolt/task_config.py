@@ -1,0 +1,159 @@
+"""Frozen configuration of the unscrewing task: variants, controller, reward, episodes, resets.
+
+The reward's numbers are the paper's eqs. (1)-(11); where a printed equation contradicts its own
+description, the field below holds our reading and `docs/reward.md` explains each choice.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from warp_nutbolt.config import ConfigError
+
+
+@dataclass(frozen=True)
+class Variant:
+    """How a training run handles the time limit (paper Sec. II-B, E)."""
+
+    time_input: bool
+    """The policy observes the remaining time (EL - CT) / EL."""
+    time_reward: bool
+    """The success bonus r_TL is scaled by the remaining time."""
+    bootstrap_truncation: bool
+    """PPO bootstraps the value at the time limit (partial-episode bootstrapping)."""
+
+
+VARIANTS = {
+    "ppo": Variant(time_input=False, time_reward=False, bootstrap_truncation=False),
+    "rt-i": Variant(time_input=True, time_reward=False, bootstrap_truncation=False),
+    "rt-r": Variant(time_input=False, time_reward=True, bootstrap_truncation=False),
+    "rt-ir": Variant(time_input=True, time_reward=True, bootstrap_truncation=False),
+    "peb": Variant(time_input=False, time_reward=False, bootstrap_truncation=True),
+}
+
+GATES = ("pre_separation", "post_separation")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Action scaling and the differential IK that turns actions into joint targets."""
+
+    position_scale: float = 0.005
+    """TCP displacement per policy step at |action| = 1 [m] (0.1 m/s at 20 Hz)."""
+    rotation_scale: float = 0.15
+    """TCP rotation per policy step at |action| = 1 [rad] (3 rad/s, just under the 180 deg/s joint limit)."""
+    ik_damping: float = 0.02
+    """Damped-least-squares lambda [m or rad]; keeps steps bounded near singularities."""
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """Eqs. (1)-(11). Distances in metres; `docs/reward.md` gives the reasoning for each choice."""
+
+    separation_band: float = 0.013
+    """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
+    success_z: float = 0.00075
+    """Success: |z| distance of the nut to C below this [m] ..."""
+    success_xy: float = 0.0025
+    """... and xy distance below this [m]."""
+    bb_xy_scale: float = 0.707
+    bb_z_scale: float = 0.05
+    bb_max_after_separation: bool = True
+    """r_BB1/r_BB2 pay their maximum (0 and 1) once the nut has reached the separation point this
+    episode, so a drop after unscrewing is not penalised twice (Sec. II-D)."""
+    im_gate: str = "pre_separation"
+    """When r_IM (ideal wrist/gripper motion) is active: 'pre_separation' (the unscrewing motion it
+    describes) or 'post_separation' (eq. 4 as printed, multiplied by NU)."""
+    nt1_gate: str = "pre_separation"
+    """When r_NT1 is active: 'pre_separation' (as described) or 'post_separation' (as printed)."""
+    nt1_sign: float = -1.0
+    """Sign of the log term in eq. 5: -1 makes r_NT1 grow as the nut approaches C (as described);
+    +1 is the printed sign, which pays more the farther the nut is."""
+    s_rotation_threshold: float = 0.1
+    """r_S pays 6 when |R_z| (the z-rotation action, in [-1, 1]) is below this; printed 0.0 never holds."""
+    tl_band: float = 0.005
+    """r_TL pays when the nut's z distance to C is below this [m] (eq. 9)."""
+    tl_bonus: float = 50.0
+    wrist_flip_margin: float = 0.1
+    """J_TH flips when the wrist joint comes within this of a joint limit [rad]."""
+
+
+@dataclass(frozen=True)
+class ResetParams:
+    """Randomised start of every episode (uniform noise, seeded per world and episode)."""
+
+    arm_joint_noise: float = 0.02
+    """Half-width of the noise added to each arm joint of the start pose [rad]."""
+    nut_turn_noise: float = 0.25
+    """Half-width of the noise on the nut's start position along the thread [turns]."""
+
+
+@dataclass(frozen=True)
+class FaultParams:
+    """A world whose state is non-finite or beyond these bounds is reset and counted."""
+
+    max_joint_speed: float = 50.0
+    """Any arm or finger joint faster than this [rad/s or m/s] ..."""
+    max_nut_distance: float = 1.0
+    """... or the nut farther than this from its bolt [m]."""
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """The task on top of a `SimConfig`."""
+
+    variant: str = "rt-ir"
+    episode_length: int = 700
+    """Policy steps per episode (paper: 700 steps at 20 Hz = 35 s)."""
+    seed: int = 0
+    terminate_on_success: bool = False
+    """The paper's task has no terminal state but the limit; set True to end episodes on success."""
+    capacity_check_interval: int = 50
+    """On CUDA, check the contact buffers for overflow every this many steps (one host sync)."""
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    reward: RewardParams = field(default_factory=RewardParams)
+    reset: ResetParams = field(default_factory=ResetParams)
+    faults: FaultParams = field(default_factory=FaultParams)
+
+    def __post_init__(self) -> None:
+        validate_task(self)
+
+    @property
+    def time_input(self) -> bool:
+        return VARIANTS[self.variant].time_input
+
+    @property
+    def time_reward(self) -> bool:
+        return VARIANTS[self.variant].time_reward
+
+    @property
+    def bootstrap_truncation(self) -> bool:
+        return VARIANTS[self.variant].bootstrap_truncation
+
+    def replace(self, **changes) -> TaskConfig:
+        return dataclasses.replace(self, **changes)
+
+
+def validate_task(cfg: TaskConfig) -> None:
+    """Raise ConfigError naming the field and its allowed values."""
+    if cfg.variant not in VARIANTS:
+        raise ConfigError(f"variant={cfg.variant!r} is not a variant; allowed: {', '.join(VARIANTS)}")
+    if not isinstance(cfg.episode_length, int) or cfg.episode_length < 1:
+        raise ConfigError(f"episode_length={cfg.episode_length!r} must be a positive integer (policy steps)")
+    if cfg.capacity_check_interval < 1:
+        raise ConfigError(f"capacity_check_interval={cfg.capacity_check_interval!r} must be at least 1")
+    r = cfg.reward
+    for name in ("im_gate", "nt1_gate"):
+        if getattr(r, name) not in GATES:
+            raise ConfigError(f"reward.{name}={getattr(r, name)!r} is not a gate; allowed: {', '.join(GATES)}")
+    if r.nt1_sign not in (-1.0, 1.0):
+        raise ConfigError(f"reward.nt1_sign={r.nt1_sign!r} must be -1.0 or 1.0")
+    c = cfg.controller
+    if c.position_scale <= 0 or c.rotation_scale <= 0 or c.rotation_scale > math.pi:
+        raise ConfigError("controller.position_scale must be > 0 and controller.rotation_scale in (0, pi]")
+    if c.ik_damping <= 0:
+        raise ConfigError(f"controller.ik_damping={c.ik_damping!r} must be > 0")
+    if cfg.reset.arm_joint_noise < 0 or cfg.reset.nut_turn_noise < 0:
+        raise ConfigError("reset.arm_joint_noise and reset.nut_turn_noise must be >= 0")
