@@ -213,3 +213,23 @@ def test_actions_are_checked(env):
     obs, *_ = env.step(torch.full((WORLDS, 7), float("nan")))
     assert torch.isfinite(obs).all()
     assert int(env.extras["log"]["nonfinite_actions"]) >= WORLDS * 7
+
+
+def test_grasp_contact_forces_balance_the_finger_drives():
+    """Close the fingers on the nut and wait: each pad's contact force from the nut (Newton's
+    sensor, in the observation) balances its PD drive, ke (q - 0), and the two are opposite."""
+    env = make_env(worlds=1, variant="ppo", reset=ResetParams(0.0, 0.0), episode_length=200)
+    env.reset()
+    down = torch.tensor([[0, 0, -1.0, 0, 0, 0, 0.6]])
+    drive(env, 12, down)  # 12 x 5 mm: the TCP from 60 mm above the nut centre to it
+    drive(env, 6, torch.tensor([[0, 0, 0, 0, 0, 0, 0.6]]))
+    drive(env, 10, torch.tensor([[0, 0, 0, 0, 0, 0, -1.0]]))  # finger target 0: squeeze
+    obs = env.obs_t[0].numpy()
+    f_pos, f_neg = obs[28:31], obs[31:34]
+    q = env.sim.state_0.joint_q.numpy()[env.index["finger_coords"][0]]
+    ke = env.sim_cfg.gripper.finger_stiffness
+    half_flats = 0.5 * env.sim_cfg.nut_bolt.nut_across_flats
+    assert np.all(np.abs(q - half_flats) < 1e-3)  # the pads rest on the flats
+    np.testing.assert_allclose(np.linalg.norm(f_pos), ke * q[0], rtol=0.03)
+    np.testing.assert_allclose(np.linalg.norm(f_neg), ke * q[1], rtol=0.03)
+    np.testing.assert_allclose(f_pos, -f_neg, atol=0.02 * np.linalg.norm(f_pos))

@@ -97,6 +97,9 @@ class HandEParams:
     """Tool centre point (between the fingertip pads) beyond the flange along the tool axis [m]."""
     pad_friction: float = 1.0
     """Coulomb friction coefficient of the finger pads against steel [-]."""
+    grip_solimp: tuple[float, ...] = (0.99, 0.999, 0.0005, 0.5, 2.0)
+    """MuJoCo impedance of pad and nut contacts (d0, dmax, width, mid, power) [-]. MuJoCo's default
+    (0.9, 0.95, 0.001) let a 90 N grip sink the pads 5 mm into the nut; this holds it to 0.5 mm."""
 
 
 @dataclass(frozen=True)

@@ -158,6 +158,7 @@ class Simulator:
         self.nut_spin_dof = self._solver_nut_spin_dof()
         if cfg.thread == "helix":
             self._stiffen_thread_friction()
+        self._stiffen_grip_contacts()
         self._graph = None
         self.physics_steps = 0
         self._apply_thread_model(self.state_0, 0.0)  # switch the thread friction on before the first step
@@ -187,6 +188,26 @@ class Simulator:
         spin = self.nut_spin_dof.numpy()
         solimp[np.arange(self.cfg.worlds), spin] = self.cfg.helix.friction_solimp
         m.dof_solimp.assign(solimp)
+
+    def _stiffen_grip_contacts(self) -> None:
+        """Give the finger pads and the nut `gripper.grip_solimp`, once, at start-up.
+
+        MuJoCo takes a contact's impedance from its geoms; Newton's builder sets no per-shape
+        solimp, so we write MuJoCo-Warp's per-world `geom_solimp` for those geoms.
+        """
+        lay = self.scene.layout
+        labels = self.model.shape_label
+        pads = [s for s in lay.gripper.finger_shapes if "hande_pad" in labels[int(self.scene.shape_index(s)[0])]]
+        local = np.array([*pads, lay.nut_shape])
+        wanted = np.concatenate([self.scene.shape_index(int(s)) for s in local])
+        geom_shape = self.solver.mjc_geom_to_newton_shape.numpy()
+        m = self.solver.mjw_model
+        solimp = m.geom_solimp.numpy()
+        hit = np.isin(geom_shape, wanted)
+        if hit.sum() != len(wanted):
+            raise RuntimeError(f"found {hit.sum()} MuJoCo geoms for {len(wanted)} pad and nut shapes")
+        solimp[hit] = self.cfg.gripper.grip_solimp
+        m.geom_solimp.assign(solimp)
 
     def _nut_coord_local(self) -> int:
         joint = self._nut_joint_local()
