@@ -4,7 +4,9 @@
    we measure turns (unwrapped yaw) and rise, for `helix` and `sdf` on the same scene. The
    torque to turn is the smallest torque that turns the nut at least 0.05 turn; rise per turn is
    taken over worlds that turned at least half a turn and stayed on the thread.
-2. `warp-nutbolt bench` records for both thread models at several world counts.
+2. `warp-nutbolt bench` records for both thread models at several world counts: physics alone,
+   the full `env.step` (controller, observation, reward, resets; graph-captured, so capture itself
+   proves there is no host synchronisation inside it), and the task's kernels alone.
 
 Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep]
 """
@@ -96,13 +98,15 @@ def main() -> None:
     print(f"\ncard: {results['device_name']}  date: {results['date']}")
     for s in results["sweeps"]:
         print(f"sweep {s['thread']:5s}: torque to turn {s.get('torque_to_turn_Nm')}, rise/turn {s.get('rise_per_turn_mm')} mm, error {s.get('error')}")
-    print(f"{'thread':6s} {'worlds':>6s} {'policy steps/s':>15s} {'physics steps/s':>16s} {'peak MiB':>9s}")
+    print(f"{'thread':6s} {'worlds':>6s} {'policy steps/s':>15s} {'physics steps/s':>16s} {'env steps/s':>12s} {'task kern %':>11s} {'peak MiB':>9s}")
     for r in results["bench"]:
         if "error" in r:
             print(f"{r['thread']:6s} {r['worlds']:6d}  error {r['error'][:80]}")
             continue
         mem = (r["peak_device_memory_bytes"] or 0) / 2**20
-        print(f"{r['thread']:6s} {r['worlds']:6d} {r['policy_steps_per_s']:15,.0f} {r['physics_steps_per_s']:16,.0f} {mem:9.0f}")
+        env_rate = r.get("env_steps_per_s", float("nan"))
+        kern = 100 * r.get("task_kernels_fraction_of_env_step", float("nan"))
+        print(f"{r['thread']:6s} {r['worlds']:6d} {r['policy_steps_per_s']:15,.0f} {r['physics_steps_per_s']:16,.0f} {env_rate:12,.0f} {kern:11.2f} {mem:9.0f}")
 
 
 if __name__ == "__main__":

@@ -49,3 +49,7 @@ def test_bench_command_writes_json(tmp_path, capsys):
     assert written["worlds"] == 2 and written["thread"] == "helix"
     assert abs(written["physics_steps_per_s"] - 6 * written["policy_steps_per_s"]) < 1e-6 * written["physics_steps_per_s"]
     assert printed["policy_steps_per_s"] == written["policy_steps_per_s"]
+    # The task step is timed on the same scene; its cost over physics follows from the two times.
+    assert written["env_graph_captured"] and written["env_steps_per_s"] > 0
+    expected = written["env_seconds"] / written["seconds"] - 1.0
+    assert abs(written["env_cost_over_physics"] - expected) < 1e-9

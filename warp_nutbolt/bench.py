@@ -1,8 +1,10 @@
 """Throughput of the full scene: policy steps (6 physics steps each) per second, batched.
 
-The arm holds its start pose above the nut while every nut is driven by a torque above the
-thread friction, so the thread model does real work. Warm-up steps (kernel compilation, graph
-capture) are excluded; the timed loop has one host synchronisation, at its end.
+Every nut is driven by a torque above the thread friction, so the thread model does real work.
+Two loops run on one scene: physics alone (`Simulator.step`, the arm holding its pose), then the
+whole task step (`env.step`: controller, physics, contact sensor, observation, reward, episode
+bookkeeping and masked resets) under fixed random actions. Warm-up steps (kernel compilation,
+graph capture) are excluded; each timed loop has one host synchronisation, at its end.
 """
 
 from __future__ import annotations
@@ -28,21 +30,37 @@ def device_name(device: str) -> str:
     return f"CPU ({platform.processor() or platform.machine()}, {os.cpu_count()} cores)"
 
 
-def run_bench(cfg: SimConfig, steps: int = 20, warmup: int = 2, nut_torque: float = 0.2) -> dict:
-    """Time `steps` policy steps after `warmup`; returns the result record."""
-    sim = Simulator(cfg)
-    sim.set_nut_torque(nut_torque)
+def _timed(step, device, steps: int, warmup: int) -> float:
     for _ in range(warmup):
-        sim.step()
-    wp.synchronize_device(sim.device)
+        step()
+    wp.synchronize_device(device)
     start = time.perf_counter()
     for _ in range(steps):
-        sim.step()
-    wp.synchronize_device(sim.device)
-    elapsed = time.perf_counter() - start
+        step()
+    wp.synchronize_device(device)
+    return time.perf_counter() - start
+
+
+def run_bench(
+    cfg: SimConfig, steps: int = 20, warmup: int = 2, nut_torque: float = 0.2, env: bool = True, variant: str = "rt-ir"
+) -> dict:
+    """Time `steps` policy steps after `warmup`, physics alone and (if `env`) the task step."""
+    if env:
+        import torch
+
+        from warp_nutbolt.env import UnscrewEnv
+        from warp_nutbolt.task_config import TaskConfig
+
+        task = UnscrewEnv(cfg, TaskConfig(variant=variant, episode_length=max(700, steps + warmup)))
+        task.reset()
+        sim = task.sim
+    else:
+        sim = Simulator(cfg)
+    sim.set_nut_torque(nut_torque)
+    elapsed = _timed(sim.step, sim.device, steps, warmup)
     sim.check_capacity()
     world_steps = steps * cfg.worlds
-    return {
+    record = {
         "device": cfg.device,
         "device_name": device_name(cfg.device),
         "worlds": cfg.worlds,
@@ -54,9 +72,29 @@ def run_bench(cfg: SimConfig, steps: int = 20, warmup: int = 2, nut_torque: floa
         "seconds": elapsed,
         "policy_steps_per_s": world_steps / elapsed,
         "physics_steps_per_s": world_steps * cfg.substeps / elapsed,
-        "peak_device_memory_bytes": peak_memory(sim.device),
-        "date": datetime.date.today().isoformat(),
     }
+    if env:
+        generator = torch.Generator().manual_seed(0)
+        actions = (2 * torch.rand((cfg.worlds, task.action_dim), generator=generator) - 1).to(task.torch_device)
+        env_elapsed = _timed(lambda: task.step(actions), sim.device, steps, warmup)
+        sim.check_capacity()
+        # Random actions move the arm, so physics costs more here than in the still-arm loop;
+        # the task's own kernels are therefore also timed alone.
+        kernels = task.time_task_kernels(steps)
+        record.update(
+            {
+                "env_variant": variant,
+                "env_graph_captured": task.graph_captured,
+                "env_seconds": env_elapsed,
+                "env_steps_per_s": world_steps / env_elapsed,
+                "env_cost_over_physics": env_elapsed / elapsed - 1.0,
+                "task_kernels_seconds": kernels,
+                "task_kernels_fraction_of_env_step": kernels / env_elapsed,
+            }
+        )
+    record["peak_device_memory_bytes"] = peak_memory(sim.device)
+    record["date"] = datetime.date.today().isoformat()
+    return record
 
 
 def peak_memory(device) -> int | None:

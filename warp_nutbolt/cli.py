@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=_positive_int, default=20, help="timed policy steps (default 20)")
     bench.add_argument("--warmup", type=_positive_int, default=2, help="untimed policy steps first (default 2)")
     bench.add_argument("--no-graph", action="store_true", help="launch kernels eagerly instead of replaying a captured graph")
+    bench.add_argument("--physics-only", action="store_true", help="skip the env.step loop (controller, observation, reward, resets)")
     bench.add_argument("--out", type=Path, default=None, help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)")
     return parser
 
@@ -76,7 +77,7 @@ def cmd_demo(args) -> dict:
 def cmd_bench(args) -> dict:
     from warp_nutbolt.bench import run_bench, write_json_atomic
 
-    result = run_bench(_config(args), steps=args.steps, warmup=args.warmup)
+    result = run_bench(_config(args), steps=args.steps, warmup=args.warmup, env=not args.physics_only)
     out = args.out or Path("benchmarks/results") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"
     write_json_atomic(out, result)
     result["written_to"] = str(out)

@@ -12,6 +12,7 @@ or `reset`: clone what you keep.
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import torch
@@ -289,6 +290,12 @@ class UnscrewEnv:
         )
 
     def _step_chain(self) -> None:
+        self._before_physics()
+        self.sim.policy_step(before_substep=self._blend)
+        self._after_physics()
+
+    def _before_physics(self) -> None:
+        """Actions -> joint commands (differential IK, clipping)."""
         sim, i, n = self.sim, self.idx, self.num_worlds
         wp.launch(count_nonfinite_actions_kernel, dim=(n, COMMANDS), inputs=[self.actions], outputs=[self.log])
         newton.eval_jacobian(sim.model, sim.state_0, self.jacobian, joint_S_s=self.joint_S_s)
@@ -309,7 +316,10 @@ class UnscrewEnv:
             ],
             outputs=[self.command, self.command_start, self.applied_action],
         )
-        sim.policy_step(before_substep=self._blend)
+
+    def _after_physics(self) -> None:
+        """Contact sensor, observation, reward, episode bookkeeping and masked resets."""
+        sim, i, n = self.sim, self.idx, self.num_worlds
         self.sensor.update(sim.state_0, sim.contacts, observables=sim.observables)
         wp.launch(advance_step_kernel, dim=n, inputs=[self.step_count])
         self._observe(self.no_worlds)
@@ -402,6 +412,21 @@ class UnscrewEnv:
     @property
     def graph_captured(self) -> bool:
         return self._graph is not None
+
+    def time_task_kernels(self, steps: int) -> float:
+        """Seconds for `steps` replays of everything in `step` but the physics (benchmarks only:
+        it advances episode counters and may reset worlds)."""
+        with wp.ScopedDevice(self.device):
+            with wp.ScopedCapture() as capture:
+                self._before_physics()
+                self._after_physics()
+            wp.capture_launch(capture.graph)
+            wp.synchronize_device(self.device)
+            start = time.perf_counter()
+            for _ in range(steps):
+                wp.capture_launch(capture.graph)
+            wp.synchronize_device(self.device)
+            return time.perf_counter() - start
 
     @property
     def term_names(self) -> tuple[str, ...]:
