@@ -1,4 +1,4 @@
-"""`warp-nutbolt` command line: demo and bench.
+"""`warp-nutbolt` command line: demo, bench and train.
 
 Misuse (bad flags or values) exits with status 2 and a message that names the problem and the
 fix; a physics failure (buffer overflow) exits with status 1.
@@ -12,6 +12,10 @@ import sys
 from pathlib import Path
 
 from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig
+from warp_nutbolt.ppo.config import PRESETS as TRAIN_PRESETS
+from warp_nutbolt.task_config import VARIANTS
+
+VARIANT_NAMES = tuple(VARIANTS)
 
 
 def _positive_int(text: str) -> int:
@@ -51,7 +55,55 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--no-graph", action="store_true", help="launch kernels eagerly instead of replaying a captured graph")
     bench.add_argument("--physics-only", action="store_true", help="skip the env.step loop (controller, observation, reward, resets)")
     bench.add_argument("--out", type=Path, default=None, help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)")
+
+    train = sub.add_parser("train", help="train PPO on the task; writes config.json, metrics.jsonl, tb/ and checkpoints/")
+    train.add_argument("--variant", choices=VARIANT_NAMES, default=None, help="time-limit variant (default rt-ir)")
+    train.add_argument("--device", type=_device, default=None, help="cpu, cuda or cuda:N (default cpu)")
+    train.add_argument("--worlds", type=_positive_int, default=None, help="batched worlds (default 4)")
+    train.add_argument("--thread", choices=THREAD_MODELS, default=None, help="thread model (default helix)")
+    train.add_argument("--iterations", type=_positive_int, default=None, help="total PPO iterations (default 10)")
+    train.add_argument("--seed", type=int, default=None, help="seed of the env, the networks and the sampling (default 0)")
+    train.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default=None, help="a named starting config; flags override it")
+    train.add_argument("--task", choices=("nut", "point-mass"), default=None, help="nut (default) or the point-mass toy task")
+    train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
+    train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
+    train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    where = train.add_mutually_exclusive_group(required=True)
+    where.add_argument("--out", type=Path, help="new run directory")
+    where.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)")
     return parser
+
+
+def _train_config(args):
+    """The run's TrainConfig: preset, then explicit flags; or the saved one when resuming."""
+    import dataclasses
+
+    from warp_nutbolt.ppo.config import TrainConfig
+
+    flags = {k: getattr(args, k) for k in ("variant", "device", "worlds", "thread", "iterations", "seed", "task")}
+    if args.resume is not None:
+        given = [f"--{k.replace('_', '-')}" for k, v in flags.items() if v is not None and k != "iterations"]
+        given += [f for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--rollout-steps", args.rollout_steps)) if v is not None]
+        if given:
+            raise ConfigError(f"--resume continues the saved config; drop {', '.join(given)} (only --iterations may change)")
+        path = args.resume / "config.json"
+        if not path.exists():
+            raise ConfigError(f"--resume {args.resume}: no config.json there; start a run with --out DIR first")
+        cfg = TrainConfig.from_dict(json.loads(path.read_text()))
+        return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
+    if args.out.exists() and any(args.out.iterdir()):
+        raise ConfigError(f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out")
+    base = dict(TRAIN_PRESETS[args.preset]) if args.preset else {}
+    base.update({k: v for k, v in flags.items() if v is not None})
+    env = dict(base.pop("env_overrides", {}))
+    if args.episode_length is not None:
+        env["episode_length"] = args.episode_length
+    cfg = TrainConfig(env_overrides=env, **base)
+    if args.rollout_steps is not None:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
+    if cfg.task == "nut":
+        SimConfig(worlds=cfg.worlds, device=cfg.device, thread=cfg.thread)  # validate early
+    return cfg
 
 
 def _config(args) -> SimConfig:
@@ -84,18 +136,37 @@ def cmd_bench(args) -> dict:
     return result
 
 
+def cmd_train(args, cfg) -> dict:
+    from warp_nutbolt.ppo.trainer import Trainer
+
+    out = args.resume if args.resume is not None else args.out
+    trainer = Trainer(cfg, out, resume=args.resume is not None)
+    records = trainer.run(progress=not args.no_progress)
+    last = records[-1] if records else {}
+    keys = ("iteration", "transitions", "transitions_per_s", "episode_return_mean", "success_rate", "reward_mean")
+    return {"out": str(out), **{k: last.get(k) for k in keys}}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        _config(args)  # validate before anything heavy
+        if args.command == "train":
+            cfg = _train_config(args)
+            device = cfg.device
+        else:
+            _config(args)  # validate before anything heavy
+            device = args.device
     except ConfigError as err:
         parser.error(str(err))
-    _check_device(parser, args.device)
+    _check_device(parser, device)
     from warp_nutbolt.simulator import CapacityOverflow
 
     try:
-        result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
+        if args.command == "train":
+            result = cmd_train(args, cfg)
+        else:
+            result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
     except CapacityOverflow as err:
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1

@@ -413,6 +413,32 @@ class UnscrewEnv:
     def graph_captured(self) -> bool:
         return self._graph is not None
 
+    @property
+    def policy_dt(self) -> float:
+        return self.sim_cfg.policy_dt
+
+    def state_arrays(self) -> dict:
+        """Every device array the next `step` reads that a `step` writes: what a checkpoint saves
+        so that training resumes exactly (restore with `.assign`, which keeps the graph's pointers)."""
+        sim, solver = self.sim, self.sim.solver
+        arrays = {
+            "joint_q": sim.state_0.joint_q,
+            "joint_qd": sim.state_0.joint_qd,
+            "body_q": sim.state_0.body_q,
+            "body_qd": sim.state_0.body_qd,
+            "joint_target_q": sim.control.joint_target_q,
+            "engaged": sim.thread.engaged,
+            "thread_angle": sim.thread.thread_angle,
+            "nut_torque": sim.thread.nut_torque,
+            "overflow_seen": sim.overflow_seen,
+            "dof_frictionloss": solver.mjw_model.dof_frictionloss,
+            "dof_damping": solver.mjw_model.dof_damping,
+            "qacc_warmstart": solver.mjw_data.qacc_warmstart,
+        }
+        for name in ("command", "command_start", "applied_action", "step_count", "separated", "wrist_direction", "episode_index", "obs", "log"):
+            arrays[name] = getattr(self, name)
+        return arrays
+
     def time_task_kernels(self, steps: int) -> float:
         """Seconds for `steps` replays of everything in `step` but the physics (benchmarks only:
         it advances episode counters and may reset worlds)."""

@@ -1,0 +1,105 @@
+"""PPO end to end: it learns a toy task, it is deterministic, it resumes exactly, PEB reads final_obs."""
+
+import json
+
+import pytest
+import torch
+
+from warp_nutbolt.cli import main
+from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
+from warp_nutbolt.ppo.trainer import TIMING_FIELDS, Trainer
+
+SMALL = PPOConfig(rollout_steps=6, epochs=2, minibatches=2, actor_hidden=(32,), critic_hidden=(32,))
+
+
+def nut_config(**kw):
+    base = dict(task="nut", variant="rt-ir", worlds=2, iterations=2, seed=4, env_overrides={"episode_length": 9}, ppo=SMALL)
+    base.update(kw)
+    return TrainConfig(**base)
+
+
+def strip(records):
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in records]
+
+
+def test_ppo_learns_the_point_mass_task(tmp_path):
+    """Doing nothing scores about -52 (mean start-goal distance 1.04 for 50 steps); straight to
+    the goal at 0.1-0.14 per step about -5.5. PPO must get past -12 within 60 iterations."""
+    cfg = TrainConfig(task="point-mass", variant="ppo", worlds=64, iterations=60, ppo=PPOConfig(rollout_steps=25, actor_hidden=(64, 64), critic_hidden=(64, 64)))
+    records = Trainer(cfg, tmp_path).run(progress=False)
+    finished = [r["episode_return_mean"] for r in records if r["episode_return_mean"] is not None]
+    assert finished[0] < -40
+    assert max(finished[-3:]) > -12, finished[-5:]
+    assert records[-1]["success_rate"] > 0.9
+
+
+def test_same_seed_same_metrics(tmp_path):
+    a = Trainer(nut_config(), tmp_path / "a").run(progress=False)
+    b = Trainer(nut_config(), tmp_path / "b").run(progress=False)
+    assert strip(a) == strip(b)
+    c = Trainer(nut_config(seed=5), tmp_path / "c").run(progress=False)
+    assert strip(a) != strip(c)
+
+
+def test_resume_continues_exactly(tmp_path):
+    straight = Trainer(nut_config(iterations=3), tmp_path / "straight").run(progress=False)
+    first = Trainer(nut_config(iterations=2), tmp_path / "split")
+    first.run(progress=False)
+    cfg = TrainConfig.from_dict(json.loads((tmp_path / "split" / "config.json").read_text()))
+    import dataclasses
+
+    resumed = Trainer(dataclasses.replace(cfg, iterations=3), tmp_path / "split", resume=True)
+    assert resumed.iteration == 2
+    rest = resumed.run(progress=False)
+    assert strip(rest) == strip(straight[2:])
+    lines = (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(ln)["iteration"] for ln in lines] == [1, 2, 3]
+
+
+def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
+    cfg = TrainConfig(task="point-mass", variant="peb", worlds=4, iterations=1, env_overrides={"episode_length": 3}, ppo=SMALL)
+    trainer = Trainer(cfg, tmp_path)
+    seen = []
+    step = trainer.env.step
+
+    def spy(actions):  # values as the trainer sees them: before the next step moves the normaliser
+        out = step(actions)
+        seen.append((trainer.agent.value(out[0]), trainer.agent.value(out[4]["final_obs"])))
+        return out
+
+    trainer.env.step = spy
+    trainer._rollout()
+    st = trainer.storage
+    for t in range(st.steps):
+        if st.truncated[t].all():
+            value_after_reset, value_final = seen[t]
+            torch.testing.assert_close(st.final_values[t], value_final)
+            assert not torch.allclose(value_final, value_after_reset)
+    assert st.truncated.any()
+
+
+def test_train_cli_writes_the_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--task", "point-mass", "--variant", "rt-i", "--worlds", "4", "--iterations", "2", "--rollout-steps", "5", "--no-progress"]
+    assert main([*args, "--out", str(out)]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["iteration"] == 2 and summary["transitions"] == 40
+    config = json.loads((out / "config.json").read_text())
+    assert config["variant"] == "rt-i" and config["ppo"]["rollout_steps"] == 5
+    records = [json.loads(ln) for ln in (out / "metrics.jsonl").read_text().splitlines()]
+    required = ("iteration", "transitions", "transitions_per_s", "episode_return_mean", "success_rate", "separation_time_mean",
+                "lr", "approx_kl", "clip_frac", "explained_variance", "value_loss", "policy_loss", "entropy", "reward_term_mean/distance")  # fmt: skip
+    for key in required:
+        assert key in records[-1], key
+    assert (out / "checkpoints" / "latest.pt").exists() and any((out / "tb").iterdir())
+    assert not list((out / "checkpoints").glob("*.tmp"))
+    # Misuse: reusing a run directory, or changing the saved config on resume.
+    with pytest.raises(SystemExit) as exit_info:
+        main([*args, "--out", str(out)])
+    assert exit_info.value.code == 2
+    assert "--resume" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--resume", str(out), "--worlds", "8"])
+    assert exit_info.value.code == 2 and "only --iterations may change" in capsys.readouterr().err
+    assert main(["train", "--resume", str(out), "--iterations", "3", "--no-progress"]) == 0
+    assert len((out / "metrics.jsonl").read_text().splitlines()) == 3

@@ -1,0 +1,89 @@
+"""PPO hyperparameters and the training run's configuration; variants are presets, not branches."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from warp_nutbolt.config import ConfigError
+from warp_nutbolt.task_config import VARIANTS
+
+ACTIVATION_NAMES = ("elu", "relu", "tanh", "silu")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    rollout_steps: int = 32
+    """Policy steps per world per iteration (T)."""
+    epochs: int = 5
+    minibatches: int = 4
+    gamma: float = 0.99
+    lam: float = 0.95
+    clip: float = 0.2
+    value_clip: float = 0.2
+    value_coef: float = 1.0
+    entropy_coef: float = 0.0
+    max_grad_norm: float = 1.0
+    learning_rate: float = 5e-4
+    kl_threshold: float = 0.008
+    """KL target of the adaptive learning rate (SKRL's KLAdaptiveLR)."""
+    min_lr: float = 1e-6
+    max_lr: float = 1e-2
+    actor_hidden: tuple[int, ...] = (256, 128, 64)
+    critic_hidden: tuple[int, ...] = (256, 128, 64)
+    activation: str = "elu"
+    init_log_std: float = 0.0
+    normalize_obs: bool = True
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything one `warp-nutbolt train` run needs; written to DIR/config.json."""
+
+    variant: str = "rt-ir"
+    device: str = "cpu"
+    worlds: int = 4
+    thread: str = "helix"
+    seed: int = 0
+    iterations: int = 10
+    task: str = "nut"
+    """'nut' (the paper's task) or 'point-mass' (our toy task for checking the learner)."""
+    env_overrides: dict = field(default_factory=dict)
+    """SimConfig / TaskConfig fields for `make_env`, e.g. {"episode_length": 700}."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    checkpoint_every: int = 1
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ConfigError(f"variant={self.variant!r} is not a variant; allowed: {', '.join(VARIANTS)}")
+        if self.task not in ("nut", "point-mass"):
+            raise ConfigError(f"task={self.task!r} is not a task; allowed: nut, point-mass")
+        if self.ppo.activation not in ACTIVATION_NAMES:
+            raise ConfigError(f"ppo.activation={self.ppo.activation!r}; allowed: {', '.join(ACTIVATION_NAMES)}")
+        if self.ppo.minibatches < 1 or self.ppo.rollout_steps < 1 or self.ppo.epochs < 1:
+            raise ConfigError("ppo.minibatches, ppo.rollout_steps and ppo.epochs must be at least 1")
+        if self.iterations < 1:
+            raise ConfigError(f"iterations={self.iterations!r} must be at least 1")
+
+    @property
+    def bootstrap_truncation(self) -> bool:
+        return VARIANTS[self.variant].bootstrap_truncation
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        d = dict(d)
+        ppo = dict(d.pop("ppo"))
+        for k in ("actor_hidden", "critic_hidden"):
+            ppo[k] = tuple(ppo[k])
+        return cls(ppo=PPOConfig(**ppo), **d)
+
+
+PRESETS = {
+    # A couple of minutes on a 2-core CPU, compile excluded: enough to see the pipeline work.
+    "quick-cpu": dict(worlds=4, iterations=40, env_overrides={"episode_length": 100}, ppo=PPOConfig(rollout_steps=25)),
+    # The paper's scale: 128 worlds; 250k environment steps is about 61 iterations of 32 steps.
+    "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
+}

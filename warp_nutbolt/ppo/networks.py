@@ -1,0 +1,70 @@
+"""Separate actor and critic MLPs, a Gaussian policy head and a running observation normaliser."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from warp_nutbolt.ppo.config import ACTIVATION_NAMES
+
+ACTIVATIONS = dict(zip(ACTIVATION_NAMES, (nn.ELU, nn.ReLU, nn.Tanh, nn.SiLU)))
+
+
+def mlp(inputs: int, hidden: tuple[int, ...], outputs: int, activation: str) -> nn.Sequential:
+    layers, width = [], inputs
+    for h in hidden:
+        layers += [nn.Linear(width, h), ACTIVATIONS[activation]()]
+        width = h
+    layers.append(nn.Linear(width, outputs))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """Gaussian policy: an MLP gives the mean, one learned log std per action (state-independent)."""
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, ...], activation: str, init_log_std: float):
+        super().__init__()
+        self.mean = mlp(obs_dim, hidden, action_dim, activation)
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
+        with torch.no_grad():  # small initial means: the first policy is the noise around zero
+            self.mean[-1].weight.mul_(0.01)
+            self.mean[-1].bias.zero_()
+
+    def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
+        return torch.distributions.Normal(self.mean(obs), self.log_std.exp().expand(obs.shape[0], -1))
+
+
+class Critic(nn.Module):
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...], activation: str):
+        super().__init__()
+        self.value = mlp(obs_dim, hidden, 1, activation)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.value(obs).squeeze(-1)
+
+
+class RunningNorm(nn.Module):
+    """Normalise by the running mean and variance of everything seen (parallel Welford update)."""
+
+    def __init__(self, dim: int, clip: float = 5.0, eps: float = 1e-8):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(eps, dtype=torch.float64))
+        self.clip = clip
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        x = x.reshape(-1, x.shape[-1]).to(torch.float64)
+        n = x.shape[0]
+        batch_mean, batch_var = x.mean(dim=0), x.var(dim=0, unbiased=False)
+        total = self.count + n
+        delta = batch_mean - self.mean
+        # In place: rollouts run under inference_mode, and the buffers must stay normal tensors.
+        self.var.copy_((self.var * self.count + batch_var * n + delta**2 * self.count * n / total) / total)
+        self.mean += delta * n / total
+        self.count.copy_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + 1e-8)
+        return torch.clamp(z, -self.clip, self.clip)

@@ -1,0 +1,255 @@
+"""The training loop: rollouts from the batched env, PPO updates, logs and atomic checkpoints.
+
+One host synchronisation per iteration (the logged numbers); everything per step stays on the
+env's device. A run directory holds config.json, metrics.jsonl (one object per iteration),
+tb/ (TensorBoard events) and checkpoints/ (latest.pt and best.pt). A checkpoint holds the
+learner, the optimiser, every random generator and the env's own device state, so `resume`
+continues the run exactly where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from warp_nutbolt.ppo.agent import PPOAgent
+from warp_nutbolt.ppo.config import TrainConfig
+from warp_nutbolt.ppo.storage import RolloutStorage
+
+TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction")
+"""Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
+
+
+def build_env(cfg: TrainConfig):
+    if cfg.task == "point-mass":
+        from warp_nutbolt.point_mass_env import PointMassEnv
+        from warp_nutbolt.task_config import VARIANTS
+
+        return PointMassEnv(device=cfg.device, worlds=cfg.worlds, seed=cfg.seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
+    from warp_nutbolt.env import make_env
+
+    return make_env(device=cfg.device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=cfg.seed, **cfg.env_overrides)
+
+
+def save_atomic(payload, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+class EpisodeTracker:
+    """Per-world running episode sums on device, folded into per-iteration totals at episode ends."""
+
+    def __init__(self, worlds: int, device: torch.device):
+        self.ret = torch.zeros(worlds, device=device)
+        self.length = torch.zeros(worlds, dtype=torch.int64, device=device)
+        self.succeeded = torch.zeros(worlds, dtype=torch.bool, device=device)
+        self.separated_at = torch.full((worlds,), -1, dtype=torch.int64, device=device)
+        self.clear_totals()
+
+    def clear_totals(self) -> None:
+        d = self.ret.device
+        self.totals = {k: torch.zeros((), dtype=torch.float64, device=d) for k in ("episodes", "return", "successes", "separated", "separation_steps")}
+
+    def record(self, reward, done, success=None, separated=None) -> None:
+        self.ret += reward
+        self.length += 1
+        if success is not None:
+            self.succeeded |= success > 0
+        if separated is not None:
+            first = (separated > 0) & (self.separated_at < 0)
+            self.separated_at = torch.where(first, self.length, self.separated_at)
+        t, dd = self.totals, done.to(torch.float64)
+        t["episodes"] += dd.sum()
+        t["return"] += (self.ret.to(torch.float64) * dd).sum()
+        t["successes"] += (self.succeeded & done).sum()
+        sep = done & (self.separated_at >= 0)
+        t["separated"] += sep.sum()
+        t["separation_steps"] += (self.separated_at * sep).sum()
+        keep = ~done
+        self.ret *= keep
+        self.length *= keep
+        self.succeeded &= keep
+        self.separated_at = torch.where(done, -1, self.separated_at)
+
+    def state(self) -> dict:
+        return {"ret": self.ret, "length": self.length, "succeeded": self.succeeded, "separated_at": self.separated_at}
+
+    def load(self, state: dict) -> None:
+        for k, v in state.items():
+            getattr(self, k).copy_(v)
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, out: Path, resume: bool = False):
+        self.cfg, self.out = cfg, Path(out)
+        torch.manual_seed(cfg.seed)
+        self.env = env = build_env(cfg)
+        self.device = env.torch_device
+        self.agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, self.device)
+        self.storage = RolloutStorage(cfg.ppo.rollout_steps, env.num_worlds, env.obs_dim, env.action_dim, self.device)
+        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.tracker = EpisodeTracker(env.num_worlds, self.device)
+        self.iteration, self.transitions, self.best = 0, 0, -math.inf
+        self.obs = env.reset()
+        if resume:
+            self._load(self.out / "checkpoints" / "latest.pt")
+        else:
+            write_text_atomic(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+
+    # --- one iteration ------------------------------------------------------------------------
+
+    def _rollout(self) -> dict:
+        env, agent, st, boot = self.env, self.agent, self.storage, self.cfg.bootstrap_truncation
+        term_sums = {}
+        obs = self.obs
+        for t in range(st.steps):
+            actions, log_probs, values = agent.act(obs)
+            st.obs[t].copy_(obs)
+            st.actions[t] = actions
+            st.log_probs[t] = log_probs
+            st.values[t] = values
+            obs, reward, terminated, truncated, extras = env.step(actions)
+            st.rewards[t] = reward
+            st.terminated[t] = terminated
+            st.truncated[t] = truncated
+            if boot:
+                st.final_values[t] = agent.value(extras["final_obs"])
+            metrics = extras.get("metrics", {})
+            self.tracker.record(reward, terminated | truncated, metrics.get("success"), metrics.get("separated"))
+            for name, term in extras["reward_terms"].items():
+                term_sums[name] = term_sums.get(name, 0.0) + term.sum()
+        self.obs = obs
+        return term_sums
+
+    def iterate(self) -> dict:
+        cfg, st = self.cfg, self.storage
+        self.tracker.clear_totals()
+        start = time.perf_counter()
+        term_sums = self._rollout()
+        last_values = self.agent.value(self.obs)
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        rollout_s = time.perf_counter() - start
+        stats = self.agent.update(st, last_values, cfg.bootstrap_truncation, self.generator)
+        if self.device.type == "cuda":
+            torch.cuda.synchronize(self.device)
+        wall = time.perf_counter() - start
+        batch = st.steps * st.worlds
+        self.iteration += 1
+        self.transitions += batch
+        t = {k: float(v) for k, v in self.tracker.totals.items()}
+        episodes = int(t["episodes"])
+        record = {
+            "iteration": self.iteration,
+            "transitions": self.transitions,
+            "transitions_per_s": batch / wall,
+            "rollout_s": rollout_s,
+            "update_s": wall - rollout_s,
+            "update_fraction": (wall - rollout_s) / wall,
+            "episodes": episodes,
+            "episode_return_mean": t["return"] / episodes if episodes else None,
+            "success_rate": t["successes"] / episodes if episodes else None,
+            "separation_time_mean": t["separation_steps"] * self.env.policy_dt / t["separated"] if t["separated"] else None,
+            "reward_mean": float(st.rewards.mean()),
+            **stats,
+        }
+        for name, total in term_sums.items():
+            record[f"reward_term_mean/{name}"] = float(total) / batch
+        for name, count in self.env.extras.get("log", {}).items():
+            record[f"log/{name}"] = int(count)
+        return record
+
+    # --- the run --------------------------------------------------------------------------------
+
+    def run(self, progress: bool = True) -> list[dict]:
+        from tensorboardX import SummaryWriter
+        from tqdm import tqdm
+
+        records = []
+        writer = SummaryWriter(logdir=str(self.out / "tb"))
+        bar = tqdm(total=self.cfg.iterations, initial=self.iteration, disable=not progress, unit="it", desc=f"train {self.cfg.variant}")
+        try:
+            with open(self.out / "metrics.jsonl", "a") as log:
+                while self.iteration < self.cfg.iterations:
+                    rec = self.iterate()
+                    records.append(rec)
+                    log.write(json.dumps(rec) + "\n")
+                    log.flush()
+                    for k, v in rec.items():
+                        if isinstance(v, (int, float)) and k != "iteration":
+                            writer.add_scalar(k, v, self.transitions)
+                    ret = rec["episode_return_mean"]
+                    if ret is not None and ret > self.best:
+                        self.best = ret
+                        self._save(self.out / "checkpoints" / "best.pt")
+                    if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration == self.cfg.iterations:
+                        self._save(self.out / "checkpoints" / "latest.pt")
+                    bar.update(1)
+                    bar.set_postfix(ret=f"{ret:.1f}" if ret is not None else "-", sr=rec["success_rate"], tps=f"{rec['transitions_per_s']:.0f}")
+        finally:
+            bar.close()
+            writer.close()
+        return records
+
+    # --- checkpoints ----------------------------------------------------------------------------
+
+    def _save(self, path: Path) -> None:
+        state = {
+            "config": self.cfg.to_dict(),
+            "iteration": self.iteration,
+            "transitions": self.transitions,
+            "best": self.best,
+            "agent": self.agent.state_dict(),
+            "optimizer": self.agent.optimizer.state_dict(),
+            "lr": self.agent.schedule.lr,
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
+            "generator": self.generator.get_state(),
+            "tracker": {k: v.clone() for k, v in self.tracker.state().items()},
+            "env": {k: a.numpy().copy() for k, a in self.env.state_arrays().items()},
+        }
+        save_atomic(state, path)
+
+    def _load(self, path: Path) -> None:
+        if not path.exists():
+            raise FileNotFoundError(f"{path} does not exist: nothing to resume (start a run with --out instead)")
+        state = torch.load(path, map_location=self.device, weights_only=False)
+        self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
+        self.agent.load_state_dict(state["agent"])
+        self.agent.optimizer.load_state_dict(state["optimizer"])
+        self.agent.schedule.lr = state["lr"]
+        torch.set_rng_state(state["torch_rng"])
+        if state["cuda_rng"] is not None:
+            torch.cuda.set_rng_state(state["cuda_rng"], self.device)
+        self.generator.set_state(state["generator"])
+        self.tracker.load(state["tracker"])
+        arrays = self.env.state_arrays()
+        for k, v in state["env"].items():
+            arrays[k].assign(np.asarray(v))
+        # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
+        log = self.out / "metrics.jsonl"
+        if log.exists():
+            lines = [ln for ln in log.read_text().splitlines() if ln and json.loads(ln)["iteration"] <= self.iteration]
+            write_text_atomic(log, "".join(ln + "\n" for ln in lines))
