@@ -8,7 +8,10 @@
    the full `env.step` (controller, observation, reward, resets; graph-captured, so capture itself
    proves there is no host synchronisation inside it), and the task's kernels alone.
 
-Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep]
+3. Training throughput: a few PPO iterations of `rt-ir` at `--train-worlds` worlds
+   (transitions/s including the update, and the update's share of an iteration).
+
+Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep] [--train-worlds 4096]
 """
 
 from __future__ import annotations
@@ -62,6 +65,23 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) 
     }
 
 
+def train_throughput(worlds: int, device: str, iterations: int = 4) -> dict:
+    from warp_nutbolt.ppo.config import TrainConfig
+    from warp_nutbolt.ppo.trainer import Trainer
+
+    cfg = TrainConfig(variant="rt-ir", device=device, worlds=worlds, iterations=iterations, env_overrides={"episode_length": 700})
+    records = Trainer(cfg, Path(f"/tmp/gpu_train_{worlds}")).run(progress=False)
+    steady = records[1:]  # the first iteration compiles and captures
+    return {
+        "worlds": worlds,
+        "rollout_steps": cfg.ppo.rollout_steps,
+        "iterations_timed": len(steady),
+        "transitions_per_s": float(np.mean([r["transitions_per_s"] for r in steady])),
+        "update_fraction": float(np.mean([r["update_fraction"] for r in steady])),
+        "records": records,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, required=True)
@@ -72,9 +92,10 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=30)
     ap.add_argument("--device", default="cuda", help="cpu only to check the script itself")
     ap.add_argument("--sweep-worlds", type=int, default=32)
+    ap.add_argument("--train-worlds", type=int, default=4096, help="0 skips the training measurement")
     args = ap.parse_args()
     wp.init()
-    results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": []}
+    results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": [], "train": None}
     out = args.out / "gpu_results.json"
     torques = np.logspace(-5, -2, args.sweep_worlds)
     if not args.skip_sweep:
@@ -95,7 +116,17 @@ def main() -> None:
             results["bench"].append(r)
             write_json_atomic(out, results)
             print(json.dumps(r), flush=True)
+    if args.train_worlds:
+        try:
+            results["train"] = train_throughput(args.train_worlds, args.device)
+        except Exception as err:
+            traceback.print_exc()
+            results["train"] = {"worlds": args.train_worlds, "error": repr(err)}
+        write_json_atomic(out, results)
     print(f"\ncard: {results['device_name']}  date: {results['date']}")
+    tr = results["train"]
+    if tr:
+        print(f"train rt-ir {tr['worlds']} worlds: {tr.get('transitions_per_s', 0):,.0f} transitions/s, update share {tr.get('update_fraction')}, error {tr.get('error')}")
     for s in results["sweeps"]:
         print(f"sweep {s['thread']:5s}: torque to turn {s.get('torque_to_turn_Nm')}, rise/turn {s.get('rise_per_turn_mm')} mm, error {s.get('error')}")
     print(f"{'thread':6s} {'worlds':>6s} {'policy steps/s':>15s} {'physics steps/s':>16s} {'env steps/s':>12s} {'task kern %':>11s} {'peak MiB':>9s}")
