@@ -137,7 +137,6 @@ def count_nonfinite_actions_kernel(actions: wp.array2d[float], log: wp.array[wp.
 @wp.struct
 class ResetSpec:
     seed: int
-    worlds: int
     arm_noise: float
     nut_turn_noise: float
     lower: wp.array[float]
@@ -180,8 +179,9 @@ def reset_worlds_kernel(
     if reset[w] == 0:
         return
     episode_index[w] += 1
-    # One random stream per (world, episode): a world's start never depends on the others.
-    rng = wp.rand_init(spec.seed, episode_index[w] * spec.worlds + w)
+    # One random stream per (world, episode), seeded seed + w: a world's start never depends on
+    # the others, and world w of a batch replays as world 0 of a batch seeded seed + w.
+    rng = wp.rand_init(spec.seed + w, episode_index[w])
     for j in range(6):
         qj = start_command[w, j] + spec.arm_noise * wp.randf(rng, -1.0, 1.0)
         qj = wp.clamp(qj, spec.lower[j], spec.upper[j])

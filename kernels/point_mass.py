@@ -18,7 +18,6 @@ class PointMassSpec:
     success_radius: float
     time_input: int
     seed: int
-    worlds: int
 
 
 @wp.func
@@ -36,7 +35,7 @@ def write_obs(spec: PointMassSpec, w: int, p: wp.vec2, g: wp.vec2, step: int, ob
 @wp.func
 def respawn(spec: PointMassSpec, w: int, episode: wp.array[wp.int32], pos: wp.array[wp.vec2], goal: wp.array[wp.vec2]):
     episode[w] += 1
-    rng = wp.rand_init(spec.seed, episode[w] * spec.worlds + w)
+    rng = wp.rand_init(spec.seed + w, episode[w])
     pos[w] = wp.vec2(wp.randf(rng, -1.0, 1.0), wp.randf(rng, -1.0, 1.0))
     goal[w] = wp.vec2(wp.randf(rng, -1.0, 1.0), wp.randf(rng, -1.0, 1.0))
 

@@ -68,6 +68,17 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
     train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    record = sub.add_parser("record", help="record episodes of a checkpoint's policy or of the scripted demo to an episode file")
+    source = record.add_mutually_exclusive_group(required=True)
+    source.add_argument("--checkpoint", type=Path, help="a training checkpoint (DIR/checkpoints/best.pt or latest.pt)")
+    source.add_argument("--scripted", action="store_true", help="the scripted grasp / turn / re-grasp demo")
+    record.add_argument("--out", type=Path, required=True, help="episode file to write (.npz)")
+    record.add_argument("--trials", type=_positive_int, default=1, help="trials (one world each; trial i is seeded seed + i)")
+    record.add_argument("--seed", type=int, default=0)
+    record.add_argument("--device", type=_device, default="cpu")
+    record.add_argument("--steps", type=_positive_int, default=None, help="policy steps (default: the episode length)")
+    record.add_argument("--grasps", type=_positive_int, default=3, help="scripted grasp cycles (default 3)")
+
     where = train.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", type=Path, help="new run directory")
     where.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)")
@@ -147,6 +158,16 @@ def cmd_train(args, cfg) -> dict:
     return {"out": str(out), **{k: last.get(k) for k in keys}}
 
 
+def cmd_record(args) -> dict:
+    from warp_nutbolt.recorder import record_policy, record_scripted
+
+    if args.scripted:
+        path = record_scripted(args.out, worlds=args.trials, grasps=args.grasps, device=args.device)
+    else:
+        path = record_policy(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps)
+    return {"written_to": str(path)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -154,6 +175,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             cfg = _train_config(args)
             device = cfg.device
+        elif args.command == "record":
+            device = args.device
+            if args.checkpoint is not None and not args.checkpoint.is_file():
+                raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
         else:
             _config(args)  # validate before anything heavy
             device = args.device
@@ -165,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "train":
             result = cmd_train(args, cfg)
+        elif args.command == "record":
+            result = cmd_record(args)
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
     except CapacityOverflow as err:

@@ -87,8 +87,9 @@ class ScriptedUnscrew:
         frames += self._segment(self.grasp[-1], self.lifted, o, o, p.retreat)
         return frames
 
-    def run(self) -> dict:
-        """Play the plan in every world; return the measured turns and rise (world means and all)."""
+    def run(self, on_frame=None) -> dict:
+        """Play the plan in every world; return the measured turns and rise (world means and all).
+        `on_frame(q, finger)` is called after each policy step with the step's targets."""
         sim = self.sim
         arm_idx, finger_idx = sim.arm_coords(), sim.finger_coords()
         targets = sim.control.joint_target_q.numpy()
@@ -100,6 +101,8 @@ class ScriptedUnscrew:
             sim.control.joint_target_q.assign(targets)
             sim.step()
             counter.update(sim.nut_pose())
+            if on_frame is not None:
+                on_frame(q, finger)
         sim.check_capacity()
         end = sim.nut_pose()
         turns = counter.turns

@@ -158,7 +158,6 @@ class UnscrewEnv:
         self.upper = wp.array(np.asarray(robot.joint_upper, dtype=np.float32))
         rs = ResetSpec()
         rs.seed = tc.seed
-        rs.worlds = self.num_worlds
         rs.arm_noise = tc.reset.arm_joint_noise
         rs.nut_turn_noise = tc.reset.nut_turn_noise
         rs.lower = self.lower
@@ -366,7 +365,8 @@ class UnscrewEnv:
                 self.log,
             ],
         )
-        self._reset_flagged()
+        if self.task_cfg.auto_reset:
+            self._reset_flagged()
 
     # --- public API -------------------------------------------------------------------------
 

@@ -18,7 +18,7 @@ class PointMassEnv:
         self.policy_dt = 1.0
         spec = self.spec = PointMassSpec()
         spec.max_step, spec.episode_length, spec.success_radius = max_step, episode_length, 0.05
-        spec.time_input, spec.seed, spec.worlds = int(time_input), seed, worlds
+        spec.time_input, spec.seed = int(time_input), seed
         with wp.ScopedDevice(self.device):
             self.episode = wp.full(worlds, -1, dtype=wp.int32)
             self.pos = wp.zeros(worlds, dtype=wp.vec2)

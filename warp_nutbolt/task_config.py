@@ -110,6 +110,9 @@ class TaskConfig:
     seed: int = 0
     terminate_on_success: bool = False
     """The paper's task has no terminal state but the limit; set True to end episodes on success."""
+    auto_reset: bool = True
+    """Reset finished worlds inside `step`. Recording and evaluation turn it off so that a finished
+    world keeps its last state (it then stays put until `reset`)."""
     capacity_check_interval: int = 50
     """On CUDA, check the contact buffers for overflow every this many steps (one host sync)."""
     controller: ControllerParams = field(default_factory=ControllerParams)

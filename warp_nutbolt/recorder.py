@@ -1,0 +1,116 @@
+"""Record episodes to episode files: a trained policy (deterministic actions) or the scripted demo."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.distances import table_distances, tcp_position
+from warp_nutbolt.episode_file import DISTANCE_NAMES, write_episode
+from warp_nutbolt.turn_counter import TurnCounter
+
+
+class FrameRecorder:
+    """Copies the chosen worlds' poses and joints to the host once per policy step."""
+
+    def __init__(self, sim, target: np.ndarray, band: float):
+        self.sim, self.target, self.band = sim, np.asarray(target), band
+        lay = sim.scene.layout
+        worlds = sim.cfg.worlds
+        self.bodies = (np.arange(worlds)[:, None] * lay.bodies + np.arange(lay.bodies)[None]).astype(np.int64)
+        self.origin = sim.indices.bolt_position.numpy().astype(np.float64) - np.asarray(sim.cfg.scene.bolt_position)
+        self.coords = np.concatenate([sim.arm_coords(), sim.finger_coords()], axis=1)
+        self.housing, self.nut = lay.gripper.housing, lay.nut_body
+        self.turns = TurnCounter(sim.nut_pose())
+        self.frames = {"body_q": [], "joint_q": [], "targets": [], "nut_turns": []}
+
+    def capture(self, targets: np.ndarray) -> None:
+        q = self.sim.state_0.body_q.numpy()[self.bodies].astype(np.float64)
+        q[..., :3] -= self.origin[:, None, :]
+        self.frames["body_q"].append(q.astype(np.float32))
+        self.frames["joint_q"].append(self.sim.state_0.joint_q.numpy()[self.coords])
+        self.frames["targets"].append(np.asarray(targets, dtype=np.float32))
+        self.turns.update(self.sim.nut_pose())
+        self.frames["nut_turns"].append(self.turns.turns.copy())
+
+    def arrays(self) -> dict:
+        out = {k: np.stack(v, axis=1) for k, v in self.frames.items()}  # [K, F+1, ...]
+        body_q = out["body_q"].astype(np.float64)
+        tcp = tcp_position(body_q[:, :, self.housing], self.sim.cfg.gripper.tcp_offset)
+        out["distances"] = table_distances(body_q[:, :, self.nut, :3], tcp, self.target, self.band).astype(np.float32)
+        out["time"] = np.arange(out["body_q"].shape[1]) * self.sim.cfg.policy_dt
+        return out
+
+
+def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, **extra) -> dict:
+    return {
+        "controller": controller,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "seed": seed,
+        "policy_dt": sim_cfg.policy_dt,
+        "sim_config": dataclasses.asdict(sim_cfg),
+        "task_config": dataclasses.asdict(task_cfg) if task_cfg is not None else None,
+        "body_labels": [lab.split("/")[-1] for lab in sim.model.body_label[: sim.scene.layout.bodies]],
+        "nut_body": sim.scene.layout.nut_body,
+        "housing_body": sim.scene.layout.gripper.housing,
+        "distance_names": list(DISTANCE_NAMES),
+        "target": [float(x) for x in target],
+        "separation_height": sim_cfg.nut_bolt.separation_height,
+        **extra,
+    }
+
+
+def record_policy(checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None) -> Path:
+    """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
+    starts as an env seeded `seed + i` would."""
+    import torch
+
+    from warp_nutbolt.env import make_env
+    from warp_nutbolt.kernels.reward import TERM_NAMES
+    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.ppo.config import TrainConfig
+
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    cfg = TrainConfig.from_dict(state["config"])
+    overrides = {k: v for k, v in cfg.env_overrides.items()}
+    overrides["auto_reset"] = False
+    env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
+    agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
+    agent.load_state_dict(state["agent"])
+    rec = FrameRecorder(env.sim, env.target, env.task_cfg.reward.separation_band)
+    obs = env.reset()
+    rec.capture(env.command.numpy())
+    actions, terms = [], []
+    for _ in range(steps or env.task_cfg.episode_length):
+        a = agent.act_deterministic(obs)
+        obs, _, _, _, extras = env.step(a)
+        rec.capture(env.command.numpy())
+        actions.append(env.applied_action.numpy().copy())
+        terms.append(env.terms.numpy().copy())
+    arrays = rec.arrays()
+    arrays["actions"] = np.stack(actions, axis=1)
+    arrays["reward_terms"] = np.stack(terms, axis=1)
+    meta = _metadata(env.sim_cfg, env.task_cfg, env.target, "policy", seed, env.sim, checkpoint=str(checkpoint), term_names=list(TERM_NAMES), variant=cfg.variant)
+    return write_episode(out, meta, arrays)
+
+
+def record_scripted(out: Path, worlds: int = 1, grasps: int = 3, device: str = "cpu", thread: str = "helix") -> Path:
+    """Play the scripted demo (grasp, turn, release, re-grasp) and record it."""
+    from warp_nutbolt.config import SimConfig
+    from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
+    from warp_nutbolt.simulator import Simulator
+    from warp_nutbolt.task_config import RewardParams
+
+    sim = Simulator(SimConfig(worlds=worlds, device=device, thread=thread))
+    band = RewardParams().separation_band
+    target = np.asarray(sim.cfg.scene.bolt_position) + [0.0, 0.0, sim.cfg.nut_bolt.separation_height + band]
+    rec = FrameRecorder(sim, target, band)
+    script = ScriptedUnscrew(sim, DemoPlan(grasps=grasps))
+    start = np.concatenate([script.above, [script.plan.open_target]])
+    rec.capture(np.repeat(start[None], worlds, axis=0).astype(np.float32))
+    script.run(on_frame=lambda q, finger: rec.capture(np.repeat(np.concatenate([q, [finger]])[None], worlds, axis=0)))
+    meta = _metadata(sim.cfg, None, target, "scripted", 0, sim, grasps=grasps)
+    return write_episode(out, meta, rec.arrays())
