@@ -197,9 +197,10 @@ def test_reset_is_seeded_and_randomised():
     c = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=12)
     c.reset()
     assert not torch.equal(a.obs_t, c.obs_t)
-    # Trial w of a batch replays alone: world w of seed s starts as world 0 of seed s + w.
+    # Trial w of a batch replays alone: world w of seed s starts as world 0 of seed s + w (up to
+    # float32 rounding of the worlds' different offsets in the global frame).
     single = make_env(device="cpu", worlds=1, variant="rt-ir", seed=13)
-    assert torch.equal(single.reset()[0], a.obs_t[2])
+    torch.testing.assert_close(single.reset()[0], a.obs_t[2], rtol=0, atol=1e-6)
     nut_z = a.obs_t[:, 2].numpy()
     assert len(set(nut_z.round(6))) == WORLDS  # each world starts elsewhere on the thread
     # The nut stays on the thread: its height and yaw move together, one pitch per turn.
