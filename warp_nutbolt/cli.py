@@ -79,6 +79,23 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--steps", type=_positive_int, default=None, help="policy steps (default: the episode length)")
     record.add_argument("--grasps", type=_positive_int, default=3, help="scripted grasp cycles (default 3)")
 
+    ex = sub.add_parser("export-trajectory", help="clip and up-sample one trial's targets for a real UR5e (CSV + JSON)")
+    ex.add_argument("episode", type=Path)
+    ex.add_argument("out", type=Path, help="CSV to write; the JSON sidecar goes beside it")
+    ex.add_argument("--trial", type=int, default=0)
+    ex.add_argument("--rate", type=float, default=480.0, help="output rate [Hz] (480 as in the paper; 500 for e-Series servoJ)")
+    for name, default, unit in (("velocity", 1.0, "rad/s"), ("acceleration", 4.0, "rad/s^2"), ("jerk", 40.0, "rad/s^3"), ("clip-per-step", 0.05, "rad per 20 Hz step")):
+        ex.add_argument(f"--{name}", type=float, default=default, help=f"joint bound [{unit}] (default {default})")
+    ck = sub.add_parser("check-trajectory", help="check an exported trajectory; exits 1 naming the first violation")
+    ck.add_argument("file", type=Path)
+    pu = sub.add_parser("play-ur", help="stream a trajectory to a UR controller with ur_rtde servoJ (dry run unless --execute)")
+    pu.add_argument("file", type=Path)
+    pu.add_argument("--host", required=True, help="the robot's IP address")
+    pu.add_argument("--execute", action="store_true", help="really move the robot")
+    rp = sub.add_parser("replay-trajectory", help="drive the simulated UR5e open-loop with a trajectory file")
+    rp.add_argument("file", type=Path)
+    rp.add_argument("--device", type=_device, default="cpu")
+
     where = train.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", type=Path, help="new run directory")
     where.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)")
@@ -168,6 +185,28 @@ def cmd_record(args) -> dict:
     return {"written_to": str(path)}
 
 
+def cmd_hardware(args) -> dict:
+    from warp_nutbolt.hardware.check import check_trajectory
+    from warp_nutbolt.hardware.export import export_trajectory
+    from warp_nutbolt.hardware.limits import MotionLimits
+    from warp_nutbolt.hardware.play_ur import load_checked, play_ur
+    from warp_nutbolt.hardware.replay import replay_trajectory
+
+    if args.command == "export-trajectory":
+        limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
+        path, result = export_trajectory(args.episode, args.out, trial=args.trial, rate=args.rate, limits=limits)
+        return {"written_to": str(path), "samples": result.samples, "rate_hz": args.rate, "peaks": result.peaks}
+    if args.command == "check-trajectory":
+        data, rate, limits = load_checked(args.file)  # raises TrajectoryError on the first violation
+        return {"file": str(args.file), "ok": True, "samples": len(data), "rate_hz": rate, "peaks": check_trajectory(data, rate, limits).peaks}
+    if args.command == "play-ur":
+        return play_ur(args.file, args.host, execute=args.execute, out=lambda line: print(line, file=sys.stderr))
+    return replay_trajectory(args.file, device=args.device)
+
+
+HARDWARE_COMMANDS = ("export-trajectory", "check-trajectory", "play-ur", "replay-trajectory")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -175,6 +214,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             cfg = _train_config(args)
             device = cfg.device
+        elif args.command in HARDWARE_COMMANDS:
+            device = getattr(args, "device", "cpu")
+            path = args.episode if args.command == "export-trajectory" else args.file
+            if not path.is_file():
+                raise ConfigError(f"{path}: no such file")
+            if args.command == "export-trajectory" and (args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0):
+                raise ConfigError("--rate, --velocity, --acceleration, --jerk and --clip-per-step must be positive")
         elif args.command == "record":
             device = args.device
             if args.checkpoint is not None and not args.checkpoint.is_file():
@@ -185,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as err:
         parser.error(str(err))
     _check_device(parser, device)
+    from warp_nutbolt.episode_file import EpisodeFileError
+    from warp_nutbolt.hardware.check import TrajectoryError
     from warp_nutbolt.simulator import CapacityOverflow
 
     try:
@@ -192,9 +240,11 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_train(args, cfg)
         elif args.command == "record":
             result = cmd_record(args)
+        elif args.command in HARDWARE_COMMANDS:
+            result = cmd_hardware(args)
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
-    except CapacityOverflow as err:
+    except (CapacityOverflow, TrajectoryError, EpisodeFileError) as err:
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1
     print(json.dumps(result))

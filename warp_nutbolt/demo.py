@@ -28,9 +28,11 @@ class DemoPlan:
     """Nut rotation per grasp [rad]; a multiple of 60 deg lands the pads on flats again."""
     approach: float = 1.0
     close: float = 0.6
-    turn: float = 1.5
+    turn: float = 2.4
+    """Wrist turn and wind-back times [s]: half a turn along a minimum-jerk profile in 2.4 s peaks
+    at 2.45 rad/s, under the UR5e's 180 deg/s, so the recorded demo can be played on hardware."""
     release: float = 0.4
-    wind_back: float = 1.0
+    wind_back: float = 2.4
     retreat: float = 0.6
     closed_target: float = 0.0
     """Finger target while grasping [m]: inside the nut, so the drive squeezes."""

@@ -1,0 +1,164 @@
+"""Hardware trajectories: clipping, ruckig up-sampling within bounds, the checker, play-ur, replay."""
+
+import json
+
+import numpy as np
+import pytest
+
+from warp_nutbolt.cli import main
+from warp_nutbolt.hardware.check import COLUMNS, check_trajectory, read_trajectory_csv
+from warp_nutbolt.hardware.export import clip_targets, upsample
+from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.hardware.play_ur import APPROACH_SPEED, play_ur
+
+# Fast enough for the scripted demo (its wrist peaks at 2.45 rad/s), still under the UR5e's 3.14.
+DEMO_LIMITS = ["--velocity", "2.8", "--clip-per-step", "0.14", "--acceleration", "8", "--jerk", "80"]
+
+
+@pytest.fixture(scope="module")
+def demo_episode(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ep") / "demo.npz"
+    assert main(["record", "--scripted", "--grasps", "1", "--out", str(path)]) == 0
+    return path
+
+
+def test_large_jump_is_clipped_and_reported():
+    targets = np.zeros((5, 6))
+    targets[2:, 1] = 0.3  # a 0.3 rad jump of joint 2 at step 2
+    out, stats = clip_targets(targets, 0.05)
+    np.testing.assert_allclose(out[:, 1], [0.0, 0.0, 0.05, 0.10, 0.15])
+    assert stats["clipped_steps_per_joint"] == [0, 3, 0, 0, 0, 0]
+    assert stats["max_excess_rad_per_joint"][1] == pytest.approx(0.25)
+
+
+def test_upsampled_trajectory_meets_every_bound():
+    lim = MotionLimits()
+    rng = np.random.default_rng(1)
+    arm = np.cumsum(rng.uniform(-0.05, 0.05, size=(40, 6)), axis=0)
+    grip = np.clip(0.02 + np.cumsum(rng.uniform(-0.004, 0.004, size=(40, 1)), axis=0), 0.0, 0.05)
+    samples = upsample(np.concatenate([arm, grip], axis=1), 0.05, 480.0, lim)
+    result = check_trajectory(samples, 480.0, lim)
+    assert result.ok, result.violations
+    dt = 1 / 480
+    assert np.allclose(np.diff(samples[:, 0]), dt)
+    for order, bound in ((1, lim.velocity), (2, lim.acceleration), (3, lim.jerk)):
+        assert np.abs(np.diff(samples[:, 1:7], n=order, axis=0) / dt**order).max() <= bound * (1 + 1e-6)
+    np.testing.assert_allclose(samples[-1, 1:], np.concatenate([arm[-1], grip[-1]]), atol=1e-6)  # ends at the last target
+
+
+def write_csv(path, data):
+    path.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(f"{x:.9f}" for x in r) for r in data) + "\n")
+
+
+def test_bad_files_are_rejected_with_the_right_message(tmp_path, capsys):
+    t = np.arange(50) / 480
+    good = np.column_stack([t, np.zeros((50, 6)), np.full(50, 0.02)])
+    cases = {
+        "jump": (lambda d: d.__setitem__((25, 3), 0.2), "joint 3 velocity 96.0000 at row 24 exceeds the bound 1"),
+        "range": (lambda d: d.__setitem__((slice(None), 3), 3.5), "joint 3 leaves its range"),
+        "time": (lambda d: d.__setitem__((10, 0), d[10, 0] + 0.001), "time is not monotonic at 480 Hz: row 10"),
+        "nan": (lambda d: d.__setitem__((7, 2), np.nan), "non-finite value in row 7, column q2"),
+    }
+    for name, (damage, message) in cases.items():
+        data = good.copy()
+        damage(data)
+        path = tmp_path / f"{name}.csv"
+        write_csv(path, data)
+        (tmp_path / f"{name}.json").write_text(json.dumps({"rate_hz": 480.0}))
+        assert main(["check-trajectory", str(path)]) == 1, name
+        assert message in capsys.readouterr().err, name
+    write_csv(tmp_path / "good.csv", good)
+    assert main(["check-trajectory", str(tmp_path / "good.csv")]) == 0
+    (tmp_path / "header.csv").write_text("t,a,b\n0,1,2\n")
+    assert main(["check-trajectory", str(tmp_path / "header.csv")]) == 1
+    assert "header" in capsys.readouterr().err
+
+
+def test_export_check_and_replay_the_scripted_demo(demo_episode, tmp_path, capsys):
+    out = tmp_path / "demo.csv"
+    assert main(["export-trajectory", str(demo_episode), str(out), "--rate", "480", *DEMO_LIMITS]) == 0
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert side["check"]["ok"] and side["rate_hz"] == 480.0 and side["clipping"]["clipped_steps"] == 0
+    data = read_trajectory_csv(out)
+    assert len(data) == side["samples"] and np.all(np.abs(data[:, 1:7]) <= 2 * np.pi)
+    assert main(["check-trajectory", str(out)]) == 0
+    capsys.readouterr()
+    # Open loop in simulation: the PD drives track the file within 0.01 rad (gravity sag of the
+    # shoulder included), and the nut comes off the same half turn as in the recorded episode.
+    assert main(["replay-trajectory", str(out)]) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert max(report["tracking_error_max_rad"]) < 0.01
+    assert report["nut_turns"] == pytest.approx(report["episode_nut_turns"], abs=0.02)
+    assert report["nut_rise_mm"] == pytest.approx(2.0 * report["nut_turns"], rel=0.02)
+
+
+def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
+    from warp_nutbolt.episode_file import read_episode, write_episode
+
+    out = tmp_path / "x.csv"
+    assert main(["export-trajectory", str(demo_episode), str(out), "--trial", "3"]) == 1
+    assert "--trial 3 is not in" in capsys.readouterr().err
+    # A hand-made episode whose elbow targets run past the elbow's +-pi range.
+    ep = read_episode(demo_episode)
+    arrays = dict(ep.arrays)
+    arrays["targets"] = arrays["targets"].copy()
+    arrays["targets"][0, :, 2] = np.linspace(2.9, 3.4, ep.frames)
+    bad = write_episode(tmp_path / "bad.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    assert main(["export-trajectory", str(bad), str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "refusing to write" in err and "joint 3 leaves its range" in err
+    assert not out.exists() and not out.with_suffix(".json").exists()
+
+
+class FakeRTDE:
+    """Stands in for ur_rtde's RTDEControlInterface and records what it is asked to do."""
+
+    def __init__(self, host, fail_at=None):
+        self.host, self.calls, self.fail_at, self.n = host, [], fail_at, 0
+
+    def moveJ(self, q, speed, acceleration):
+        self.calls.append(("moveJ", list(q), speed, acceleration))
+
+    def initPeriod(self):
+        return self.n
+
+    def servoJ(self, q, velocity, acceleration, dt, lookahead, gain):
+        if self.fail_at is not None and self.n == self.fail_at:
+            raise KeyboardInterrupt
+        self.n += 1
+        self.calls.append(("servoJ", list(q), dt))
+
+    def waitPeriod(self, t):
+        self.calls.append(("waitPeriod", t))
+
+    def servoStop(self):
+        self.calls.append(("servoStop",))
+
+    def stopScript(self):
+        self.calls.append(("stopScript",))
+
+
+def test_play_ur_against_a_stand_in(demo_episode, tmp_path):
+    out = tmp_path / "demo.csv"
+    assert main(["export-trajectory", str(demo_episode), str(out), *DEMO_LIMITS]) == 0
+    data = read_trajectory_csv(out)
+    lines = []
+    summary = play_ur(out, "10.0.0.2", execute=False, rtde_factory=lambda h: pytest.fail("dry run built an interface"), out=lines.append)
+    assert not summary["executed"] and "dry run" in lines[0]
+
+    robots = []
+    play_ur(out, "10.0.0.2", execute=True, rtde_factory=lambda h: robots.append(FakeRTDE(h)) or robots[-1])
+    calls = robots[0].calls
+    assert robots[0].host == "10.0.0.2"
+    assert calls[0] == ("moveJ", data[0, 1:7].tolist(), APPROACH_SPEED, pytest.approx(0.3))  # the slow approach first
+    servo = [c for c in calls if c[0] == "servoJ"]
+    assert len(servo) == len(data) and all(c[2] == pytest.approx(1 / 480) for c in servo)
+    np.testing.assert_allclose([c[1] for c in servo], data[:, 1:7])
+    assert calls[-2:] == [("servoStop",), ("stopScript",)]
+
+    # Ctrl-C halfway: the robot is still stopped.
+    robots.clear()
+    with pytest.raises(KeyboardInterrupt):
+        play_ur(out, "10.0.0.2", execute=True, rtde_factory=lambda h: robots.append(FakeRTDE(h, fail_at=100)) or robots[-1])
+    assert robots[0].calls[-2:] == [("servoStop",), ("stopScript",)]
+    assert sum(c[0] == "servoJ" for c in robots[0].calls) == 100

@@ -1,0 +1,1 @@
+"""Trajectories for a real UR5e: export (clip + ruckig up-sampling), check, stream, replay in simulation."""

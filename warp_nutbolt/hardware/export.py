@@ -1,0 +1,125 @@
+"""Export one trial's 20 Hz targets as a clipped, jerk-limited trajectory for a real UR5e.
+
+1. Clip: consecutive arm targets may differ by at most `clip_per_step` per joint; a larger change
+   is cut to that size and the clipped targets carry on from the cut value (the paper clipped
+   large joint changes to avoid path-deviation safety stops).
+2. Up-sample with ruckig, online, at `rate`: every cycle the target is the next 20 Hz waypoint,
+   with the velocity of the segment after it, so the arm passes each waypoint moving (the gripper
+   stops at each, so it never overshoots its end stops), and ruckig keeps velocity, acceleration
+   and jerk within the limits. The last waypoint is approached to rest.
+3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
+   total opening [m]) and a JSON sidecar, both atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
+from warp_nutbolt.hardware.limits import MotionLimits
+
+
+def clip_targets(targets: np.ndarray, limit: float) -> tuple[np.ndarray, dict]:
+    """Rate-limit arm targets [F, 6]; returns the clipped targets and statistics per joint."""
+    out = targets.copy()
+    clipped = np.zeros(targets.shape[1], dtype=int)
+    excess = np.zeros(targets.shape[1])
+    for k in range(1, len(out)):
+        step = targets[k] - out[k - 1]
+        over = np.abs(step) > limit
+        clipped += over
+        excess = np.maximum(excess, np.abs(step) - limit)
+        out[k] = out[k - 1] + np.clip(step, -limit, limit)
+    return out, {"clipped_steps_per_joint": clipped.tolist(), "max_excess_rad_per_joint": excess.tolist(), "clipped_steps": int(clipped.sum())}
+
+
+def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> np.ndarray:
+    """Jerk-limited samples [S, 1 + D] (time, positions) through waypoints [F, D] at `rate`."""
+    from ruckig import InputParameter, OutputParameter, Result, Ruckig
+
+    dofs = waypoints.shape[1]
+    dt = 1.0 / rate
+    otg, inp, out = Ruckig(dofs, dt), InputParameter(dofs), OutputParameter(dofs)
+    vel, acc, jerk = limits.per_dof()
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = vel[:dofs], acc[:dofs], jerk[:dofs]
+    inp.current_position = waypoints[0].tolist()
+    inp.current_velocity = [0.0] * dofs
+    inp.current_acceleration = [0.0] * dofs
+    segment_v = np.diff(waypoints, axis=0) / waypoint_dt
+    # The gripper stops at each waypoint: passing through with speed would overshoot its stops.
+    segment_v[:, 6:] = 0.0
+    cap = np.asarray(vel[:dofs])
+    rows = [[0.0, *waypoints[0]]]
+    t, last = 0.0, len(waypoints) - 1
+    end = last * waypoint_dt + max_settle_s
+    while t < end:
+        k = min(int(np.floor(t / waypoint_dt + 1e-9)) + 1, last)
+        inp.target_position = waypoints[k].tolist()
+        inp.target_velocity = np.clip(segment_v[k], -cap, cap).tolist() if k < last else [0.0] * dofs
+        inp.target_acceleration = [0.0] * dofs
+        result = otg.update(inp, out)
+        if result not in (Result.Working, Result.Finished):
+            raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s ({result})")
+        out.pass_to_input(inp)
+        t = len(rows) * dt
+        rows.append([t, *out.new_position])
+        if k == last and result == Result.Finished:
+            break
+    return np.asarray(rows)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits()) -> tuple[Path, CheckResult]:
+    from warp_nutbolt.episode_file import read_episode
+
+    ep = read_episode(episode_path)
+    if not 0 <= trial < ep.trials:
+        raise TrajectoryError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
+    targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
+    arm, clip_stats = clip_targets(targets[:, :6], limits.clip_per_step)
+    gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers
+    samples = upsample(np.concatenate([arm, gripper], axis=1), ep.metadata["policy_dt"], rate, limits)
+    result = check_trajectory(samples, rate, limits)
+    if not result.ok:
+        raise TrajectoryError(f"refusing to write {out}: the trajectory fails its check: {result.violations[0]}")
+    out = Path(out)
+    header = ",".join(COLUMNS)
+    # Full precision: the check differentiates the file three times at 480 Hz, where rounding to
+    # 1e-9 rad would already read as 0.2 rad/s^3 of jerk.
+    body = "\n".join(",".join(f"{x:.17g}" for x in row) for row in samples)
+    write_atomic(out, header + "\n" + body + "\n")
+    nut = ep.metadata["nut_body"]
+    sidecar = {
+        "source_episode": str(episode_path),
+        "trial": trial,
+        "rate_hz": rate,
+        "samples": len(samples),
+        "duration_s": float(samples[-1, 0]),
+        "waypoint_dt_s": ep.metadata["policy_dt"],
+        "limits": dataclasses.asdict(limits),
+        "clipping": clip_stats,
+        "check": {"ok": result.ok, "violations": result.violations, "peaks": result.peaks},
+        "start_nut_pose": ep["body_q"][trial, 0, nut].astype(float).tolist(),
+        "start_nut_turns": float(ep["nut_turns"][trial, 0]),
+        "episode_nut_turns": float(ep["nut_turns"][trial, -1]),
+        "gripper_column": "total Hand-E opening [m] (2 x the simulated finger opening)",
+    }
+    write_atomic(sidecar_path(out), json.dumps(sidecar, indent=2) + "\n")
+    return out, result
+
+
+def sidecar_path(csv: Path) -> Path:
+    return Path(csv).with_suffix(".json")

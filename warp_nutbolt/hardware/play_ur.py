@@ -1,0 +1,70 @@
+"""Stream a checked trajectory to a UR controller with ur_rtde's servoJ (an optional extra).
+
+Without `execute` nothing moves: we print what would be sent. With it: the file is checked
+first, the arm moves to the first point slowly with moveJ, then every row goes out with servoJ at
+the file's rate, one control period each (initPeriod / waitPeriod), and the robot is stopped
+(servoStop, stopScript) at the end, on Ctrl-C and on any error. The gripper column is not sent:
+a Hand-E is driven through its own URCap, not through servoJ. No real robot has been driven with
+this code by its authors; it is tested against a stand-in for `RTDEControlInterface`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from warp_nutbolt.hardware.check import TrajectoryError, check_trajectory, read_trajectory_csv
+from warp_nutbolt.hardware.export import sidecar_path
+from warp_nutbolt.hardware.limits import MotionLimits
+
+APPROACH_SPEED = 0.2
+"""moveJ speed to the first point [rad/s]: slow, so a person can stop it."""
+APPROACH_ACCELERATION = 0.3
+"""[rad/s^2]"""
+LOOKAHEAD_S = 0.1
+GAIN = 300
+
+
+def load_checked(path: Path) -> tuple:
+    data = read_trajectory_csv(path)
+    meta_path = sidecar_path(path)
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    rate = float(meta.get("rate_hz", round(1.0 / (data[1, 0] - data[0, 0]))))
+    limits = MotionLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["limits"].items()}) if "limits" in meta else MotionLimits()
+    result = check_trajectory(data, rate, limits)
+    if not result.ok:
+        raise TrajectoryError(f"{path} fails its check: {result.violations[0]}")
+    return data, rate, limits
+
+
+def play_ur(path: Path, host: str, execute: bool = False, rtde_factory=None, out=print) -> dict:
+    """Returns a summary; `rtde_factory(host)` builds the control interface (ur_rtde's by default)."""
+    data, rate, limits = load_checked(path)
+    dt = 1.0 / rate
+    first = data[0, 1:7].tolist()
+    if not execute:
+        out(f"dry run: would moveJ to {first} at {APPROACH_SPEED} rad/s, then servoJ {len(data)} points at {rate:g} Hz "
+            f"({data[-1, 0]:.2f} s) to {host}; pass --execute to move the robot")  # fmt: skip
+        for row in data[:: max(1, len(data) // 10)]:
+            out("  t=%.4f q=[%s]" % (row[0], ", ".join(f"{x:.4f}" for x in row[1:7])))
+        return {"executed": False, "points": len(data), "rate_hz": rate}
+    if rtde_factory is None:
+        try:
+            from rtde_control import RTDEControlInterface
+        except ImportError:
+            raise TrajectoryError("--execute needs ur_rtde: pip install 'warp-nutbolt[ur]'") from None
+        rtde_factory = RTDEControlInterface
+    rtde = rtde_factory(host)
+    sent = 0
+    try:
+        rtde.moveJ(first, APPROACH_SPEED, APPROACH_ACCELERATION)
+        for row in data:
+            start = rtde.initPeriod()
+            rtde.servoJ(row[1:7].tolist(), limits.velocity, limits.acceleration, dt, LOOKAHEAD_S, GAIN)
+            rtde.waitPeriod(start)
+            sent += 1
+    finally:
+        # Ctrl-C, an error or the end: stop servoing and the control script either way.
+        rtde.servoStop()
+        rtde.stopScript()
+    return {"executed": True, "points": sent, "rate_hz": rate}

@@ -1,0 +1,85 @@
+"""Drive the simulated UR5e open-loop with an exported trajectory, as the paper's hardware run did.
+
+The arm starts at the trajectory's first point and the nut where the source episode's nut
+started; at every physics step the PD targets are the trajectory sampled (linearly) at that time.
+We report joint tracking error against the trajectory and what the nut did.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.hardware.check import read_trajectory_csv
+from warp_nutbolt.hardware.export import sidecar_path
+
+
+def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") -> dict:
+    import warp as wp
+
+    import newton
+    from warp_nutbolt.config import SimConfig
+    from warp_nutbolt.simulator import Simulator
+    from warp_nutbolt.task_config import RewardParams
+    from warp_nutbolt.turn_counter import TurnCounter
+
+    data = read_trajectory_csv(path)
+    meta_path = sidecar_path(path)
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    sim = Simulator(SimConfig(worlds=1, device=device, thread=thread))
+    arm, fingers = sim.arm_coords()[0], sim.finger_coords()[0]
+    q = sim.state_0.joint_q.numpy()
+    q[arm] = data[0, 1:7]
+    q[fingers] = 0.5 * data[0, 7]
+    start_turns = meta.get("start_nut_turns", 0.0)
+    if start_turns:
+        # Put the nut where the episode's nut started: same thread angle, height and yaw.
+        h = sim.helix
+        theta = 2 * math.pi * start_turns
+        nut_q = int(sim.indices.nut_coord.numpy()[0])
+        bolt = sim.indices.bolt_position.numpy()[0]
+        q[nut_q : nut_q + 3] = bolt + [0.0, 0.0, h.start_height + h.lead * theta]
+        half = 0.5 * (h.start_yaw + theta)
+        q[nut_q + 3 : nut_q + 7] = [0.0, 0.0, math.sin(half), math.cos(half)]
+        sim.thread.thread_angle.assign(np.array([theta], dtype=np.float32))
+    sim.state_0.joint_q.assign(q)
+    newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0)
+    targets = sim.control.joint_target_q.numpy()
+    targets[arm], targets[fingers] = q[arm], q[fingers]
+    sim.control.joint_target_q.assign(targets)
+
+    dt = sim.cfg.physics_dt
+    steps = int(math.floor(data[-1, 0] / dt))
+    times = (np.arange(steps) + 1) * dt
+    want = np.stack([np.interp(times, data[:, 0], data[:, 1 + j]) for j in range(7)], axis=1)
+    start = sim.nut_pose()
+    counter = TurnCounter(start)
+    errors = np.zeros((steps, 6))
+    for k in range(steps):
+        targets[arm] = want[k, :6]
+        targets[fingers] = 0.5 * want[k, 6]
+        sim.control.joint_target_q.assign(targets)
+        sim.physics_step()
+        errors[k] = sim.state_0.joint_q.numpy()[arm] - want[k, :6]
+        if k % sim.cfg.substeps == 0:
+            counter.update(sim.nut_pose())
+    wp.synchronize_device(sim.device)
+    sim.check_capacity()
+    end = sim.nut_pose()
+    separated = bool(sim.thread.engaged.numpy()[0] == 0)
+    band = RewardParams().separation_band
+    return {
+        "trajectory": str(path),
+        "physics_steps": steps,
+        "duration_s": steps * dt,
+        "tracking_error_max_rad": np.abs(errors).max(axis=0).tolist(),
+        "tracking_error_rms_rad": np.sqrt((errors**2).mean(axis=0)).tolist(),
+        "nut_turns": float(counter.turns[0]),
+        "nut_rise_mm": float(1000 * (end[0, 2] - start[0, 2])),
+        "episode_nut_turns": meta.get("episode_nut_turns"),
+        "nut_separated": separated,
+        "nut_within_target_band": bool(abs(sim.cfg.nut_bolt.separation_height + band - end[0, 2]) < band),
+    }
