@@ -1,1 +1,1 @@
-"""Viewers and exporters: they read episode files, never a live environment."""
+"""Look at recorded episodes: a Viser browser app and USD export."""

@@ -96,6 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("file", type=Path)
     rp.add_argument("--device", type=_device, default="cpu")
 
+    view = sub.add_parser("view", help="serve a Viser app in the browser that replays an episode file")
+    view.add_argument("episode", type=Path)
+    view.add_argument("--port", type=int, default=8080)
+    view.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    usd = sub.add_parser("export-usd", help="write an episode (or its static scene) as a USD stage")
+    usd.add_argument("episode", type=Path)
+    usd.add_argument("out", type=Path, help="USD file to write (.usd, .usda or .usdc)")
+    usd.add_argument("--trial", type=int, default=0)
+    usd.add_argument("--scene-only", action="store_true", help="the static scene at the first frame, no time samples")
+
     where = train.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", type=Path, help="new run directory")
     where.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)")
@@ -207,6 +217,27 @@ def cmd_hardware(args) -> dict:
 HARDWARE_COMMANDS = ("export-trajectory", "check-trajectory", "play-ur", "replay-trajectory")
 
 
+def cmd_view(args) -> dict:
+    from warp_nutbolt.viewer.app import EpisodeViewer
+
+    viewer = EpisodeViewer(args.episode, host=args.host, port=args.port)
+    print(f"warp-nutbolt: viewing {args.episode} at {viewer.url} (Ctrl-C to stop)", file=sys.stderr)
+    try:
+        viewer.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    return {"viewed": str(args.episode)}
+
+
+def cmd_export_usd(args) -> dict:
+    from warp_nutbolt.viewer.usd_export import export_usd
+
+    path = export_usd(args.episode, args.out, trial=args.trial, scene_only=args.scene_only)
+    return {"written_to": str(path)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -214,6 +245,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             cfg = _train_config(args)
             device = cfg.device
+        elif args.command in ("view", "export-usd"):
+            device = "cpu"
+            if not args.episode.is_file():
+                raise ConfigError(f"{args.episode}: no such episode file (record one with `warp-nutbolt record`)")
+            if args.command == "view" and not 0 < args.port < 65536:
+                raise ConfigError(f"--port {args.port} is not a port; use 1-65535")
+            if args.command == "export-usd" and args.out.suffix not in (".usd", ".usda", ".usdc"):
+                raise ConfigError(f"{args.out}: a USD file name ends in .usd, .usda or .usdc")
         elif args.command in HARDWARE_COMMANDS:
             device = getattr(args, "device", "cpu")
             path = args.episode if args.command == "export-trajectory" else args.file
@@ -242,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_record(args)
         elif args.command in HARDWARE_COMMANDS:
             result = cmd_hardware(args)
+        elif args.command == "view":
+            result = cmd_view(args)
+        elif args.command == "export-usd":
+            result = cmd_export_usd(args)
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
     except (CapacityOverflow, TrajectoryError, EpisodeFileError) as err:

@@ -261,3 +261,22 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError("nut_bolt.nut_across_flats must exceed nut_bolt.major_diameter")
     if spec.nut_across_flats >= 2 * cfg.gripper.stroke_per_finger:
         raise ConfigError("nut_bolt.nut_across_flats must be smaller than the gripper's 2 x stroke_per_finger")
+
+
+def config_from_dict(cls, data: dict):
+    """Rebuild a (nested, frozen) config dataclass from `dataclasses.asdict` output, e.g. the
+    `sim_config` of an episode file; JSON lists become the tuples the fields declare."""
+    import typing
+
+    hints = typing.get_type_hints(cls)
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        value, hint = data[f.name], hints[f.name]
+        if dataclasses.is_dataclass(hint):
+            value = config_from_dict(hint, value)
+        elif isinstance(value, list):
+            value = tuple(value)
+        kwargs[f.name] = value
+    return cls(**kwargs)

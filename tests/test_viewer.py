@@ -1,0 +1,114 @@
+"""The viewer in a real headless browser, and the USD export read back with pxr."""
+
+import io
+import os
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh
+from warp_nutbolt.cli import main
+from warp_nutbolt.config import NutBoltSpec
+from warp_nutbolt.episode_file import read_episode
+
+CHROMIUM = "/usr/bin/chromium"
+
+
+@pytest.fixture(scope="module")
+def episode(tmp_path_factory):
+    path = tmp_path_factory.mktemp("viewer") / "demo.npz"
+    assert main(["record", "--scripted", "--grasps", "1", "--out", str(path)]) == 0
+    return path
+
+
+def test_usd_export_matches_the_episode(episode, tmp_path):
+    from pxr import Usd, UsdGeom
+
+    out = tmp_path / "demo.usda"
+    assert main(["export-usd", str(episode), str(out)]) == 0
+    ep = read_episode(episode)
+    stage = Usd.Stage.Open(str(out))
+    assert UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z and UsdGeom.GetStageMetersPerUnit(stage) == 1.0
+    assert stage.GetTimeCodesPerSecond() == pytest.approx(20.0)
+    nut = stage.GetPrimAtPath("/root/threaded/nut")
+    assert nut.IsValid() and stage.GetPrimAtPath("/root/threaded/bolt").IsValid()
+    assert len(UsdGeom.Mesh(nut).GetPointsAttr().Get()) == len(cached_mesh("nut", NutBoltSpec()).vertices)
+    xf = UsdGeom.Xformable(nut)
+    assert xf.GetTimeSamples() == [float(k) for k in range(ep.frames)]
+    body = ep.metadata["nut_body"]
+    for k in (0, ep.frames // 2, ep.frames - 1):
+        m = xf.ComputeLocalToWorldTransform(Usd.TimeCode(k))
+        recorded = ep["body_q"][0, k, body]
+        np.testing.assert_allclose(np.array(m.ExtractTranslation()), recorded[:3], atol=1e-6)
+        q = m.ExtractRotationQuat()
+        quat = np.array([*q.GetImaginary(), q.GetReal()])
+        assert min(np.abs(quat - recorded[3:]).max(), np.abs(quat + recorded[3:]).max()) < 1e-5
+    # Newton's shapes are there too, one prim per collision shape.
+    assert stage.GetPrimAtPath("/root/model/shapes").IsValid()
+    static = tmp_path / "scene.usd"
+    assert main(["export-usd", str(episode), str(static), "--scene-only"]) == 0
+    assert UsdGeom.Xformable(Usd.Stage.Open(str(static)).GetPrimAtPath("/root/threaded/nut")).GetTimeSamples() == []
+    assert not list(tmp_path.glob(".*"))  # no temporary files left behind
+
+
+def test_view_misuse_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["view", str(tmp_path / "none.npz")])
+    assert info.value.code == 2 and "no such episode file" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["export-usd", str(tmp_path / "none.npz"), str(tmp_path / "x.txt")])
+    assert info.value.code == 2
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def canvas_pixels(page) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("L"), dtype=float)
+
+
+def test_viewer_in_a_real_browser(episode, tmp_path):
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"no chromium at {CHROMIUM}: install Debian's chromium package to run the browser test")
+    from playwright.sync_api import sync_playwright
+
+    from warp_nutbolt.viewer.app import EpisodeViewer
+
+    viewer = EpisodeViewer(episode, port=free_port(), verbose=False)
+    assert viewer.url.startswith("http://127.0.0.1:")  # local unless told otherwise
+    server = threading.Thread(target=viewer.run, kwargs={"seconds": 120}, daemon=True)
+    server.start()
+    try:
+        with sync_playwright() as pw:
+            browser = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox"])
+            page = browser.new_page(viewport={"width": 1000, "height": 700})
+            page.goto(viewer.url)
+            page.wait_for_selector("canvas", timeout=60_000)
+            page.wait_for_timeout(4000)
+            before = canvas_pixels(page)
+            assert before.std() > 10, "the 3D canvas is blank"
+            timeline = page.get_by_role("slider").nth(1)  # speed, then the frame timeline
+            assert timeline.get_attribute("aria-valuemax") == str(read_episode(episode).frames - 1)
+            timeline.focus()
+            timeline.press("End")
+            deadline = time.monotonic() + 10
+            while viewer.frame != read_episode(episode).frames - 1 and time.monotonic() < deadline:
+                page.wait_for_timeout(100)
+            assert viewer.frame == read_episode(episode).frames - 1
+            page.wait_for_timeout(2500)
+            after = canvas_pixels(page)
+            page.screenshot(path=str(tmp_path / "viewer.png"))
+            browser.close()
+        changed = (np.abs(after - before) > 10).mean()
+        assert changed > 0.01, f"only {changed:.4f} of the canvas changed after moving the timeline"
+        assert (tmp_path / "viewer.png").stat().st_size > 10_000
+    finally:
+        viewer.stop()

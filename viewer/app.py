@@ -1,0 +1,140 @@
+"""The episode viewer: a Viser app in the browser, bound to 127.0.0.1 unless told otherwise.
+
+Newton's ViewerViser draws the rebuilt scene (UR5e, Hand-E, nut, bolt) at each recorded frame
+and keeps its live plots of the reward terms and distances; the playback controls (play, pause,
+speed, timeline, trial) and the markers for target C and the separation height are viser's own.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.episode_file import read_episode
+from warp_nutbolt.viewer.scene_from_episode import EpisodeScene
+
+
+class EpisodeViewer:
+    def __init__(self, episode_path: Path, host: str = "127.0.0.1", port: int = 8080, verbose: bool = True):
+        from newton.viewer import ViewerViser
+
+        self.episode = ep = read_episode(episode_path)
+        self.scene = EpisodeScene(ep)
+        self.viewer = ViewerViser(host=host, port=port, label=f"warp_nutbolt: {Path(episode_path).name}", verbose=verbose)
+        self.viewer.set_model(self.scene.model)
+        self.server = self.viewer.server
+        self.dt = ep.metadata["policy_dt"]
+        self.trial, self.frame, self.playing, self.speed = 0, 0, False, 1.0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._build_gui()
+        self._add_markers()
+        self._frame_camera()
+        self.show(0)
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+
+    def _build_gui(self) -> None:
+        gui, ep = self.server.gui, self.episode
+        self.play_button = gui.add_button("Play / pause")
+        self.speed_slider = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
+        self.timeline = gui.add_slider("Frame", min=0, max=ep.frames - 1, step=1, initial_value=0)
+        self.trial_select = gui.add_dropdown("Trial", options=[str(k) for k in range(ep.trials)], initial_value="0")
+        self.readout = gui.add_markdown("")
+
+        @self.play_button.on_click
+        def _(_event) -> None:
+            self.playing = not self.playing
+
+        @self.speed_slider.on_update
+        def _(_event) -> None:
+            self.speed = float(self.speed_slider.value)
+
+        @self.timeline.on_update
+        def _(_event) -> None:
+            if int(self.timeline.value) != self.frame:
+                self.show(int(self.timeline.value))
+
+        @self.trial_select.on_update
+        def _(_event) -> None:
+            self.trial = int(self.trial_select.value)
+            self.show(self.frame)
+
+    def _add_markers(self) -> None:
+        meta = self.episode.metadata
+        origin = self.scene.origin
+        target = np.asarray(meta["target"]) + origin
+        self.server.scene.add_icosphere("/markers/target_C", radius=0.004, color=(230, 40, 40), position=tuple(target))
+        bolt = np.asarray(self.scene.cfg.scene.bolt_position) + origin
+        self.server.scene.add_box(
+            "/markers/separation_height",
+            dimensions=(0.06, 0.06, 0.0005),
+            color=(40, 120, 230),
+            opacity=0.35,
+            position=(bolt[0], bolt[1], bolt[2] + meta["separation_height"]),
+        )
+
+    def _frame_camera(self) -> None:
+        """Start every browser looking at the gripper and the bolt from the front, 1.2 m away."""
+        bolt = np.asarray(self.scene.cfg.scene.bolt_position) + self.scene.origin
+        look_at = tuple(bolt + [0.0, 0.0, 0.15])
+        position = tuple(bolt + [0.9, -0.7, 0.55])
+
+        @self.server.on_client_connect
+        def _(client) -> None:
+            client.camera.position = position
+            client.camera.look_at = look_at
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+
+    def show(self, frame: int) -> None:
+        """Draw (trial, frame), update the readout, the timeline and the plots."""
+        ep = self.episode
+        with self._lock:
+            self.frame = frame = int(np.clip(frame, 0, ep.frames - 1))
+            v = self.viewer
+            t = float(ep["time"][frame])
+            v.begin_frame(t)
+            v.log_state(self.scene.pose(self.trial, frame))
+            d = ep["distances"][self.trial, frame]
+            for name, value in zip(ep.metadata["distance_names"], d):
+                v.log_scalar(f"distance/{name}", float(value))
+            if "reward_terms" in ep.arrays and frame > 0:
+                for name, value in zip(ep.metadata["term_names"], ep["reward_terms"][self.trial, frame - 1]):
+                    v.log_scalar(f"reward/{name}", float(value))
+            v.end_frame()
+            length = (ep.metadata.get("task_config") or {}).get("episode_length") or (ep.frames - 1)
+            remaining = max(0.0, (length - frame) / length)
+            self.readout.content = (
+                f"t = {t:.2f} s, frame {frame} / {ep.frames - 1}, trial {self.trial}  \n"
+                f"remaining time {remaining:.2f}, nut turns {ep['nut_turns'][self.trial, frame]:.3f}  \n"
+                f"fingertip-nut xy {1000 * d[0]:.1f} mm, z {1000 * d[1]:.1f} mm, nut-target {1000 * d[2]:.1f} mm"
+            )
+            if int(self.timeline.value) != frame:
+                self.timeline.value = frame
+
+    def run(self, seconds: float | None = None) -> None:
+        """Serve until `stop()` (or for `seconds`), advancing frames while playing."""
+        end = None if seconds is None else time.monotonic() + seconds
+        clock, carry = time.monotonic(), 0.0
+        while not self._stop.is_set() and (end is None or time.monotonic() < end):
+            now = time.monotonic()
+            if self.playing:
+                carry += (now - clock) * self.speed / self.dt
+                steps = int(carry)
+                if steps:
+                    carry -= steps
+                    nxt = self.frame + steps
+                    if nxt >= self.episode.frames - 1:
+                        nxt, self.playing = self.episode.frames - 1, False
+                    self.show(nxt)
+            clock = now
+            time.sleep(0.02)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self.server.stop()
