@@ -96,6 +96,17 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("file", type=Path)
     rp.add_argument("--device", type=_device, default="cpu")
 
+    ev = sub.add_parser("eval", help="run seeded trials of a checkpoint; writes eval.json, table.md, plots, per-step data, episodes")
+    ev.add_argument("--checkpoint", type=Path, required=True)
+    ev.add_argument("--trials", type=_positive_int, default=10, help="trials (default 10, as in the paper); trial i uses seed + i")
+    ev.add_argument("--seed", type=int, default=0)
+    ev.add_argument("--out", type=Path, required=True)
+    ev.add_argument("--device", type=_device, default="cpu")
+    ev.add_argument("--steps", type=_positive_int, default=None, help="policy steps per trial (default: the episode length)")
+    tb = sub.add_parser("table", help="put several evaluations side by side with the paper's Table I")
+    tb.add_argument("dirs", type=Path, nargs="+")
+    tb.add_argument("--out", type=Path, required=True)
+
     view = sub.add_parser("view", help="serve a Viser app in the browser that replays an episode file")
     view.add_argument("episode", type=Path)
     view.add_argument("--port", type=int, default=8080)
@@ -245,6 +256,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             cfg = _train_config(args)
             device = cfg.device
+        elif args.command == "eval":
+            device = args.device
+            if not args.checkpoint.is_file():
+                raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
+        elif args.command == "table":
+            device = "cpu"
+            missing = [str(d) for d in args.dirs if not (d / "eval.json").is_file()]
+            if missing:
+                raise ConfigError(f"no eval.json in {', '.join(missing)}; run `warp-nutbolt eval --out DIR` first")
         elif args.command in ("view", "export-usd"):
             device = "cpu"
             if not args.episode.is_file():
@@ -281,6 +301,16 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_record(args)
         elif args.command in HARDWARE_COMMANDS:
             result = cmd_hardware(args)
+        elif args.command == "eval":
+            from warp_nutbolt.eval_report import evaluate
+
+            r = evaluate(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps)
+            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {"out": str(args.out)}
+        elif args.command == "table":
+            from warp_nutbolt.eval_report import table
+
+            table(args.dirs, args.out)
+            result = {"written_to": str(args.out)}
         elif args.command == "view":
             result = cmd_view(args)
         elif args.command == "export-usd":

@@ -1,0 +1,121 @@
+"""`warp-nutbolt eval` and `warp-nutbolt table`: run seeded trials, write Table I, plots and data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.episode_file import read_episode
+from warp_nutbolt.evaluation import PAPER_TABLE_I, POST, PRE, table_one
+from warp_nutbolt.ppo.trainer import write_text_atomic
+
+LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
+
+
+def evaluate(checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None) -> dict:
+    """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions."""
+    from warp_nutbolt.recorder import record_policy
+
+    out = Path(out)
+    episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps)
+    ep = read_episode(episode_path)
+    result = {"checkpoint": str(checkpoint), "variant": ep.metadata["variant"], "seed": seed, **table_one(ep)}
+    write_text_atomic(out / "eval.json", json.dumps(result, indent=2) + "\n")
+    write_text_atomic(out / "table.md", markdown_table([result], [out.name]))
+    write_per_step_csv(ep, out / "per_step.csv")
+    plot_distances(ep, out / "distances.png", title=f"{result['variant']}: {trials} trials")
+    return result
+
+
+def _cell(stats: dict | None, key: str) -> str:
+    return "-" if stats is None else f"{stats[key]:.4f}"
+
+
+def markdown_table(results: list[dict], names: list[str], with_paper: bool = True) -> str:
+    """Table I layout: one column group (Mean, Max, Min) per evaluation, the paper's beside it."""
+    cols = []
+    for res, name in zip(results, names):
+        cols.append((f"{name} ({res['variant']})", res))
+        paper = PAPER_TABLE_I.get(res["variant"]) if with_paper else None
+        if paper:
+            cols.append((f"paper {res['variant']}", {"paper": paper}))
+    head = "| | " + " | ".join(f"{c} mean | max | min" for c, _ in cols) + " |"
+    rule = "|---|" + "---:|---:|---:|" * len(cols)
+    lines = [head, rule]
+
+    def overall(label, fn):
+        lines.append(f"| {label} | " + " | ".join(f"{fn(r)} | | " for _, r in cols) + " |")
+
+    def rate(r):
+        if "paper" in r:
+            return f"{100 * r['paper']['success_rate']:.0f}%"
+        lo, hi = r["success_rate_wilson95"]
+        return f"{100 * r['success_rate']:.0f}% ({r['successes']}/{r['trials']}; 95% CI {100 * lo:.0f}-{100 * hi:.0f}%)"
+
+    def sep(r):
+        v = r["paper"]["separation_time_s"] if "paper" in r else r["separation_time_s"]
+        return "-" if v is None else f"{v:.2f}"
+
+    overall("Task success rate", rate)
+    overall("Separation time (s)", sep)
+    for phase, keys, paper_key in (("Pre-separation", PRE, "pre"), ("Post-separation", POST, "post")):
+        lines.append(f"| *{phase}* |" + " | | |" * len(cols))
+        for key in keys:
+            cells = []
+            for _, r in cols:
+                if "paper" in r:
+                    cells += [f"{x:.4f}" for x in r["paper"][paper_key][key]]
+                else:
+                    s = r["pre_separation" if paper_key == "pre" else "post_separation"][key]
+                    cells += [_cell(s, "mean"), _cell(s, "max"), _cell(s, "min")]
+            lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_per_step_csv(ep, path: Path) -> None:
+    names = ep.metadata["distance_names"]
+    rows = ["trial,frame,time_s," + ",".join(names)]
+    for k in range(ep.trials):
+        for f in range(ep.frames):
+            rows.append(f"{k},{f},{ep['time'][f]:.4f}," + ",".join(f"{x:.6g}" for x in ep["distances"][k, f]))
+    write_text_atomic(path, "\n".join(rows) + "\n")
+
+
+def plot_distances(ep, path: Path, title: str) -> None:
+    """Fig. 4 style: each distance over time, mean across trials with the min-max band."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = ep.metadata["distance_names"][:3]
+    t = ep["time"]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6), constrained_layout=True)
+    for ax, i, name in zip(axes, range(3), names):
+        d = ep["distances"][:, :, i]
+        ax.fill_between(t, d.min(axis=0), d.max(axis=0), alpha=0.25, label="min-max")
+        ax.plot(t, d.mean(axis=0), label="mean")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel(LABELS[name])
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(title)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def table(dirs: list[Path], out: Path) -> str:
+    results, names = [], []
+    for d in dirs:
+        f = Path(d) / "eval.json"
+        if not f.is_file():
+            raise FileNotFoundError(f"{f}: no eval.json there (run `warp-nutbolt eval --out {d}` first)")
+        results.append(json.loads(f.read_text()))
+        names.append(Path(d).name)
+    text = markdown_table(results, names)
+    write_text_atomic(Path(out), text)
+    return text
