@@ -21,7 +21,6 @@ LOG_NAMES = ("faults", "episodes", "successes", "nonfinite_actions")
 
 @wp.struct
 class EpisodeSpec:
-    episode_length: int
     separation_band: float
     success_z: float
     success_xy: float
@@ -74,6 +73,7 @@ def finish_step_kernel(
     nut_pos: wp.array[wp.vec3],
     tcp_pos: wp.array[wp.vec3],
     step: wp.array[wp.int32],
+    episode_len: wp.array[wp.int32],
     obs: wp.array2d[float],
     # outputs
     reward: wp.array[float],
@@ -104,7 +104,7 @@ def finish_step_kernel(
 
     sound = world_is_sound(spec, w, joint_q, joint_qd, arm_coords, arm_dofs, a, obs, obs_dim, reward[w])
     term = success and spec.terminate_on_success != 0
-    trunc = step[w] >= spec.episode_length
+    trunc = step[w] >= episode_len[w]
     if not sound:
         # A fault is no outcome of the task: end the episode as cut short, with nothing to learn from.
         term = False
@@ -139,6 +139,9 @@ class ResetSpec:
     seed: int
     arm_noise: float
     nut_turn_noise: float
+    length_min: int
+    length_max: int
+    """Each episode's length is drawn uniformly from [length_min, length_max] policy steps."""
     lower: wp.array[float]
     upper: wp.array[float]
 
@@ -167,6 +170,7 @@ def reset_worlds_kernel(
     command_start: wp.array2d[float],
     applied_action: wp.array2d[float],
     step: wp.array[wp.int32],
+    episode_len: wp.array[wp.int32],
     separated: wp.array[wp.int32],
     wrist_direction: wp.array[wp.int32],
     engaged: wp.array[wp.int32],
@@ -220,6 +224,9 @@ def reset_worlds_kernel(
     step[w] = 0
     separated[w] = 0
     wrist_direction[w] = -1
+    episode_len[w] = spec.length_min
+    if spec.length_max > spec.length_min:
+        episode_len[w] = wp.randi(rng, spec.length_min, spec.length_max + 1)
 
 
 @wp.kernel

@@ -38,7 +38,6 @@ class ObsSpec:
     wrist_upper: float
     """... and back to -1 (turning the nut off) [rad]."""
     time_input: int
-    episode_length: int
 
 
 @wp.func
@@ -71,6 +70,7 @@ def observe_kernel(
     zero_forces: wp.array[wp.int32],
     applied_action: wp.array2d[float],
     step: wp.array[wp.int32],
+    episode_len: wp.array[wp.int32],
     # outputs
     obs: wp.array2d[float],
     nut_pos: wp.array[wp.vec3],
@@ -103,7 +103,7 @@ def observe_kernel(
     for i in range(7):
         obs[w, 34 + i] = applied_action[w, i]
     if spec.time_input != 0:
-        obs[w, 41] = float(spec.episode_length - step[w]) / float(spec.episode_length)
+        obs[w, 41] = float(episode_len[w] - step[w]) / float(episode_len[w])
 
     q6 = joint_q[arm_coords[w, 5]]
     if q6 <= spec.wrist_lower:

@@ -28,7 +28,6 @@ class RewardSpec:
     tl_band: float
     tl_bonus: float
     time_reward: int
-    episode_length: int
 
 
 @wp.func
@@ -80,11 +79,11 @@ def r_s(spec: RewardSpec, d_z_ac: float, rot_z: float, grip: float) -> float:
 
 
 @wp.func
-def r_tl(spec: RewardSpec, d_z_ac: float, step: int) -> float:
+def r_tl(spec: RewardSpec, d_z_ac: float, step: int, length: int) -> float:
     """Eq. (9): the success bonus, scaled by the remaining time (EL - CT) / EL in RT R variants."""
     scale = 1.0
     if spec.time_reward != 0:
-        scale = float(spec.episode_length - step) / float(spec.episode_length)
+        scale = float(length - step) / float(length)
     return below(d_z_ac, spec.tl_band, spec.tl_bonus * scale, 0.0)
 
 
@@ -98,11 +97,13 @@ def reward_kernel(
     wrist_direction: wp.array[wp.int32],
     separated_before: wp.array[wp.int32],
     step: wp.array[wp.int32],
+    episode_len: wp.array[wp.int32],
     # outputs
     terms: wp.array2d[float],
     reward: wp.array[float],
 ):
-    """All positions in one frame per world [m]; `step` is CT, the steps taken this episode."""
+    """All positions in one frame per world [m]; `step` is CT, the steps taken this episode, and
+    `episode_len` EL, this episode's length."""
     w = wp.tid()
     a = nut_pos[w]
     ab = tcp_pos[w] - a
@@ -135,7 +136,7 @@ def reward_kernel(
     nt2 = r_nt2(spec, d_z_ac)
     b = below(d_z_ac, spec.separation_band, 9.0, 0.0)
     s = r_s(spec, d_z_ac, rot_z, grip)
-    tl = r_tl(spec, d_z_ac, step[w])
+    tl = r_tl(spec, d_z_ac, step[w], episode_len[w])
     terms[w, 0] = bb1
     terms[w, 1] = bb2
     terms[w, 2] = im

@@ -237,3 +237,25 @@ def test_grasp_contact_forces_balance_the_finger_drives():
     np.testing.assert_allclose(np.linalg.norm(f_pos), ke * q[0], rtol=0.03)
     np.testing.assert_allclose(np.linalg.norm(f_neg), ke * q[1], rtol=0.03)
     np.testing.assert_allclose(f_pos, -f_neg, atol=0.02 * np.linalg.norm(f_pos))
+
+
+def test_episode_length_drawn_per_episode():
+    """Beyond the paper: each episode's time limit drawn from a range; truncation and the
+    remaining-time input follow each world's own limit."""
+    env = make_env(worlds=4, variant="rt-ir", seed=2, episode_length_range=(3, 7))
+    env.reset()
+    limits = env.extras["episode_length"].clone()
+    assert torch.all((limits >= 3) & (limits <= 7)) and len(set(limits.tolist())) > 1
+    ended_at = torch.zeros(4, dtype=torch.long)
+    for k in range(1, 8):
+        obs, _, _, truncated, _ = env.step(torch.zeros(4, 7))
+        final = env.extras["final_obs"]
+        for w in range(4):
+            if k < limits[w]:
+                assert obs[w, -1] == pytest.approx(float(limits[w] - k) / float(limits[w]))
+            if bool(truncated[w]) and ended_at[w] == 0:
+                ended_at[w] = k
+                assert final[w, -1] == 0.0
+    assert torch.equal(ended_at, limits)
+    with pytest.raises(ConfigError, match="episode_length_range"):
+        make_env(worlds=1, episode_length_range=(5, 2))

@@ -60,7 +60,6 @@ def run_kernel(p: RewardParams, time_reward: bool):
     spec.tl_band = p.tl_band
     spec.tl_bonus = p.tl_bonus
     spec.time_reward = int(time_reward)
-    spec.episode_length = EL
     n = len(CASES)
     nut = np.array([[TARGET[0], TARGET[1], c[0]] for c in CASES])
     tcp = nut + np.array([c[1] for c in CASES])
@@ -79,6 +78,7 @@ def run_kernel(p: RewardParams, time_reward: bool):
             wp.array([c[3] for c in CASES], dtype=wp.int32, device="cpu"),
             wp.array([c[4] for c in CASES], dtype=wp.int32, device="cpu"),
             wp.array([c[5] for c in CASES], dtype=wp.int32, device="cpu"),
+            wp.full(n, EL, dtype=wp.int32, device="cpu"),
         ],
         outputs=[terms, reward],
         device="cpu",

@@ -66,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default=None, help="a named starting config; flags override it")
     train.add_argument("--task", choices=("nut", "point-mass"), default=None, help="nut (default) or the point-mass toy task")
     train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
+    train.add_argument("--episode-length-range", type=_positive_int, nargs=2, metavar=("LO", "HI"), default=None, help="draw each episode's length from [LO, HI] policy steps")
     train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     record = sub.add_parser("record", help="record episodes of a checkpoint's policy or of the scripted demo to an episode file")
@@ -103,6 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", type=Path, required=True)
     ev.add_argument("--device", type=_device, default="cpu")
     ev.add_argument("--steps", type=_positive_int, default=None, help="policy steps per trial (default: the episode length)")
+    ev.add_argument("--episode-length", type=_positive_int, default=None, help="evaluate at this time limit [policy steps] instead of the trained one")
     tb = sub.add_parser("table", help="put several evaluations side by side with the paper's Table I")
     tb.add_argument("dirs", type=Path, nargs="+")
     tb.add_argument("--out", type=Path, required=True)
@@ -132,7 +134,11 @@ def _train_config(args):
     flags = {k: getattr(args, k) for k in ("variant", "device", "worlds", "thread", "iterations", "seed", "task")}
     if args.resume is not None:
         given = [f"--{k.replace('_', '-')}" for k, v in flags.items() if v is not None and k != "iterations"]
-        given += [f for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--rollout-steps", args.rollout_steps)) if v is not None]
+        given += [
+            f
+            for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--episode-length-range", args.episode_length_range), ("--rollout-steps", args.rollout_steps))
+            if v is not None
+        ]
         if given:
             raise ConfigError(f"--resume continues the saved config; drop {', '.join(given)} (only --iterations may change)")
         path = args.resume / "config.json"
@@ -147,6 +153,10 @@ def _train_config(args):
     env = dict(base.pop("env_overrides", {}))
     if args.episode_length is not None:
         env["episode_length"] = args.episode_length
+    if args.episode_length_range is not None:
+        lo, hi = args.episode_length_range
+        env["episode_length_range"] = (lo, hi)
+        env.setdefault("episode_length", hi)
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
@@ -304,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "eval":
             from warp_nutbolt.eval_report import evaluate
 
-            r = evaluate(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps)
+            r = evaluate(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps, episode_length=args.episode_length)
             result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {"out": str(args.out)}
         elif args.command == "table":
             from warp_nutbolt.eval_report import table

@@ -125,7 +125,6 @@ class UnscrewEnv:
         o.wrist_lower = robot.joint_lower[5] + rw.wrist_flip_margin
         o.wrist_upper = robot.joint_upper[5] - rw.wrist_flip_margin
         o.time_input = int(tc.time_input)
-        o.episode_length = tc.episode_length
         self.obs_spec = o
 
         r = RewardSpec()
@@ -140,11 +139,9 @@ class UnscrewEnv:
         r.tl_band = rw.tl_band
         r.tl_bonus = rw.tl_bonus
         r.time_reward = int(tc.time_reward)
-        r.episode_length = tc.episode_length
         self.reward_spec = r
 
         e = EpisodeSpec()
-        e.episode_length = tc.episode_length
         e.separation_band = rw.separation_band
         e.success_z = rw.success_z
         e.success_xy = rw.success_xy
@@ -160,6 +157,7 @@ class UnscrewEnv:
         rs.seed = tc.seed
         rs.arm_noise = tc.reset.arm_joint_noise
         rs.nut_turn_noise = tc.reset.nut_turn_noise
+        rs.length_min, rs.length_max = tc.episode_length_range or (tc.episode_length, tc.episode_length)
         rs.lower = self.lower
         rs.upper = self.upper
         self.reset_spec = rs
@@ -190,6 +188,7 @@ class UnscrewEnv:
         self.done = wp.zeros(n, dtype=i32)
         self.no_worlds = wp.zeros(n, dtype=i32)
         self.step_count = wp.zeros(n, dtype=i32)
+        self.episode_len = wp.full(n, self.task_cfg.episode_length, dtype=i32)
         self.separated = wp.zeros(n, dtype=i32)
         self.wrist_direction = wp.full(n, -1, dtype=i32)
         self.episode_index = wp.full(n, -1, dtype=i32)
@@ -209,6 +208,7 @@ class UnscrewEnv:
             "fault": t(self.fault),
             "log": {name: log[k] for k, name in enumerate(LOG_NAMES)},
             "episode_step": t(self.step_count),
+            "episode_length": t(self.episode_len),
         }
 
     # --- the step chain ---------------------------------------------------------------------
@@ -231,6 +231,7 @@ class UnscrewEnv:
                 zero_forces,
                 self.applied_action,
                 self.step_count,
+                self.episode_len,
             ],
             outputs=[self.obs, self.nut_pos, self.tcp_pos, self.wrist_direction],
         )
@@ -266,6 +267,7 @@ class UnscrewEnv:
                 self.command_start,
                 self.applied_action,
                 self.step_count,
+                self.episode_len,
                 self.separated,
                 self.wrist_direction,
                 sim.thread.engaged,
@@ -334,6 +336,7 @@ class UnscrewEnv:
                 self.wrist_direction,
                 self.separated,
                 self.step_count,
+                self.episode_len,
             ],
             outputs=[self.terms, self.reward],
         )
@@ -350,6 +353,7 @@ class UnscrewEnv:
                 self.nut_pos,
                 self.tcp_pos,
                 self.step_count,
+                self.episode_len,
                 self.obs,
             ],
             outputs=[
@@ -435,7 +439,7 @@ class UnscrewEnv:
             "dof_damping": solver.mjw_model.dof_damping,
             "qacc_warmstart": solver.mjw_data.qacc_warmstart,
         }
-        for name in ("command", "command_start", "applied_action", "step_count", "separated", "wrist_direction", "episode_index", "obs", "log"):
+        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log"):
             arrays[name] = getattr(self, name)
         return arrays
 

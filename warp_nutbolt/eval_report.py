@@ -14,14 +14,17 @@ from warp_nutbolt.ppo.trainer import write_text_atomic
 LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
 
 
-def evaluate(checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None) -> dict:
+def evaluate(
+    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None
+) -> dict:
     """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions."""
     from warp_nutbolt.recorder import record_policy
 
     out = Path(out)
-    episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps)
+    episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
     ep = read_episode(episode_path)
-    result = {"checkpoint": str(checkpoint), "variant": ep.metadata["variant"], "seed": seed, **table_one(ep)}
+    length = ep.metadata["task_config"]["episode_length"]
+    result = {"checkpoint": str(checkpoint), "variant": ep.metadata["variant"], "seed": seed, "episode_length": length, "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep)}
     write_text_atomic(out / "eval.json", json.dumps(result, indent=2) + "\n")
     write_text_atomic(out / "table.md", markdown_table([result], [out.name]))
     write_per_step_csv(ep, out / "per_step.csv")

@@ -63,9 +63,12 @@ def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, **extr
     }
 
 
-def record_policy(checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None) -> Path:
+def record_policy(
+    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None
+) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
-    starts as an env seeded `seed + i` would."""
+    starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
+    than the one trained for (the remaining-time input and r_TL then use it)."""
     import torch
 
     from warp_nutbolt.env import make_env
@@ -77,6 +80,9 @@ def record_policy(checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, 
     cfg = TrainConfig.from_dict(state["config"])
     overrides = {k: v for k, v in cfg.env_overrides.items()}
     overrides["auto_reset"] = False
+    if episode_length is not None:
+        overrides["episode_length"] = episode_length
+        overrides.pop("episode_length_range", None)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     agent.load_state_dict(state["agent"])

@@ -107,6 +107,9 @@ class TaskConfig:
     variant: str = "rt-ir"
     episode_length: int = 700
     """Policy steps per episode (paper: 700 steps at 20 Hz = 35 s)."""
+    episode_length_range: tuple[int, int] | None = None
+    """Draw each episode's length uniformly from [lo, hi] policy steps (beyond the paper: train for
+    time limits other than one); None uses `episode_length` for every episode."""
     seed: int = 0
     terminate_on_success: bool = False
     """The paper's task has no terminal state but the limit; set True to end episodes on success."""
@@ -145,6 +148,9 @@ def validate_task(cfg: TaskConfig) -> None:
         raise ConfigError(f"variant={cfg.variant!r} is not a variant; allowed: {', '.join(VARIANTS)}")
     if not isinstance(cfg.episode_length, int) or cfg.episode_length < 1:
         raise ConfigError(f"episode_length={cfg.episode_length!r} must be a positive integer (policy steps)")
+    rng = cfg.episode_length_range
+    if rng is not None and (len(rng) != 2 or not 1 <= rng[0] <= rng[1]):
+        raise ConfigError(f"episode_length_range={rng!r} must be (lo, hi) with 1 <= lo <= hi policy steps")
     if cfg.capacity_check_interval < 1:
         raise ConfigError(f"capacity_check_interval={cfg.capacity_check_interval!r} must be at least 1")
     r = cfg.reward
