@@ -109,6 +109,19 @@ def build_parser() -> argparse.ArgumentParser:
     tb.add_argument("dirs", type=Path, nargs="+")
     tb.add_argument("--out", type=Path, required=True)
 
+    si = sub.add_parser("sysid", help="identify stiffness, friction and masses from a joint log by a vectorised particle swarm")
+    src = si.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", type=Path, help="joint log (.csv or .npz: time, target_q1-6, q1-6, qd1-6)")
+    src.add_argument("--synthetic", action="store_true", help="make a log from known parameters and identify them back")
+    si.add_argument("--params", default="stiffness,friction,masses", help="groups to identify, comma separated (stiffness, friction, masses)")
+    si.add_argument("--particles", type=_positive_int, default=32, help="swarm size: one simulated world per particle")
+    si.add_argument("--iterations", type=_positive_int, default=30)
+    si.add_argument("--method", choices=("pso", "gradient", "both"), default="pso", help="gradient: Featherstone + wp.Tape, stiffness only")
+    si.add_argument("--seconds", type=float, default=3.0, help="length of the synthetic log [s]")
+    si.add_argument("--seed", type=int, default=0)
+    si.add_argument("--device", type=_device, default="cpu")
+    si.add_argument("--out", type=Path, required=True)
+
     view = sub.add_parser("view", help="serve a Viser app in the browser that replays an episode file")
     view.add_argument("episode", type=Path)
     view.add_argument("--port", type=int, default=8080)
@@ -270,6 +283,15 @@ def main(argv: list[str] | None = None) -> int:
             device = args.device
             if not args.checkpoint.is_file():
                 raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
+        elif args.command == "sysid":
+            device = args.device
+            from warp_nutbolt.sysid.params import ParamSpace
+
+            ParamSpace([g.strip() for g in args.params.split(",") if g.strip()])  # names the allowed groups
+            if args.data is not None and not args.data.is_file():
+                raise ConfigError(f"--data {args.data}: no such log")
+            if args.method == "gradient" and args.params != "stiffness":
+                raise ConfigError("--method gradient refines the stiffness groups only: pass --params stiffness")
         elif args.command == "table":
             device = "cpu"
             missing = [str(d) for d in args.dirs if not (d / "eval.json").is_file()]
@@ -303,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     from warp_nutbolt.episode_file import EpisodeFileError
     from warp_nutbolt.hardware.check import TrajectoryError
     from warp_nutbolt.simulator import CapacityOverflow
+    from warp_nutbolt.sysid.log import LogError
 
     try:
         if args.command == "train":
@@ -316,6 +339,10 @@ def main(argv: list[str] | None = None) -> int:
 
             r = evaluate(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps, episode_length=args.episode_length)
             result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {"out": str(args.out)}
+        elif args.command == "sysid":
+            from warp_nutbolt.sysid.run import run_cli
+
+            result = run_cli(args)
         elif args.command == "table":
             from warp_nutbolt.eval_report import table
 
@@ -327,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_export_usd(args)
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
-    except (CapacityOverflow, TrajectoryError, EpisodeFileError) as err:
+    except (CapacityOverflow, TrajectoryError, EpisodeFileError, LogError) as err:
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1
     print(json.dumps(result))

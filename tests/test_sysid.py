@@ -1,0 +1,86 @@
+"""System identification: the swarm recovers known parameters; Newton's gradients are right but
+serve a different model; bad logs are refused naming the row."""
+
+import json
+
+import numpy as np
+import pytest
+
+from warp_nutbolt.cli import main
+from warp_nutbolt.sysid.log import COLUMNS, LogError, read_log
+from warp_nutbolt.sysid.run import load_identified
+
+
+def test_swarm_recovers_the_stiffness(tmp_path):
+    """Synthetic log from stiffness 0.7x and 1.4x nominal; the swarm starts at nominal (and at
+    random points) and must land within 3% of both."""
+    out = tmp_path / "sid"
+    assert main(["sysid", "--synthetic", "--params", "stiffness", "--particles", "12", "--iterations", "10", "--seconds", "1.5", "--out", str(out)]) == 0
+    result = json.loads((out / "identified.json").read_text())
+    for name, err in result["relative_error"].items():
+        assert abs(err) < 0.03, (name, err)
+    history = json.loads((out / "cost_history.json").read_text())["pso"]
+    assert history[-1] < 0.01 * result["nominal_cost"] and all(b <= a for a, b in zip(history, history[1:]))
+    robot, gripper = load_identified(out / "identified.json")
+    assert robot.stiffness == pytest.approx((result["identified"]["stiffness_j1-3"], result["identified"]["stiffness_j4-6"]))
+    assert (out / "fig2.png").stat().st_size > 10_000
+    log = read_log(out / "synthetic_log.npz")
+    assert log.q.shape == (181, 6)
+
+
+def test_newton_gradients_are_right_but_model_a_different_arm():
+    """Featherstone + wp.Tape gives the position loss's true gradient (central differences), but the
+    true parameters are not a minimum of its loss on a MuJoCo-made log (one step down the gradient
+    from the truth lowers it): gradient descent there identifies Featherstone's arm, not ours."""
+    from warp_nutbolt.sysid.arm_batch import ArmBatch
+    from warp_nutbolt.sysid.gradient import FeatherstoneArm
+    from warp_nutbolt.sysid.params import ParamSpace
+    from warp_nutbolt.sysid.synthetic import synthetic_log
+
+    log, truth = synthetic_log(["stiffness"], seconds=0.3)
+    space = ParamSpace(["stiffness"])
+    arm = FeatherstoneArm()
+    x = np.array([0.1, -0.1])
+    loss, grad = arm.cost_and_gradient(log, x)
+    h = 0.02
+    for i in range(2):
+        e = np.zeros(2)
+        e[i] = h
+        fd = (arm.cost_and_gradient(log, x + e)[0] - arm.cost_and_gradient(log, x - e)[0]) / (2 * h)
+        assert grad[i] == pytest.approx(fd, rel=0.1, abs=1e-9), i
+    x_truth = space.coords([truth[n] for n in space.names])
+    batch = ArmBatch(1)
+    batch.set_particles([space.full(x_truth)])
+    q, _ = batch.rollout(log)
+    assert float(((q[0] - log.q) ** 2).mean()) < 1e-12  # in MuJoCo the truth is the exact minimum
+    at_truth, g = arm.cost_and_gradient(log, x_truth)
+    stepped, _ = arm.cost_and_gradient(log, x_truth - 0.05 * g / np.linalg.norm(g))
+    assert stepped < 0.97 * at_truth, (stepped, at_truth)  # in Featherstone it is not a minimum at all
+
+
+def write(path, rows):
+    path.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(str(x) for x in r) for r in rows) + "\n")
+
+
+def test_bad_logs_are_refused_naming_the_row(tmp_path, capsys):
+    good = np.zeros((20, 19))
+    good[:, 0] = np.arange(20) * 0.01
+    cases = {
+        "nan": (lambda d: d.__setitem__((12, 8), np.nan), "non-finite value in row 12, column q2"),
+        "back": (lambda d: d.__setitem__((7, 0), 0.0), "time does not increase at row 7"),
+        "uneven": (lambda d: d.__setitem__((slice(15, None), 0), d[15:, 0] + 0.005), "the time step changes at row 15"),
+    }
+    for name, (damage, message) in cases.items():
+        data = good.copy()
+        damage(data)
+        write(tmp_path / f"{name}.csv", data)
+        with pytest.raises(LogError, match=message):
+            read_log(tmp_path / f"{name}.csv")
+        assert main(["sysid", "--data", str(tmp_path / f"{name}.csv"), "--params", "stiffness", "--out", str(tmp_path / "o")]) == 1
+        assert message in capsys.readouterr().err
+    (tmp_path / "cols.csv").write_text("time,q1\n0,1\n")
+    with pytest.raises(LogError, match="header"):
+        read_log(tmp_path / "cols.csv")
+    with pytest.raises(SystemExit) as info:
+        main(["sysid", "--synthetic", "--params", "stiffness,colour", "--out", str(tmp_path / "o")])
+    assert info.value.code == 2 and "allowed groups are stiffness, friction, masses" in capsys.readouterr().err

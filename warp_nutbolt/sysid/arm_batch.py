@@ -1,0 +1,115 @@
+"""P copies of the arm, one particle's parameters each, replaying the same commanded targets.
+
+The arm and gripper without collision shapes (a log of free motion needs none), on Newton's
+MuJoCo-Warp solver at the simulator's physics step; each world's stiffness, friction and masses
+are written into Newton's model arrays and pushed to the solver's per-world copies with
+`notify_model_changed`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+import newton
+from warp_nutbolt.assets.hand_e import add_hand_e
+from warp_nutbolt.assets.ur5e import add_ur5e
+from warp_nutbolt.config import SimConfig
+from warp_nutbolt.sysid.log import JointLog
+
+VELOCITY_WEIGHT = 0.01
+"""Cost = mean squared position error [rad^2] + this x mean squared velocity error [(rad/s)^2]."""
+
+
+def resample(log: JointLog, dt: float) -> JointLog:
+    """The log at the simulator's step (linear interpolation)."""
+    t = np.arange(0.0, log.time[-1] - log.time[0] + 1e-9, dt)
+    src = log.time - log.time[0]
+
+    def interp(a):
+        return np.stack([np.interp(t, src, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+    return JointLog(time=t, target=interp(log.target), q=interp(log.q), qd=interp(log.qd))
+
+
+class ArmBatch:
+    def __init__(self, particles: int, cfg: SimConfig = SimConfig(), device: str = "cpu"):
+        self.cfg, self.particles = cfg, particles
+        world = newton.ModelBuilder()
+        shape = newton.ModelBuilder.ShapeConfig(density=0.0, has_shape_collision=False)
+        arm = add_ur5e(world, cfg.robot, wp.transform_identity(), shape)
+        grip = add_hand_e(world, cfg.gripper, arm.links[-1], shape, shape)
+        world.add_articulation([*arm.joints, grip.mount_joint, *grip.finger_joints])
+        for j in grip.finger_joints:
+            world.joint_q[world.joint_q_start[j]] = cfg.scene.start_finger_opening
+        scene = newton.ModelBuilder()
+        scene.replicate(world, particles)
+        self.model = m = scene.finalize(device=device)
+        # No collision shapes: MuJoCo's own (empty) collision stage is all the contact handling needed.
+        self.solver = newton.solvers.SolverMuJoCo(m, use_mujoco_contacts=True, solver="newton", integrator="implicitfast", iterations=cfg.solver_iterations)
+        self.state_0, self.state_1, self.control = m.state(), m.state(), m.control()
+        nb, nq, nd = world.body_count, world.joint_coord_count, world.joint_dof_count
+        w = np.arange(particles)[:, None]
+        self.arm_coords = w * nq + np.array([world.joint_q_start[j] for j in arm.joints])[None]
+        self.arm_dofs = w * nd + np.array([world.joint_qd_start[j] for j in arm.joints])[None]
+        self.link_bodies = w * nb + np.array(arm.links)[None]
+        self.gripper_bodies = w * nb + np.array([grip.housing, *grip.fingers])[None]
+        self.base_mass = m.body_mass.numpy().copy()
+        self.base_inertia = m.body_inertia.numpy().copy()
+        self.q0 = m.joint_q.numpy().copy()
+        self.gripper_nominal = cfg.gripper.mass
+
+    def set_particles(self, values: list[dict]) -> None:
+        """values[p]: every parameter by name (ParamSpace.full) for particle p."""
+        ke, fr = self.model.joint_target_ke.numpy(), self.model.joint_friction.numpy()
+        mass, inertia = self.base_mass.copy(), self.base_inertia.copy()
+        robot = self.cfg.robot
+        for p, v in enumerate(values):
+            for j in range(6):
+                group = "j1-3" if j < 3 else "j4-6"
+                ke[self.arm_dofs[p, j]] = v[f"stiffness_{group}"]
+                fr[self.arm_dofs[p, j]] = v[f"friction_{group}"]
+                b = self.link_bodies[p, j]
+                s = v[f"mass_link{j + 1}"] / robot.link_masses[j]
+                mass[b] *= s
+                inertia[b] *= s
+            s = v["mass_gripper"] / self.gripper_nominal
+            mass[self.gripper_bodies[p]] *= s
+            inertia[self.gripper_bodies[p]] *= s
+        m = self.model
+        m.joint_target_ke.assign(ke)
+        m.joint_friction.assign(fr)
+        m.body_mass.assign(mass)
+        m.body_inv_mass.assign(np.where(mass > 0, 1.0 / np.maximum(mass, 1e-12), 0.0).astype(np.float32))
+        m.body_inertia.assign(inertia)
+        m.body_inv_inertia.assign(np.linalg.inv(inertia.astype(np.float64)).astype(np.float32))
+        self.solver.notify_model_changed(newton.ModelFlags.JOINT_DOF_PROPERTIES | newton.ModelFlags.BODY_INERTIAL_PROPERTIES)
+
+    def rollout(self, log: JointLog) -> tuple[np.ndarray, np.ndarray]:
+        """Replay the log's targets from its first measured state; returns q, qd [P, T, 6]."""
+        m, P = self.model, self.particles
+        self.solver.reset(self.state_0)  # clears MuJoCo's warm start from the previous rollout
+        q = self.q0.copy()
+        q[self.arm_coords] = log.q[0]
+        qd = np.zeros(m.joint_dof_count, dtype=np.float32)
+        qd[self.arm_dofs] = log.qd[0]
+        self.state_0.joint_q.assign(q)
+        self.state_0.joint_qd.assign(qd)
+        newton.eval_fk(m, self.state_0.joint_q, self.state_0.joint_qd, self.state_0)
+        target = q.copy()
+        out_q = np.zeros((P, len(log.time), 6))
+        out_qd = np.zeros((P, len(log.time), 6))
+        out_q[:, 0], out_qd[:, 0] = log.q[0], log.qd[0]
+        for k in range(1, len(log.time)):
+            target[self.arm_coords] = log.target[k]
+            self.control.joint_target_q.assign(target)
+            self.solver.step(self.state_0, self.state_1, self.control, None, self.cfg.physics_dt)
+            self.state_0, self.state_1 = self.state_1, self.state_0
+            out_q[:, k] = self.state_0.joint_q.numpy()[self.arm_coords]
+            out_qd[:, k] = self.state_0.joint_qd.numpy()[self.arm_dofs]
+        return out_q, out_qd
+
+    def cost(self, log: JointLog) -> np.ndarray:
+        """Per particle: mean squared position error + VELOCITY_WEIGHT x mean squared velocity error."""
+        q, qd = self.rollout(log)
+        return ((q - log.q[None]) ** 2).mean(axis=(1, 2)) + VELOCITY_WEIGHT * ((qd - log.qd[None]) ** 2).mean(axis=(1, 2))

@@ -1,0 +1,119 @@
+"""`warp-nutbolt sysid`: identify the arm's parameters from a joint log and write the results.
+
+DIR/identified.json holds the simulator's `robot` (UR5eParams) and `gripper` (HandEParams) as
+dicts (load them with `load_identified`), the searched values by name, the cost before and
+after, and for synthetic logs the truth; DIR/cost_history.json the best cost per iteration;
+DIR/fig2.png recorded vs simulated joint positions and velocities, nominal and identified.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from warp_nutbolt.config import HandEParams, SimConfig, UR5eParams, config_from_dict
+from warp_nutbolt.ppo.trainer import write_text_atomic
+from warp_nutbolt.sysid.arm_batch import ArmBatch, resample
+from warp_nutbolt.sysid.log import JointLog, read_log, write_log
+from warp_nutbolt.sysid.params import ParamSpace
+from warp_nutbolt.sysid.pso import particle_swarm
+
+
+def load_identified(path: Path) -> tuple[UR5eParams, HandEParams]:
+    """The identified parameters, ready for `SimConfig(robot=..., gripper=...)`."""
+    d = json.loads(Path(path).read_text())
+    return config_from_dict(UR5eParams, d["robot"]), config_from_dict(HandEParams, d["gripper"])
+
+
+def identify(log: JointLog, groups: list[str], particles: int, iterations: int, out: Path, device: str = "cpu", seed: int = 0, truth: dict | None = None, method: str = "pso") -> dict:
+    cfg = SimConfig(device=device)
+    log = resample(log, cfg.physics_dt)
+    space = ParamSpace(groups, cfg.robot, cfg.gripper)
+    batch = ArmBatch(particles, cfg, device=device)
+
+    def cost(x: np.ndarray) -> np.ndarray:
+        pad = np.zeros((particles, space.dim))
+        pad[: len(x)] = x
+        batch.set_particles([space.full(p) for p in pad])
+        return batch.cost(log)[: len(x)]
+
+    x0 = np.zeros(space.dim)
+    result = {"method": method, "groups": groups, "particles": particles, "log_seconds": float(log.time[-1])}
+    nominal_cost = float(cost(x0[None])[0])
+    runs = {}
+    if method in ("pso", "both"):
+        runs["pso"] = particle_swarm(cost, space.dim, space.bound, particles, iterations, seed=seed, x0=x0)
+    if method in ("gradient", "both"):
+        if groups != ["stiffness"]:
+            raise ValueError("--method gradient refines the stiffness groups only (--params stiffness): see docs/sysid.md")
+        from warp_nutbolt.sysid.gradient import FeatherstoneArm
+
+        g = FeatherstoneArm(cfg).refine(log, x0, iterations=iterations)
+        g["cost_featherstone"] = g["cost"]
+        g["cost"] = float(cost(g["x"][None])[0])  # the same objective as the swarm's, in the training simulator
+        runs["gradient"] = g
+    best_name = min(runs, key=lambda k: runs[k]["cost"])
+    best = runs[best_name]
+    robot, gripper = space.robot_params(best["x"])
+    result.update(
+        {
+            "nominal_cost": nominal_cost,
+            "best_method": best_name,
+            "identified": dict(zip(space.names, space.values(best["x"]).tolist())),
+            "runs": {k: {"cost": r["cost"], "iterations": r["iterations"], "wall_s": r["wall_s"], "values": dict(zip(space.names, space.values(r["x"]).tolist()))} for k, r in runs.items()},
+            "robot": dataclasses.asdict(robot),
+            "gripper": dataclasses.asdict(gripper),
+        }
+    )
+    if truth is not None:
+        result["truth"] = {n: truth[n] for n in space.names}
+        result["relative_error"] = {n: result["identified"][n] / truth[n] - 1 for n in space.names}
+    out = Path(out)
+    write_text_atomic(out / "identified.json", json.dumps(result, indent=2) + "\n")
+    write_text_atomic(out / "cost_history.json", json.dumps({k: r["history"] for k, r in runs.items()}) + "\n")
+    batch.set_particles([space.full(x0)] + [space.full(best["x"])] * (particles - 1))
+    q, qd = batch.rollout(log)
+    plot_fit(log, q[0], qd[0], q[1], qd[1], out / "fig2.png")
+    return result
+
+
+def plot_fit(log: JointLog, q_nom, qd_nom, q_id, qd_id, path: Path) -> None:
+    """Fig. 2 style: recorded vs simulated joint position and velocity, before and after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 6, figsize=(18, 5.5), constrained_layout=True, sharex=True)
+    for j in range(6):
+        for row, (rec, nom, ident, unit) in enumerate(((log.q, q_nom, q_id, "rad"), (log.qd, qd_nom, qd_id, "rad/s"))):
+            ax = axes[row, j]
+            ax.plot(log.time, rec[:, j], "k", lw=2, label="recorded")
+            ax.plot(log.time, nom[:, j], "--", label="nominal")
+            ax.plot(log.time, ident[:, j], ":", lw=2, label="identified")
+            ax.set_title(f"joint {j + 1} {'position' if row == 0 else 'velocity'} [{unit}]", fontsize=9)
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def run_cli(args) -> dict:
+    groups = [g.strip() for g in args.params.split(",") if g.strip()]
+    truth = None
+    if args.synthetic:
+        from warp_nutbolt.sysid.synthetic import synthetic_log
+
+        log, truth = synthetic_log(groups, seconds=args.seconds, seed=args.seed)
+        write_log(Path(args.out) / "synthetic_log.npz", log)
+    else:
+        log = read_log(args.data)
+    r = identify(log, groups, args.particles, args.iterations, args.out, device=args.device, seed=args.seed, truth=truth, method=args.method)
+    return {k: r[k] for k in ("best_method", "nominal_cost", "identified")} | {"cost": r["runs"][r["best_method"]]["cost"], "relative_error": r.get("relative_error"), "out": str(args.out)}
