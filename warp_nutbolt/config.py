@@ -176,6 +176,10 @@ class SdfParams:
     """Steel-on-steel (oiled) friction coefficient on the thread flanks [-]."""
     contacts_per_world: int = 500
     """Contact and constraint capacity per world; overflow raises, never drops silently."""
+    triangle_pairs_per_world: int = 4096
+    """Narrow-phase triangle-pair and contact-reduction budget per world. Newton's default (sized
+    for small patches) overflowed on the H100 run of 2026-12-12: 6.5 M candidates for 3.1 M slots
+    at 4096 worlds (about 1,600 per world), printed as warnings and dropped."""
 
 
 @dataclass(frozen=True)

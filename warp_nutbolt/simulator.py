@@ -113,7 +113,9 @@ class Simulator:
         model = self.model = self.scene.model
         worlds = cfg.worlds
         per_world = cfg.contact_capacity_per_world
-        self.collision = newton.CollisionPipeline(model, rigid_contact_max=per_world * worlds, broad_phase="nxn")
+        # SDF mesh contact needs a triangle-pair budget for every world's threaded nut on its bolt.
+        pairs = cfg.sdf.triangle_pairs_per_world * worlds if cfg.thread == "sdf" else None
+        self.collision = newton.CollisionPipeline(model, rigid_contact_max=per_world * worlds, broad_phase="nxn", max_triangle_pairs=pairs)
         self.contacts = self.collision.contacts()
         # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
         # (normal + 2 friction, condim 3) plus joint limits, friction loss and the finger coupling.
