@@ -69,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--episode-length-range", type=_positive_int, nargs=2, metavar=("LO", "HI"), default=None, help="draw each episode's length from [LO, HI] policy steps")
     train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
+    train.add_argument("--gpus", type=_positive_int, default=None, help="data-parallel over G GPUs of this host (torchrun, NCCL); --worlds is per GPU")
     record = sub.add_parser("record", help="record episodes of a checkpoint's policy or of the scripted demo to an episode file")
     source = record.add_mutually_exclusive_group(required=True)
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint (DIR/checkpoints/best.pt or latest.pt)")
@@ -208,6 +209,26 @@ def cmd_bench(args) -> dict:
     return result
 
 
+def relaunch_with_torchrun(gpus: int, argv: list[str]) -> int:
+    """`train --gpus G`: the same command under torchrun, one process per GPU."""
+    import os
+    import subprocess
+
+    rest, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a == "--gpus":
+            skip = True
+            continue
+        if not a.startswith("--gpus="):
+            rest.append(a)
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(gpus), "-m", "warp_nutbolt", *rest]
+    print("warp-nutbolt: " + " ".join(cmd), file=sys.stderr)
+    return subprocess.call(cmd, env=dict(os.environ))
+
+
 def cmd_train(args, cfg) -> dict:
     from warp_nutbolt.ppo.trainer import Trainer
 
@@ -279,6 +300,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             cfg = _train_config(args)
             device = cfg.device
+            if args.gpus is not None:
+                import os
+
+                if "WORLD_SIZE" in os.environ:
+                    raise ConfigError("--gpus starts torchrun itself; under torchrun leave it out")
+                if not device.startswith("cuda"):
+                    raise ConfigError("--gpus needs --device cuda; for CPU processes run torchrun --nproc-per-node N -m warp_nutbolt train ...")
+                _check_device(parser, device)
+                return relaunch_with_torchrun(args.gpus, sys.argv[1:] if argv is None else list(argv))
         elif args.command == "eval":
             device = args.device
             if not args.checkpoint.is_file():

@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from warp_nutbolt.ppo.config import PPOConfig
+from warp_nutbolt.ppo.distributed import Reducer
 from warp_nutbolt.ppo.gae import compute_gae
 from warp_nutbolt.ppo.kl_schedule import KLAdaptiveLR
 from warp_nutbolt.ppo.networks import Actor, Critic, RunningNorm
@@ -13,13 +14,15 @@ from warp_nutbolt.ppo.storage import RolloutStorage
 
 
 class PPOAgent(nn.Module):
-    def __init__(self, cfg: PPOConfig, obs_dim: int, action_dim: int, device: torch.device):
+    def __init__(self, cfg: PPOConfig, obs_dim: int, action_dim: int, device: torch.device, reducer: Reducer = Reducer()):
         super().__init__()
-        self.cfg = cfg
+        self.cfg, self.reducer = cfg, reducer
         self.actor = Actor(obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std)
         self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation)
         self.norm = RunningNorm(obs_dim)
         self.to(device)
+        for p in [*self.parameters(), *self.buffers()]:
+            reducer.broadcast_(p.data)  # every rank starts from rank 0's networks
         self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()], lr=cfg.learning_rate)
         self.schedule = KLAdaptiveLR(cfg.learning_rate, threshold=cfg.kl_threshold, min_lr=cfg.min_lr, max_lr=cfg.max_lr)
 
@@ -30,11 +33,24 @@ class PPOAgent(nn.Module):
     def act(self, obs: torch.Tensor, update_norm: bool = True):
         """Sample actions; returns (actions, log_probs, values)."""
         if update_norm and self.cfg.normalize_obs:
-            self.norm.update(obs)
+            self.norm.update(obs, self.reducer)
         z = self._normalise(obs)
         dist = self.actor.distribution(z)
         actions = dist.sample()
         return actions, dist.log_prob(actions).sum(-1), self.critic(z)
+
+    def _average_gradients(self) -> None:
+        """All ranks step with the mean gradient (one flat all-reduce)."""
+        if self.reducer.world_size == 1:
+            return
+        params = [p for p in [*self.actor.parameters(), *self.critic.parameters()] if p.grad is not None]
+        flat = torch.cat([p.grad.reshape(-1) for p in params])
+        self.reducer.mean_(flat)
+        offset = 0
+        for p in params:
+            n = p.grad.numel()
+            p.grad.copy_(flat[offset : offset + n].view_as(p.grad))
+            offset += n
 
     @torch.inference_mode()
     def act_deterministic(self, obs: torch.Tensor) -> torch.Tensor:
@@ -59,7 +75,11 @@ class PPOAgent(nn.Module):
         old_v = storage.values.flatten(0, 1)
         returns = ret.flatten(0, 1)
         advantages = adv.flatten(0, 1)
-        advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        # Normalised by the moments of every rank's batch, so all ranks scale alike.
+        m = self.reducer.sum_(torch.stack([torch.tensor(float(advantages.numel()), device=advantages.device), advantages.sum(), (advantages**2).sum()]))
+        mean = m[1] / m[0]
+        std = torch.sqrt(torch.clamp((m[2] - m[0] * mean**2) / (m[0] - 1), min=0.0))
+        advantages = (advantages - mean) / (std + 1e-8)
         z_all = self._normalise(obs)
 
         sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
@@ -81,6 +101,7 @@ class PPOAgent(nn.Module):
                 loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
+                self._average_gradients()
                 nn.utils.clip_grad_norm_([*self.actor.parameters(), *self.critic.parameters()], c.max_grad_norm)
                 self.optimizer.step()
                 with torch.no_grad():
@@ -93,10 +114,10 @@ class PPOAgent(nn.Module):
                         sums[name] += val.detach()
                 updates += 1
             # SKRL's rule: one learning-rate step per epoch, from the epoch's mean KL.
-            lr = self.schedule.update(float(torch.stack(epoch_kl).mean()))
+            lr = self.schedule.update(float(self.reducer.mean_(torch.stack(epoch_kl).mean())))
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
-        stats = {k: float(v) / updates for k, v in sums.items()}
+        stats = {k: float(self.reducer.mean_(torch.as_tensor(v, dtype=torch.float64, device=obs.device).clone())) / updates for k, v in sums.items()}
         var_r = returns.var()
         stats["explained_variance"] = float(1 - (returns - old_v).var() / var_r) if var_r > 0 else 0.0
         stats["lr"] = self.schedule.lr

@@ -54,10 +54,16 @@ class RunningNorm(nn.Module):
         self.clip = clip
 
     @torch.no_grad()
-    def update(self, x: torch.Tensor) -> None:
+    def update(self, x: torch.Tensor, reducer=None) -> None:
+        """Fold a batch in; with a `reducer` the batch is every rank's (its moments are summed)."""
         x = x.reshape(-1, x.shape[-1]).to(torch.float64)
-        n = x.shape[0]
-        batch_mean, batch_var = x.mean(dim=0), x.var(dim=0, unbiased=False)
+        moments = torch.cat([torch.tensor([x.shape[0]], dtype=torch.float64, device=x.device), x.sum(dim=0), (x * x).sum(dim=0)])
+        if reducer is not None:
+            reducer.sum_(moments)
+        d = x.shape[1]
+        n = moments[0]
+        batch_mean = moments[1 : 1 + d] / n
+        batch_var = torch.clamp(moments[1 + d :] / n - batch_mean**2, min=0.0)
         total = self.count + n
         delta = batch_mean - self.mean
         # In place: rollouts run under inference_mode, and the buffers must stay normal tensors.

@@ -27,15 +27,18 @@ TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction"
 """Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
 
 
-def build_env(cfg: TrainConfig):
+def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
+    """Rank r's worlds are seeded seed + r x worlds + w: the worlds of a single process with all
+    ranks' worlds, and never another rank's."""
+    device, seed = device or cfg.device, cfg.seed + rank * cfg.worlds
     if cfg.task == "point-mass":
         from warp_nutbolt.point_mass_env import PointMassEnv
         from warp_nutbolt.task_config import VARIANTS
 
-        return PointMassEnv(device=cfg.device, worlds=cfg.worlds, seed=cfg.seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
+        return PointMassEnv(device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
     from warp_nutbolt.env import make_env
 
-    return make_env(device=cfg.device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=cfg.seed, **cfg.env_overrides)
+    return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
 
 
 def save_atomic(payload, path: Path) -> None:
@@ -103,11 +106,15 @@ class EpisodeTracker:
 
 class Trainer:
     def __init__(self, cfg: TrainConfig, out: Path, resume: bool = False):
+        from warp_nutbolt.ppo.distributed import from_environment
+
         self.cfg, self.out = cfg, Path(out)
-        torch.manual_seed(cfg.seed)
-        self.env = env = build_env(cfg)
+        self.reducer, device = from_environment(cfg.device)
+        self.rank = self.reducer.rank
+        torch.manual_seed(cfg.seed + self.rank)
+        self.env = env = build_env(cfg, device, self.rank)
         self.device = env.torch_device
-        self.agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, self.device)
+        self.agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, self.device, self.reducer)
         self.storage = RolloutStorage(cfg.ppo.rollout_steps, env.num_worlds, env.obs_dim, env.action_dim, self.device)
         self.generator = torch.Generator().manual_seed(cfg.seed)
         self.tracker = EpisodeTracker(env.num_worlds, self.device)
@@ -115,7 +122,7 @@ class Trainer:
         self.obs = env.reset()
         if resume:
             self._load(self.out / "checkpoints" / "latest.pt")
-        else:
+        elif self.rank == 0:
             write_text_atomic(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
 
     # --- one iteration ------------------------------------------------------------------------
@@ -156,10 +163,12 @@ class Trainer:
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
         wall = time.perf_counter() - start
-        batch = st.steps * st.worlds
+        batch = st.steps * st.worlds * self.reducer.world_size
         self.iteration += 1
         self.transitions += batch
-        t = {k: float(v) for k, v in self.tracker.totals.items()}
+        totals = self.reducer.sum_(torch.stack(list(self.tracker.totals.values())))
+        t = dict(zip(self.tracker.totals, totals.tolist()))
+        term_sums = dict(zip(term_sums, self.reducer.sum_(torch.stack([torch.as_tensor(v, dtype=torch.float64) for v in term_sums.values()]).to(self.device)).tolist())) if term_sums else {}
         episodes = int(t["episodes"])
         record = {
             "iteration": self.iteration,
@@ -172,7 +181,7 @@ class Trainer:
             "episode_return_mean": t["return"] / episodes if episodes else None,
             "success_rate": t["successes"] / episodes if episodes else None,
             "separation_time_mean": t["separation_steps"] * self.env.policy_dt / t["separated"] if t["separated"] else None,
-            "reward_mean": float(st.rewards.mean()),
+            "reward_mean": float(self.reducer.mean_(st.rewards.mean().clone())),
             **stats,
         }
         for name, total in term_sums.items():
@@ -188,17 +197,18 @@ class Trainer:
         from tqdm import tqdm
 
         records = []
-        writer = SummaryWriter(logdir=str(self.out / "tb"))
-        bar = tqdm(total=self.cfg.iterations, initial=self.iteration, disable=not progress, unit="it", desc=f"train {self.cfg.variant}")
+        lead = self.rank == 0  # rank 0 alone writes logs and the learner's checkpoints
+        writer = SummaryWriter(logdir=str(self.out / "tb")) if lead else None
+        bar = tqdm(total=self.cfg.iterations, initial=self.iteration, disable=not (progress and lead), unit="it", desc=f"train {self.cfg.variant}")
         try:
-            with open(self.out / "metrics.jsonl", "a") as log:
+            with open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
                 while self.iteration < self.cfg.iterations:
                     rec = self.iterate()
                     records.append(rec)
                     log.write(json.dumps(rec) + "\n")
                     log.flush()
                     for k, v in rec.items():
-                        if isinstance(v, (int, float)) and k != "iteration":
+                        if lead and isinstance(v, (int, float)) and k != "iteration":
                             writer.add_scalar(k, v, self.transitions)
                     ret = rec["episode_return_mean"]
                     if ret is not None and ret > self.best:
@@ -210,12 +220,16 @@ class Trainer:
                     bar.set_postfix(ret=f"{ret:.1f}" if ret is not None else "-", sr=rec["success_rate"], tps=f"{rec['transitions_per_s']:.0f}")
         finally:
             bar.close()
-            writer.close()
+            if writer is not None:
+                writer.close()
         return records
 
     # --- checkpoints ----------------------------------------------------------------------------
 
     def _save(self, path: Path) -> None:
+        """Rank 0 writes the learner; every rank writes its own worlds' state beside it."""
+        if self.rank != 0:
+            path = path.with_name(f"{path.stem}.rank{self.rank}{path.suffix}")
         state = {
             "config": self.cfg.to_dict(),
             "iteration": self.iteration,
@@ -235,6 +249,8 @@ class Trainer:
     def _load(self, path: Path) -> None:
         if not path.exists():
             raise FileNotFoundError(f"{path} does not exist: nothing to resume (start a run with --out instead)")
+        if self.rank != 0:
+            path = path.with_name(f"{path.stem}.rank{self.rank}{path.suffix}")
         state = torch.load(path, map_location=self.device, weights_only=False)
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
         self.agent.load_state_dict(state["agent"])
@@ -250,6 +266,6 @@ class Trainer:
             arrays[k].assign(np.asarray(v))
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
-        if log.exists():
+        if log.exists() and self.rank == 0:
             lines = [ln for ln in log.read_text().splitlines() if ln and json.loads(ln)["iteration"] <= self.iteration]
             write_text_atomic(log, "".join(ln + "\n" for ln in lines))
