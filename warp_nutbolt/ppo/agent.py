@@ -23,7 +23,10 @@ class PPOAgent(nn.Module):
         self.to(device)
         for p in [*self.parameters(), *self.buffers()]:
             reducer.broadcast_(p.data)  # every rank starts from rank 0's networks
-        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()], lr=cfg.learning_rate)
+        # Fused Adam on CUDA: one kernel per step instead of several per parameter tensor (the
+        # update is launch-bound at these network sizes).
+        fused = {"fused": True} if torch.device(device).type == "cuda" else {}
+        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()], lr=cfg.learning_rate, **fused)
         self.schedule = KLAdaptiveLR(cfg.learning_rate, threshold=cfg.kl_threshold, min_lr=cfg.min_lr, max_lr=cfg.max_lr)
 
     def _normalise(self, obs: torch.Tensor) -> torch.Tensor:
