@@ -162,3 +162,13 @@ def test_play_ur_against_a_stand_in(demo_episode, tmp_path):
         play_ur(out, "10.0.0.2", execute=True, rtde_factory=lambda h: robots.append(FakeRTDE(h, fail_at=100)) or robots[-1])
     assert robots[0].calls[-2:] == [("servoStop",), ("stopScript",)]
     assert sum(c[0] == "servoJ" for c in robots[0].calls) == 100
+
+
+def test_play_ur_cli_is_a_dry_run_by_default(demo_episode, tmp_path, capsys):
+    out = tmp_path / "demo.csv"
+    assert main(["export-trajectory", str(demo_episode), str(out), *DEMO_LIMITS]) == 0
+    capsys.readouterr()
+    assert main(["play-ur", str(out), "--host", "192.0.2.1"]) == 0  # no robot needed: nothing is sent
+    captured = capsys.readouterr()
+    assert "dry run" in captured.err and "--execute" in captured.err
+    assert json.loads(captured.out.strip().splitlines()[-1])["executed"] is False
