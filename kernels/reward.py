@@ -22,6 +22,7 @@ class RewardSpec:
     bb_z_scale: float
     bb_max_after_separation: int
     im_pre_separation: int
+    im_near_nut_only: int
     nt1_pre_separation: int
     nt1_sign: float
     s_rotation_threshold: float
@@ -127,6 +128,8 @@ def reward_kernel(
     im_gate = nu
     if spec.im_pre_separation != 0:
         im_gate = pre
+    if spec.im_near_nut_only != 0:
+        im_gate = im_gate * r_bb2(spec, d_xy, d_z)  # only with the fingertips at the nut
     nt1_gate = nu
     if spec.nt1_pre_separation != 0:
         nt1_gate = pre

@@ -54,6 +54,7 @@ def run_kernel(p: RewardParams, time_reward: bool):
     spec.bb_z_scale = p.bb_z_scale
     spec.bb_max_after_separation = int(p.bb_max_after_separation)
     spec.im_pre_separation = int(p.im_gate == "pre_separation")
+    spec.im_near_nut_only = int(p.im_near_nut_only)
     spec.nt1_pre_separation = int(p.nt1_gate == "pre_separation")
     spec.nt1_sign = p.nt1_sign
     spec.s_rotation_threshold = p.s_rotation_threshold
@@ -129,3 +130,13 @@ def test_printed_readings_are_selectable():
     assert printed[4, TERM_NAMES.index("im")] != 0.0  # printed: r_IM only after separation
     assert printed[7, TERM_NAMES.index("bb1")] == -1.0  # the drop is penalised again (z outside the boundary)
     assert not np.allclose(ours, printed)
+
+
+def test_ideal_motion_near_the_nut_only():
+    """With im_near_nut_only, r_IM pays only inside r_BB2's boundary (case 1: at the nut), not
+    for the same motion 60 mm above it (case 0)."""
+    _, _, _, base, _ = run_kernel(RewardParams(), time_reward=False)
+    _, _, _, gated, _ = run_kernel(RewardParams(im_near_nut_only=True), time_reward=False)
+    im = TERM_NAMES.index("im")
+    assert base[0, im] == 6.0 and gated[0, im] == 0.0
+    assert base[1, im] == gated[1, im] == 6.0

@@ -133,6 +133,7 @@ class UnscrewEnv:
         r.bb_z_scale = rw.bb_z_scale
         r.bb_max_after_separation = int(rw.bb_max_after_separation)
         r.im_pre_separation = int(rw.im_gate == "pre_separation")
+        r.im_near_nut_only = int(rw.im_near_nut_only)
         r.nt1_pre_separation = int(rw.nt1_gate == "pre_separation")
         r.nt1_sign = rw.nt1_sign
         r.s_rotation_threshold = rw.s_rotation_threshold

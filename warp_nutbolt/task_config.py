@@ -66,6 +66,10 @@ class RewardParams:
     im_gate: str = "pre_separation"
     """When r_IM (ideal wrist/gripper motion) is active: 'pre_separation' (the unscrewing motion it
     describes) or 'post_separation' (eq. 4 as printed, multiplied by NU)."""
+    im_near_nut_only: bool = False
+    """Beyond the paper: pay r_IM only while the TCP is inside r_BB2's inner boundary. As printed,
+    r_IM pays for turning and closing the gripper anywhere, which a CPU-scale run learned to farm
+    in the air (docs/results.md); True closes that loophole."""
     nt1_gate: str = "pre_separation"
     """When r_NT1 is active: 'pre_separation' (as described) or 'post_separation' (as printed)."""
     nt1_sign: float = -1.0
