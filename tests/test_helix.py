@@ -143,3 +143,18 @@ def test_contact_overflow_fails_loudly():
         for _ in range(20):
             sim.step()
         sim.check_capacity()
+
+
+def test_dropped_mesh_contacts_fail_loudly():
+    """Newton reports reduction overflow only in slot 2 of its contact counters (and a printed
+    warning); the simulator latches it and check_capacity raises, naming the knob to turn."""
+    import warp as wp
+
+    from warp_nutbolt.kernels.overflow import latch_reduction_overflow_kernel
+
+    sim = Simulator(CFG)
+    sim.step()
+    sim.check_capacity()  # a clean helix scene drops nothing
+    wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[wp.array([0, 0, 7, 0], dtype=wp.int32)], outputs=[sim.reduction_overflow_seen])
+    with pytest.raises(CapacityOverflow, match="triangle_pairs_per_world"):
+        sim.check_capacity()

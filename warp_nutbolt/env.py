@@ -436,6 +436,7 @@ class UnscrewEnv:
             "thread_angle": sim.thread.thread_angle,
             "nut_torque": sim.thread.nut_torque,
             "overflow_seen": sim.overflow_seen,
+            "reduction_overflow_seen": sim.reduction_overflow_seen,
             "dof_frictionloss": solver.mjw_model.dof_frictionloss,
             "dof_damping": solver.mjw_model.dof_damping,
             "qacc_warmstart": solver.mjw_data.qacc_warmstart,

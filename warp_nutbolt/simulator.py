@@ -17,7 +17,7 @@ import warp as wp
 import newton
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.helix import HelixSpec, helix_thread_kernel, nut_torque_kernel
-from warp_nutbolt.kernels.overflow import accumulate_overflow_kernel
+from warp_nutbolt.kernels.overflow import accumulate_overflow_kernel, latch_reduction_overflow_kernel
 from warp_nutbolt.scene import Scene, build_scene
 
 
@@ -156,6 +156,7 @@ class Simulator:
                 nut_torque=wp.zeros(worlds, dtype=float),
             )
             self.overflow_seen = wp.zeros(worlds, dtype=wp.int32)
+            self.reduction_overflow_seen = wp.zeros(1, dtype=wp.int32)
         self.helix = helix_spec(self.scene)
         self.nut_spin_dof = self._solver_nut_spin_dof()
         if cfg.thread == "helix":
@@ -229,6 +230,9 @@ class Simulator:
         dt = self.cfg.physics_dt
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.thread.nut_torque], outputs=[self.state_0.body_f])
         self.collision.collide(self.state_0, self.contacts)
+        # Newton's narrow phase drops mesh contacts when its reduction buffer is full and only
+        # prints a warning (the H100 run of 2026-12-12 lost millions this way): latch it.
+        wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[self.contacts.contact_counters], outputs=[self.reduction_overflow_seen])
         self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=self.observables)
         wp.launch(accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow, self.overflow_mask], outputs=[self.overflow_seen])
         self._apply_thread_model(self.state_1, dt)
@@ -296,6 +300,11 @@ class Simulator:
 
     def check_capacity(self) -> None:
         """Raise CapacityOverflow if any world overflowed a contact or constraint buffer (one sync)."""
+        if self.reduction_overflow_seen.numpy()[0]:
+            raise CapacityOverflow(
+                "Newton's contact reduction dropped mesh contact candidates (its buffer was full); raise "
+                f"sdf.triangle_pairs_per_world (now {self.cfg.sdf.triangle_pairs_per_world})"
+            )
         seen = self.overflow_seen.numpy()
         bad = np.flatnonzero(seen)
         if bad.size:
