@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from warp_nutbolt.bench import run_bench, write_json_atomic
+from warp_nutbolt.atomic_write import write_json_atomic
+from warp_nutbolt.bench import run_bench
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.simulator import Simulator
 from warp_nutbolt.turn_counter import TurnCounter

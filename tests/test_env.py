@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 import torch
-import warp as wp
 
 from warp_nutbolt import ConfigError, make_env
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM

@@ -10,12 +10,9 @@ graph capture) are excluded; each timed loop has one host synchronisation, at it
 from __future__ import annotations
 
 import datetime
-import json
 import os
 import platform
-import tempfile
 import time
-from pathlib import Path
 
 import warp as wp
 
@@ -102,13 +99,3 @@ def peak_memory(device) -> int | None:
     if not device.is_cuda:
         return None
     return int(wp.get_mempool_used_mem_high(device))
-
-
-def write_json_atomic(path: Path, payload) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(payload, f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)

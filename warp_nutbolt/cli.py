@@ -200,7 +200,8 @@ def cmd_demo(args) -> dict:
 
 
 def cmd_bench(args) -> dict:
-    from warp_nutbolt.bench import run_bench, write_json_atomic
+    from warp_nutbolt.atomic_write import write_json_atomic
+    from warp_nutbolt.bench import run_bench
 
     result = run_bench(_config(args), steps=args.steps, warmup=args.warmup, env=not args.physics_only)
     out = args.out or Path("benchmarks/results") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"

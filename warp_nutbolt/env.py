@@ -63,7 +63,7 @@ class UnscrewEnv:
     def _build_indices(self) -> None:
         sim, scene, model = self.sim, self.sim.scene, self.sim.model
         lay = scene.layout
-        q_start, qd_start = model.joint_q_start.numpy(), model.joint_qd_start.numpy()
+        qd_start = model.joint_qd_start.numpy()
         arm, grip = lay.arm.joints, lay.gripper.finger_joints
         n = self.num_worlds
         first_joint = np.arange(n) * lay.joints + arm[0]

@@ -23,13 +23,13 @@ scene: `sim_config` and `task_config` (the full dataclasses as dicts), `seed`, `
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from warp_nutbolt.atomic_write import atomic_file
 
 FORMAT = "warp_nutbolt.episode"
 VERSION = 1
@@ -72,16 +72,8 @@ def write_episode(path: Path, metadata: dict, arrays: dict) -> Path:
     meta = {"format": FORMAT, "version": VERSION, **metadata}
     payload = {name: np.asarray(a) for name, a in arrays.items()}
     payload["metadata_json"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **payload)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path, "wb") as f:
+        np.savez_compressed(f, **payload)
     return path
 
 

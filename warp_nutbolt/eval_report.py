@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import PAPER_TABLE_I, POST, PRE, table_one
-from warp_nutbolt.ppo.trainer import write_text_atomic
+from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
 
 LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
 
@@ -105,10 +104,9 @@ def plot_distances(ep, path: Path, title: str) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend()
     fig.suptitle(title)
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_file(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def table(dirs: list[Path], out: Path) -> str:

@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 
@@ -74,14 +73,6 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     return np.asarray(rows)
 
 
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits()) -> tuple[Path, CheckResult]:
     from warp_nutbolt.episode_file import read_episode
 
@@ -100,7 +91,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
     # Full precision: the check differentiates the file three times at 480 Hz, where rounding to
     # 1e-9 rad would already read as 0.2 rad/s^3 of jerk.
     body = "\n".join(",".join(f"{x:.17g}" for x in row) for row in samples)
-    write_atomic(out, header + "\n" + body + "\n")
+    write_text_atomic(out, header + "\n" + body + "\n")
     nut = ep.metadata["nut_body"]
     sidecar = {
         "source_episode": str(episode_path),
@@ -117,7 +108,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
         "episode_nut_turns": float(ep["nut_turns"][trial, -1]),
         "gripper_column": "total Hand-E opening [m] (2 x the simulated finger opening)",
     }
-    write_atomic(sidecar_path(out), json.dumps(sidecar, indent=2) + "\n")
+    write_text_atomic(sidecar_path(out), json.dumps(sidecar, indent=2) + "\n")
     return out, result
 
 

@@ -12,13 +12,13 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
 from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.config import TrainConfig
 from warp_nutbolt.ppo.storage import RolloutStorage
@@ -39,26 +39,6 @@ def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
     from warp_nutbolt.env import make_env
 
     return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
-
-
-def save_atomic(payload, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 class EpisodeTracker:
@@ -244,7 +224,8 @@ class Trainer:
             "tracker": {k: v.clone() for k, v in self.tracker.state().items()},
             "env": {k: a.numpy().copy() for k, a in self.env.state_arrays().items()},
         }
-        save_atomic(state, path)
+        with atomic_file(path, "wb") as f:
+            torch.save(state, f)
 
     def _load(self, path: Path) -> None:
         if not path.exists():

@@ -8,12 +8,12 @@ velocities [rad/s] (`actual_q`, `actual_qd`).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from warp_nutbolt.atomic_write import atomic_file
 
 COLUMNS = ("time", *[f"target_q{j}" for j in range(1, 7)], *[f"q{j}" for j in range(1, 7)], *[f"qd{j}" for j in range(1, 7)])
 
@@ -85,13 +85,10 @@ def read_log(path: Path) -> JointLog:
 
 def write_log(path: Path, log: JointLog) -> Path:
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=path.suffix + ".tmp")
-    with os.fdopen(fd, "w" if path.suffix == ".csv" else "wb") as f:
+    with atomic_file(path, "w" if path.suffix == ".csv" else "wb") as f:
         if path.suffix == ".csv":
             f.write(",".join(COLUMNS) + "\n")
             np.savetxt(f, log.table(), delimiter=",", fmt="%.17g")
         else:
             np.savez(f, time=log.time, target=log.target, q=log.q, qd=log.qd)
-    os.replace(tmp, path)
     return path

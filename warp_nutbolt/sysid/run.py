@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from warp_nutbolt.config import HandEParams, SimConfig, UR5eParams, config_from_dict
-from warp_nutbolt.ppo.trainer import write_text_atomic
+from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
 from warp_nutbolt.sysid.arm_batch import ArmBatch, resample
 from warp_nutbolt.sysid.log import JointLog, read_log, write_log
 from warp_nutbolt.sysid.params import ParamSpace
@@ -99,10 +99,9 @@ def plot_fit(log: JointLog, q_nom, qd_nom, q_id, qd_id, path: Path) -> None:
     axes[0, 0].legend(fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel("time (s)")
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=90)
+    with atomic_file(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=90)
     plt.close(fig)
-    tmp.replace(path)
 
 
 def run_cli(args) -> dict:
