@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, reward_kernel
+from warp_nutbolt.env import reward_spec
+from warp_nutbolt.kernels.reward import TERM_NAMES, reward_kernel
 from warp_nutbolt.task_config import RewardParams
 
 EL = 700
@@ -48,19 +49,7 @@ CASES = [
 
 
 def run_kernel(p: RewardParams, time_reward: bool):
-    spec = RewardSpec()
-    spec.separation_band = p.separation_band
-    spec.bb_xy_scale = p.bb_xy_scale
-    spec.bb_z_scale = p.bb_z_scale
-    spec.bb_max_after_separation = int(p.bb_max_after_separation)
-    spec.im_pre_separation = int(p.im_gate == "pre_separation")
-    spec.im_near_nut_only = int(p.im_near_nut_only)
-    spec.nt1_pre_separation = int(p.nt1_gate == "pre_separation")
-    spec.nt1_sign = p.nt1_sign
-    spec.s_rotation_threshold = p.s_rotation_threshold
-    spec.tl_band = p.tl_band
-    spec.tl_bonus = p.tl_bonus
-    spec.time_reward = int(time_reward)
+    spec = reward_spec(p, time_reward)
     n = len(CASES)
     nut = np.array([[TARGET[0], TARGET[1], c[0]] for c in CASES])
     tcp = nut + np.array([c[1] for c in CASES])

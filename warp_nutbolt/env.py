@@ -36,7 +36,25 @@ from warp_nutbolt.kernels.episode import (
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
 from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, reward_kernel
 from warp_nutbolt.simulator import Simulator
-from warp_nutbolt.task_config import TaskConfig
+from warp_nutbolt.task_config import RewardParams, TaskConfig
+
+
+def reward_spec(params: RewardParams, time_reward: bool) -> RewardSpec:
+    """The reward kernel's constants from the task's RewardParams."""
+    r = RewardSpec()
+    r.separation_band = params.separation_band
+    r.bb_xy_scale = params.bb_xy_scale
+    r.bb_z_scale = params.bb_z_scale
+    r.bb_max_after_separation = int(params.bb_max_after_separation)
+    r.im_pre_separation = int(params.im_gate == "pre_separation")
+    r.im_near_nut_only = int(params.im_near_nut_only)
+    r.nt1_pre_separation = int(params.nt1_gate == "pre_separation")
+    r.nt1_sign = params.nt1_sign
+    r.s_rotation_threshold = params.s_rotation_threshold
+    r.tl_band = params.tl_band
+    r.tl_bonus = params.tl_bonus
+    r.time_reward = int(time_reward)
+    return r
 
 
 class UnscrewEnv:
@@ -127,20 +145,7 @@ class UnscrewEnv:
         o.time_input = int(tc.time_input)
         self.obs_spec = o
 
-        r = RewardSpec()
-        r.separation_band = rw.separation_band
-        r.bb_xy_scale = rw.bb_xy_scale
-        r.bb_z_scale = rw.bb_z_scale
-        r.bb_max_after_separation = int(rw.bb_max_after_separation)
-        r.im_pre_separation = int(rw.im_gate == "pre_separation")
-        r.im_near_nut_only = int(rw.im_near_nut_only)
-        r.nt1_pre_separation = int(rw.nt1_gate == "pre_separation")
-        r.nt1_sign = rw.nt1_sign
-        r.s_rotation_threshold = rw.s_rotation_threshold
-        r.tl_band = rw.tl_band
-        r.tl_bonus = rw.tl_bonus
-        r.time_reward = int(tc.time_reward)
-        self.reward_spec = r
+        self.reward_spec = reward_spec(rw, tc.time_reward)
 
         e = EpisodeSpec()
         e.separation_band = rw.separation_band
