@@ -13,8 +13,7 @@ import warp as wp
 
 import newton
 import newton.ik
-from warp_nutbolt.assets.hand_e import add_hand_e
-from warp_nutbolt.assets.ur5e import add_ur5e
+from warp_nutbolt.assets.robot import free_robot_builder
 from warp_nutbolt.config import SimConfig
 
 
@@ -29,11 +28,7 @@ class ArmIK:
     """Solve joint angles that put the tool centre point at given poses."""
 
     def __init__(self, cfg: SimConfig, problems: int):
-        builder = newton.ModelBuilder()
-        shape_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, has_shape_collision=False)
-        arm = add_ur5e(builder, cfg.robot, wp.transform_identity(), shape_cfg)
-        gripper = add_hand_e(builder, cfg.gripper, arm.links[-1], shape_cfg, shape_cfg)
-        builder.add_articulation([*arm.joints, gripper.mount_joint, *gripper.finger_joints])
+        builder, _, gripper = free_robot_builder(cfg.robot, cfg.gripper)
         self.model = builder.finalize(device="cpu")
         self.problems = problems
         self.coords = self.model.joint_coord_count

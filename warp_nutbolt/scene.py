@@ -20,9 +20,10 @@ import trimesh
 import warp as wp
 
 import newton
-from warp_nutbolt.assets.hand_e import GripperHandles, add_hand_e
+from warp_nutbolt.assets.hand_e import GripperHandles
 from warp_nutbolt.assets.nut_bolt_mesh import build_hex_prism, cached_mesh, nut_yaw_on_thread
-from warp_nutbolt.assets.ur5e import ArmHandles, add_ur5e
+from warp_nutbolt.assets.robot import add_robot
+from warp_nutbolt.assets.ur5e import ArmHandles
 from warp_nutbolt.config import SimConfig
 
 GROUP_ROBOT = -2
@@ -131,13 +132,9 @@ def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float
     robot_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=0.5)
     pad_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_ROBOT, mu=cfg.gripper.pad_friction, mu_torsional=0.002)
 
-    arm = add_ur5e(builder, cfg.robot, wp.transform_identity(), robot_cfg)
-    gripper = add_hand_e(builder, cfg.gripper, arm.links[-1], robot_cfg, pad_cfg)
-    builder.add_articulation([*arm.joints, gripper.mount_joint, *gripper.finger_joints], label="ur5e_hande")
+    arm, gripper = add_robot(builder, cfg.robot, cfg.gripper, robot_cfg, pad_cfg, cfg.scene.start_finger_opening)
     for joint, angle in zip(arm.joints, start_arm_pose(cfg, nut_yaw)):
         builder.joint_q[builder.joint_q_start[joint]] = float(angle)
-    for joint in gripper.finger_joints:
-        builder.joint_q[builder.joint_q_start[joint]] = cfg.scene.start_finger_opening
 
     bolt_pos = wp.vec3(*cfg.scene.bolt_position)
     bolt_xf = wp.transform(bolt_pos, wp.quat_identity())

@@ -9,11 +9,9 @@ are written into Newton's model arrays and pushed to the solver's per-world copi
 from __future__ import annotations
 
 import numpy as np
-import warp as wp
 
 import newton
-from warp_nutbolt.assets.hand_e import add_hand_e
-from warp_nutbolt.assets.ur5e import add_ur5e
+from warp_nutbolt.assets.robot import free_robot_builder
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.sysid.log import JointLog
 
@@ -35,13 +33,7 @@ def resample(log: JointLog, dt: float) -> JointLog:
 class ArmBatch:
     def __init__(self, particles: int, cfg: SimConfig = SimConfig(), device: str = "cpu"):
         self.cfg, self.particles = cfg, particles
-        world = newton.ModelBuilder()
-        shape = newton.ModelBuilder.ShapeConfig(density=0.0, has_shape_collision=False)
-        arm = add_ur5e(world, cfg.robot, wp.transform_identity(), shape)
-        grip = add_hand_e(world, cfg.gripper, arm.links[-1], shape, shape)
-        world.add_articulation([*arm.joints, grip.mount_joint, *grip.finger_joints])
-        for j in grip.finger_joints:
-            world.joint_q[world.joint_q_start[j]] = cfg.scene.start_finger_opening
+        world, arm, grip = free_robot_builder(cfg.robot, cfg.gripper, cfg.scene.start_finger_opening)
         scene = newton.ModelBuilder()
         scene.replicate(world, particles)
         self.model = m = scene.finalize(device=device)

@@ -15,8 +15,7 @@ import numpy as np
 import warp as wp
 
 import newton
-from warp_nutbolt.assets.hand_e import add_hand_e
-from warp_nutbolt.assets.ur5e import add_ur5e
+from warp_nutbolt.assets.robot import free_robot_builder
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.sysid.log import JointLog
 
@@ -43,13 +42,7 @@ def tracking_loss(q: wp.array[float], qd: wp.array[float], coords: wp.array[wp.i
 class FeatherstoneArm:
     def __init__(self, cfg: SimConfig = SimConfig(), substeps: int = 20):
         self.cfg, self.substeps = cfg, substeps
-        b = newton.ModelBuilder()
-        shape = newton.ModelBuilder.ShapeConfig(density=0.0, has_shape_collision=False)
-        arm = add_ur5e(b, cfg.robot, wp.transform_identity(), shape)
-        grip = add_hand_e(b, cfg.gripper, arm.links[-1], shape, shape)
-        b.add_articulation([*arm.joints, grip.mount_joint, *grip.finger_joints])
-        for j in grip.finger_joints:
-            b.joint_q[b.joint_q_start[j]] = cfg.scene.start_finger_opening
+        b, arm, grip = free_robot_builder(cfg.robot, cfg.gripper, cfg.scene.start_finger_opening)
         self.model = m = b.finalize(device="cpu", requires_grad=True)
         self.solver = newton.solvers.SolverFeatherstone(m)
         self.coords = wp.array([b.joint_q_start[j] for j in arm.joints], dtype=wp.int32)
