@@ -19,7 +19,7 @@ class EpisodeScene:
         self.scene = build_scene(self.cfg)
         self.model = self.scene.model
         self.state = self.model.state()
-        self.origin = self.scene.bolt_positions()[0] - np.asarray(self.cfg.scene.bolt_position)
+        self.origin = self.scene.world_origins()[0]
         bodies = self.scene.layout.bodies
         if episode["body_q"].shape[2] != bodies:
             raise ValueError(f"the episode holds {episode['body_q'].shape[2]} bodies per world, the rebuilt scene {bodies}")

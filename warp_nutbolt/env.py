@@ -101,7 +101,7 @@ class UnscrewEnv:
         # follow from the joint's position in the articulation, the arm's columns from its DOFs.
         self.link_row = 6 * (lay.gripper.mount_joint - arm[0])
         self.arm_columns = np.array([qd_start[j] - qd_start[arm[0]] for j in arm], dtype=np.int32)
-        self.world_origin = sim.indices.bolt_position.numpy() - np.asarray(self.sim_cfg.scene.bolt_position, dtype=np.float32)
+        self.world_origin = scene.world_origins().astype(np.float32)
         q = model.joint_q.numpy()
         self.start_command = np.concatenate(
             [q[self.index["arm_coords"]], q[self.index["finger_coords"][:, :1]]], axis=1

@@ -21,7 +21,7 @@ class FrameRecorder:
         lay = sim.scene.layout
         worlds = sim.cfg.worlds
         self.bodies = (np.arange(worlds)[:, None] * lay.bodies + np.arange(lay.bodies)[None]).astype(np.int64)
-        self.origin = sim.indices.bolt_position.numpy().astype(np.float64) - np.asarray(sim.cfg.scene.bolt_position)
+        self.origin = sim.scene.world_origins()
         self.coords = np.concatenate([sim.arm_coords(), sim.finger_coords()], axis=1)
         self.housing, self.nut = lay.gripper.housing, lay.nut_body
         self.turns = TurnCounter(sim.nut_pose())

@@ -88,6 +88,11 @@ class Scene:
     def dof_index(self, local: int) -> np.ndarray:
         return (np.arange(self.worlds) * self.layout.joint_dofs + local).astype(np.int32)
 
+    def world_origins(self) -> np.ndarray:
+        """Each world's robot base in the global frame [m], shape (worlds, 3), float64: where
+        replicate put the world (the bolt's global position less its place in the base frame)."""
+        return self.bolt_positions() - np.asarray(self.cfg.scene.bolt_position)
+
     def bolt_positions(self) -> np.ndarray:
         """Bolt base position in the world per world [m], shape (worlds, 3), float64; bolts are upright.
 
