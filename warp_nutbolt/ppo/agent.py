@@ -120,7 +120,8 @@ class PPOAgent(nn.Module):
             lr = self.schedule.update(float(self.reducer.mean_(torch.stack(epoch_kl).mean())))
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
-        stats = {k: float(self.reducer.mean_(torch.as_tensor(v, dtype=torch.float64, device=obs.device).clone())) / updates for k, v in sums.items()}
+        means = self.reducer.mean_(torch.stack([torch.as_tensor(v, dtype=torch.float64, device=obs.device) for v in sums.values()]))
+        stats = dict(zip(sums, (means / updates).tolist()))  # one all-reduce, one host sync
         var_r = returns.var()
         stats["explained_variance"] = float(1 - (returns - old_v).var() / var_r) if var_r > 0 else 0.0
         stats["lr"] = self.schedule.lr

@@ -148,7 +148,9 @@ class Trainer:
         self.transitions += batch
         totals = self.reducer.sum_(torch.stack(list(self.tracker.totals.values())))
         t = dict(zip(self.tracker.totals, totals.tolist()))
-        term_sums = dict(zip(term_sums, self.reducer.sum_(torch.stack([torch.as_tensor(v, dtype=torch.float64) for v in term_sums.values()]).to(self.device)).tolist())) if term_sums else {}
+        if term_sums:
+            reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in term_sums.values()]))
+            term_sums = dict(zip(term_sums, reduced.tolist()))
         episodes = int(t["episodes"])
         record = {
             "iteration": self.iteration,
