@@ -78,7 +78,7 @@ def record_policy(
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
     cfg = TrainConfig.from_dict(state["config"])
-    overrides = {k: v for k, v in cfg.env_overrides.items()}
+    overrides = dict(cfg.env_overrides)
     overrides["auto_reset"] = False
     if episode_length is not None:
         overrides["episode_length"] = episode_length

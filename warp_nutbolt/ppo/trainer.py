@@ -168,8 +168,10 @@ class Trainer:
         }
         for name, total in term_sums.items():
             record[f"reward_term_mean/{name}"] = float(total) / batch
-        for name, count in self.env.extras.get("log", {}).items():
-            record[f"log/{name}"] = int(count)
+        counters = self.env.extras.get("log", {})
+        if counters:  # one device-to-host copy for all of them
+            for name, count in zip(counters, torch.stack(list(counters.values())).tolist()):
+                record[f"log/{name}"] = int(count)
         return record
 
     # --- the run --------------------------------------------------------------------------------
