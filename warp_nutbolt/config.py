@@ -99,7 +99,8 @@ class HandEParams:
     """Coulomb friction coefficient of the finger pads against steel [-]."""
     grip_solimp: tuple[float, ...] = (0.99, 0.999, 0.0005, 0.5, 2.0)
     """MuJoCo impedance of pad and nut contacts (d0, dmax, width, mid, power) [-]. MuJoCo's default
-    (0.9, 0.95, 0.001) let a 90 N grip sink the pads 5 mm into the nut; this holds it to 0.5 mm."""
+    (0.9, 0.95, 0.001) let the squeezing pads sink 5.4 mm into the nut (at 35 N of contact force);
+    with this they stop 0.46 mm in, at 92 N (one world, fingers commanded shut on the flats)."""
 
 
 @dataclass(frozen=True)
