@@ -22,6 +22,8 @@ def _cli(*args):
         (["bench", "--thread", "screw"], "invalid choice"),
         (["demo", "--device", "tpu"], "use cpu, cuda or cuda:N"),
         (["bench", "--device", "cuda"], "no CUDA device"),
+        (["train", "--set", "reward.bogus=1", "--out", "unused"], "unknown setting(s) reward.bogus"),
+        (["train", "--set", "reward.im_near_nut_only", "--out", "unused"], "is not KEY=VALUE"),
         ([], "required"),
     ],
 )

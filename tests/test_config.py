@@ -23,3 +23,15 @@ def test_paper_timing():
     cfg = SimConfig()
     assert cfg.physics_dt == 1 / 120 and cfg.substeps == 6
     assert abs(cfg.policy_dt - 0.05) < 1e-12  # 20 Hz
+
+
+def test_partial_nested_overrides_keep_the_other_defaults():
+    from warp_nutbolt.env import env_configs
+    from warp_nutbolt.task_config import RewardParams
+
+    sim, task = env_configs(worlds=3, variant="peb", reward={"im_near_nut_only": True}, episode_length_range=[500, 900])
+    assert task.reward.im_near_nut_only and task.variant == "peb" and sim.worlds == 3
+    assert task.reward.tl_bonus == RewardParams().tl_bonus
+    assert task.episode_length_range == (500, 900)  # JSON list read back as the declared tuple
+    with pytest.raises(ConfigError, match=r"unknown setting\(s\) reward\.im_near_nut"):
+        env_configs(reward={"im_near_nut": True})

@@ -28,6 +28,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _setting(text: str) -> tuple[list[str], object]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"{text!r} is not KEY=VALUE (e.g. reward.im_near_nut_only=true)")
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value must be JSON (true, 0.5, \"text\", [1, 2])") from None
+    return key.split("."), parsed
+
+
 def _device(text: str) -> str:
     if text == "cpu" or text == "cuda" or (text.startswith("cuda:") and text[5:].isdigit()):
         return text
@@ -68,6 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
     train.add_argument("--episode-length-range", type=_positive_int, nargs=2, metavar=("LO", "HI"), default=None, help="draw each episode's length from [LO, HI] policy steps")
     train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
+    train.add_argument(
+        "--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+        help="set an env config field, nested with dots, VALUE in JSON (e.g. reward.im_near_nut_only=true, substeps=6); repeatable",
+    )
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument("--gpus", type=_positive_int, default=None, help="data-parallel over G GPUs of this host (torchrun, NCCL); --worlds is per GPU")
     record = sub.add_parser("record", help="record episodes of a checkpoint's policy or of the scripted demo to an episode file")
@@ -150,7 +165,7 @@ def _train_config(args):
         given = [f"--{k.replace('_', '-')}" for k, v in flags.items() if v is not None and k != "iterations"]
         given += [
             f
-            for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--episode-length-range", args.episode_length_range), ("--rollout-steps", args.rollout_steps))
+            for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--episode-length-range", args.episode_length_range), ("--rollout-steps", args.rollout_steps), ("--set", args.settings or None))
             if v is not None
         ]
         if given:
@@ -171,11 +186,20 @@ def _train_config(args):
         lo, hi = args.episode_length_range
         env["episode_length_range"] = (lo, hi)
         env.setdefault("episode_length", hi)
+    for path, value in args.settings:
+        group = env
+        for name in path[:-1]:
+            group = group.setdefault(name, {})
+            if not isinstance(group, dict):
+                raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
+        group[path[-1]] = value
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
     if cfg.task == "nut":
-        SimConfig(worlds=cfg.worlds, device=cfg.device, thread=cfg.thread)  # validate early
+        from warp_nutbolt.env import env_configs
+
+        env_configs(cfg.device, cfg.worlds, cfg.variant, cfg.thread, cfg.seed, **cfg.env_overrides)  # validate early
     return cfg
 
 

@@ -268,11 +268,17 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError("nut_bolt.nut_across_flats must be smaller than the gripper's 2 x stroke_per_finger")
 
 
-def config_from_dict(cls, data: dict):
+def config_from_dict(cls, data: dict, strict: bool = False, where: str = ""):
     """Rebuild a (nested, frozen) config dataclass from `dataclasses.asdict` output, e.g. the
-    `sim_config` of an episode file; JSON lists become the tuples the fields declare."""
+    `sim_config` of an episode file; JSON lists become the tuples the fields declare. Missing
+    fields keep their defaults, so a partial dict is an override. `strict` refuses names the
+    dataclass does not have (user input) instead of skipping them (files of older versions)."""
     import typing
 
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if strict and unknown:
+        raise ConfigError(f"unknown setting(s) {', '.join(where + k for k in unknown)}; {cls.__name__} has {', '.join(where + n for n in sorted(names))}")
     hints = typing.get_type_hints(cls)
     kwargs = {}
     for f in dataclasses.fields(cls):
@@ -280,7 +286,7 @@ def config_from_dict(cls, data: dict):
             continue
         value, hint = data[f.name], hints[f.name]
         if dataclasses.is_dataclass(hint):
-            value = config_from_dict(hint, value)
+            value = value if dataclasses.is_dataclass(value) else config_from_dict(hint, value, strict, f"{where}{f.name}.")
         elif isinstance(value, list):
             value = tuple(value)
         kwargs[f.name] = value

@@ -20,7 +20,7 @@ import warp as wp
 
 import newton
 from newton.sensors import SensorContact
-from warp_nutbolt.config import ConfigError, SimConfig
+from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.episode import (
     LOG_NAMES,
@@ -474,14 +474,21 @@ SIM_FIELDS = {f.name for f in dataclasses.fields(SimConfig)} - {"worlds", "devic
 TASK_FIELDS = {f.name for f in dataclasses.fields(TaskConfig)} - {"variant", "seed"}
 
 
-def make_env(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> UnscrewEnv:
-    """Build the task. `overrides` may set any SimConfig or TaskConfig field by name
-    (e.g. `episode_length=100`, `substeps=6`, `reward=RewardParams(...)`)."""
+def env_configs(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> tuple[SimConfig, TaskConfig]:
+    """The SimConfig and TaskConfig that `overrides` describe, checked without building anything.
+    A nested group may be given whole (`reward=RewardParams(...)`) or as a partial dict
+    (`reward={"im_near_nut_only": True}`, as a run's config.json stores it)."""
     unknown = sorted(set(overrides) - SIM_FIELDS - TASK_FIELDS)
     if unknown:
         raise ConfigError(
             f"unknown override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(SIM_FIELDS | TASK_FIELDS))}"
         )
-    sim_cfg = SimConfig(worlds=worlds, device=device, thread=thread, **{k: v for k, v in overrides.items() if k in SIM_FIELDS})
-    task_cfg = TaskConfig(variant=variant, seed=seed, **{k: v for k, v in overrides.items() if k in TASK_FIELDS})
-    return UnscrewEnv(sim_cfg, task_cfg)
+    sim = config_from_dict(SimConfig, {k: v for k, v in overrides.items() if k in SIM_FIELDS}, strict=True)
+    task = config_from_dict(TaskConfig, {k: v for k, v in overrides.items() if k in TASK_FIELDS}, strict=True)
+    return dataclasses.replace(sim, worlds=worlds, device=device, thread=thread), dataclasses.replace(task, variant=variant, seed=seed)
+
+
+def make_env(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> UnscrewEnv:
+    """Build the task. `overrides` may set any SimConfig or TaskConfig field by name
+    (e.g. `episode_length=100`, `substeps=6`, `reward={"im_near_nut_only": True}`)."""
+    return UnscrewEnv(*env_configs(device, worlds, variant, thread, seed, **overrides))

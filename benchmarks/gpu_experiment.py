@@ -1,0 +1,129 @@
+"""The GPU experiment plan, resumable across device calls.
+
+Each step is one `warp-nutbolt` (or benchmark) command. Finished steps are listed in
+WORK/done.json, so a second call with the same --work continues where the first stopped; a
+training cut off by the deadline continues with `train --resume` (a checkpoint per iteration).
+At the end of every call the results so far are packed into OUT (episode files and TensorBoard
+events stay behind: they are large and can be regenerated from the checkpoints).
+
+Steps, in order of what the open issues need most:
+  1. sdf thread model with the resized narrow-phase buffers: torque sweep and bench (issue 2)
+  2. the five variants, same transitions and seed, each evaluated over 100 seeded trials (issue 5;
+     the training logs give transitions/s and the update share at 4096 worlds, issue 4); the
+     final policy (latest.pt) is evaluated, so every variant is judged after the same transitions
+  3. time limits drawn per episode, then both policies evaluated at 25, 35 and 45 s (issue 5)
+  4. the particle swarm at GPU size (issue 8)
+
+Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tarfile
+import time
+from pathlib import Path
+
+VARIANTS = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
+WORLDS = 4096
+ITERATIONS = 120  # 4096 worlds x 32 steps x 120 = 15.7M transitions per variant
+TRIALS = 100
+# The paper's reward pays r_IM anywhere; gated on the boundary terms it cannot be farmed in the
+# air (docs/results.md, CPU run). Every variant trains on the same gated reward.
+REWARD = ["--set", "reward.im_near_nut_only=true"]
+LIMITS = (500, 700, 900)  # 25, 35 and 45 s at 20 Hz
+CLI = [sys.executable, "-m", "warp_nutbolt"]
+DEVICE = "cuda"
+
+
+def train_cmd(run: Path, variant: str, extra: list[str]) -> list[str]:
+    if (run / "config.json").exists():
+        return CLI + ["train", "--resume", str(run), "--no-progress"]
+    shutil.rmtree(run, ignore_errors=True)  # cut off before its config was written
+    return CLI + ["train", "--variant", variant, "--device", DEVICE, "--worlds", str(WORLDS), "--iterations", str(ITERATIONS), "--seed", "0", "--out", str(run), "--no-progress", *REWARD, *extra]
+
+
+def eval_cmd(run: Path, out: Path, limit: int | None = None) -> list[str]:
+    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(TRIALS), "--seed", "0", "--device", DEVICE, "--out", str(out)]
+    return cmd + (["--episode-length", str(limit)] if limit else [])
+
+
+def plan(work: Path) -> list[tuple[str, object]]:
+    runs, evals = work / "runs", work / "eval"
+    steps: list[tuple[str, object]] = [
+        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--train-worlds", "0", "--steps", "20", "--device", DEVICE]),
+    ]
+    for v in VARIANTS:
+        steps.append((f"train-{v}", lambda v=v: train_cmd(runs / v, v, [])))
+        steps.append((f"eval-{v}", eval_cmd(runs / v, evals / v)))
+    steps.append(("train-range", lambda: train_cmd(runs / "rt-ir-range", "rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])))
+    for limit in LIMITS:
+        steps.append((f"eval-range-{limit}", eval_cmd(runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
+        if limit != 700:
+            steps.append((f"eval-fixed-{limit}", eval_cmd(runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
+    steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", DEVICE, "--out", str(work / "sysid")]))
+    return steps
+
+
+def pack(work: Path, out: Path) -> None:
+    """Small results in one archive, the per-step CSVs and the final checkpoints in two more."""
+    out.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(out / "results.tar.gz", "w:gz") as tar:
+        for p in sorted(work.rglob("*")):
+            if p.is_file() and p.suffix not in (".npz", ".pt", ".csv") and "tb" not in p.relative_to(work).parts:
+                tar.add(p, arcname=str(p.relative_to(work)))
+    with tarfile.open(out / "per_step.tar.gz", "w:gz") as tar:
+        for p in sorted(work.rglob("per_step.csv")):
+            tar.add(p, arcname=str(p.relative_to(work)))
+    with tarfile.open(out / "checkpoints.tar", "w") as tar:
+        for p in sorted(work.rglob("latest.pt")):
+            tar.add(p, arcname=str(p.relative_to(work)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--work", type=Path, required=True)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--budget", type=float, required=True, help="seconds this call may spend")
+    ap.add_argument("--smoke", action="store_true", help="CPU, 4 worlds, 1 iteration, 2 trials: checks the plan itself")
+    args = ap.parse_args()
+    if args.smoke:
+        global DEVICE, WORLDS, ITERATIONS, TRIALS
+        DEVICE, WORLDS, ITERATIONS, TRIALS = "cpu", 4, 1, 2
+    deadline = time.monotonic() + args.budget
+    work = args.work
+    (work / "logs").mkdir(parents=True, exist_ok=True)
+    done_path = work / "done.json"
+    done = json.loads(done_path.read_text()) if done_path.exists() else {}
+    for name, cmd in plan(work):
+        if name in done:
+            continue
+        left = deadline - time.monotonic()
+        if left < 20:
+            print(f"stopping before {name}: {left:.0f} s left", flush=True)
+            break
+        argv = cmd() if callable(cmd) else cmd
+        print(f"[{time.strftime('%H:%M:%S')}] {name}: {' '.join(argv)}", flush=True)
+        start = time.monotonic()
+        with open(work / "logs" / f"{name}.log", "a") as log:
+            try:
+                rc = subprocess.run(argv, stdout=log, stderr=subprocess.STDOUT, timeout=left).returncode
+            except subprocess.TimeoutExpired:
+                print(f"  cut off after {time.monotonic() - start:.0f} s; the next call continues it", flush=True)
+                break
+        wall = time.monotonic() - start
+        done[name] = {"rc": rc, "wall_s": round(wall, 1)}
+        done_path.write_text(json.dumps(done, indent=1))
+        print(f"  rc {rc} in {wall:.0f} s", flush=True)
+    pack(work, args.out)
+    print("\nstep               rc   wall s")
+    for name, r in done.items():
+        print(f"{name:18s} {r['rc']:3d} {r['wall_s']:8.1f}")
+
+
+if __name__ == "__main__":
+    main()
