@@ -73,6 +73,7 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     assert main(["table", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "t.md")]) == 0
     text = (tmp_path / "t.md").read_text()
     assert "paper rt-ir" in text and "90%" in text and "21.67" in text and "Nut-target distance" in text
+    assert text.count("paper rt-ir") == 1  # two evaluations of one variant share the paper's column
     # At a time limit the policy never saw (trained at 8 steps, evaluated at 5).
     assert main(["eval", "--checkpoint", ckpt, "--trials", "2", "--episode-length", "5", "--out", str(tmp_path / "c")]) == 0
     short = json.loads((tmp_path / "c" / "eval.json").read_text())

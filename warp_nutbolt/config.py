@@ -177,10 +177,13 @@ class SdfParams:
     """Steel-on-steel (oiled) friction coefficient on the thread flanks [-]."""
     contacts_per_world: int = 500
     """Contact and constraint capacity per world; overflow raises, never drops silently."""
-    triangle_pairs_per_world: int = 4096
-    """Narrow-phase triangle-pair and contact-reduction budget per world. Newton's default (sized
-    for small patches) overflowed on the H100 run of 2026-12-12: 6.5 M candidates for 3.1 M slots
-    at 4096 worlds (about 1,600 per world), printed as warnings and dropped."""
+    triangle_pairs_per_world: int = 16384
+    """Narrow-phase triangle-pair and contact-reduction budget per world. On the H100 (2026-12-12)
+    Newton's default overflowed (6.5 M candidates for 3.1 M slots at 4096 worlds), and so did
+    4,096 per world under the bench's random actions: up to 8.8 M pairs at 1024 worlds (8,600 per
+    world) and 2.4 M reduction candidates at 256 (9,300 per world). The nut turning alone (torque
+    sweep, 32 worlds) fitted in 4,096. 16,384 leaves 1.8x over the worst seen; check_capacity
+    raises if it is still too small."""
 
 
 @dataclass(frozen=True)

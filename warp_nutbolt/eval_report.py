@@ -36,12 +36,14 @@ def _cell(stats: dict | None, key: str) -> str:
 
 
 def markdown_table(results: list[dict], names: list[str], with_paper: bool = True) -> str:
-    """Table I layout: one column group (Mean, Max, Min) per evaluation, the paper's beside it."""
-    cols = []
+    """Table I layout: one column group (Mean, Max, Min) per evaluation, the paper's beside the
+    first evaluation of each variant (several evaluations of one variant share it)."""
+    cols, shown = [], set()
     for res, name in zip(results, names):
         cols.append((f"{name} ({res['variant']})", res))
-        paper = PAPER_TABLE_I.get(res["variant"]) if with_paper else None
+        paper = PAPER_TABLE_I.get(res["variant"]) if with_paper and res["variant"] not in shown else None
         if paper:
+            shown.add(res["variant"])
             cols.append((f"paper {res['variant']}", {"paper": paper}))
     head = "| | " + " | ".join(f"{c} mean | max | min" for c, _ in cols) + " |"
     rule = "|---|" + "---:|---:|---:|" * len(cols)

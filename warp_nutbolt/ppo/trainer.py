@@ -236,7 +236,9 @@ class Trainer:
             raise FileNotFoundError(f"{path} does not exist: nothing to resume (start a run with --out instead)")
         if self.rank != 0:
             path = path.with_name(f"{path.stem}.rank{self.rank}{path.suffix}")
-        state = torch.load(path, map_location=self.device, weights_only=False)
+        # Read to host: the RNG states must stay CPU ByteTensors (mapping them to CUDA breaks
+        # set_rng_state); load_state_dict and copy_ move the rest onto the learner's device.
+        state = torch.load(path, map_location="cpu", weights_only=False)
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
         self.agent.load_state_dict(state["agent"])
         self.agent.optimizer.load_state_dict(state["optimizer"])
