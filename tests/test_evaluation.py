@@ -46,6 +46,9 @@ def test_table_one_by_hand():
     assert post["nut_target"] == pytest.approx({"mean": 0.005, "max": 0.005, "min": 0.005})
     assert post["fingertip_nut_xy"]["mean"] == pytest.approx(0.005)
     assert post["fingertip_nut_z"]["mean"] == pytest.approx(0.003)
+    # Nut rise, last frame minus first: trial 0 from 30 mm below C to 0.5 mm above, trial 1 none.
+    assert [x["nut_rise_m"] for x in t["per_trial"]] == pytest.approx([0.0305, 0.0])
+    assert t["nut_rise_m"] == pytest.approx({"mean": 0.01525, "max": 0.0305, "min": 0.0})
 
 
 def test_wilson_interval_known_values():
@@ -74,6 +77,7 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     text = (tmp_path / "t.md").read_text()
     assert "paper rt-ir" in text and "90%" in text and "21.67" in text and "Nut-target distance" in text
     assert text.count("paper rt-ir") == 1  # two evaluations of one variant share the paper's column
+    assert "| Nut rise, first to last frame (m) | " in text
     # At a time limit the policy never saw (trained at 8 steps, evaluated at 5).
     assert main(["eval", "--checkpoint", ckpt, "--trials", "2", "--episode-length", "5", "--out", str(tmp_path / "c")]) == 0
     short = json.loads((tmp_path / "c" / "eval.json").read_text())

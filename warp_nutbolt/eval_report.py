@@ -75,6 +75,13 @@ def markdown_table(results: list[dict], names: list[str], with_paper: bool = Tru
                     s = r["pre_separation" if paper_key == "pre" else "post_separation"][key]
                     cells += [_cell(s, "mean"), _cell(s, "max"), _cell(s, "min")]
             lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + " |")
+    # Beyond Table I (not in the paper; older eval.json files lack it).
+    lines.append("| *Beyond Table I* |" + " | | |" * len(cols))
+    cells = []
+    for _, r in cols:
+        s = None if "paper" in r else r.get("nut_rise_m")
+        cells += [_cell(s, "mean"), _cell(s, "max"), _cell(s, "min")]
+    lines.append("| Nut rise, first to last frame (m) | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

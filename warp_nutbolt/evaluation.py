@@ -68,6 +68,8 @@ def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.002
             "success": bool(at_target[k].any()),
             "separated": first is not None,
             "separation_time_s": first * dt if first is not None else None,
+            # Beyond Table I: progress when nothing succeeds (2 mm of rise per turn of M16 x 2).
+            "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
         })  # fmt: skip
         before = ~sep
         if before.any():
@@ -88,5 +90,6 @@ def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.002
         "separated_trials": len(times),
         "pre_separation": {n: _stats(v) for n, v in pre.items()},
         "post_separation": {n: _stats(v) for n, v in post.items()},
+        "nut_rise_m": _stats([t["nut_rise_m"] for t in trials]),
         "per_trial": trials,
     }
