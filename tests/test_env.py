@@ -196,10 +196,10 @@ def test_reset_is_seeded_and_randomised():
     c = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=12)
     c.reset()
     assert not torch.equal(a.obs_t, c.obs_t)
-    # Trial w of a batch replays alone: world w of seed s starts as world 0 of seed s + w (up to
-    # float32 rounding of the worlds' different offsets in the global frame).
-    single = make_env(device="cpu", worlds=1, variant="rt-ir", seed=13)
-    torch.testing.assert_close(single.reset()[0], a.obs_t[2], rtol=0, atol=1e-6)
+    # Trial w of a batch replays alone: world w of seed s is world 0 of seed s + w, bit for bit,
+    # also under contact-rich random actions (worlds share one origin: no float32 offsets).
+    single = make_env(device="cpu", worlds=1, variant="rt-ir", seed=13, episode_length=200)
+    assert torch.equal(single.reset()[0], a.obs_t[2])
     nut_z = a.obs_t[:, 2].numpy()
     assert len(set(nut_z.round(6))) == WORLDS  # each world starts elsewhere on the thread
     # The nut stays on the thread: its height and yaw move together, one pitch per turn.
@@ -207,6 +207,13 @@ def test_reset_is_seeded_and_randomised():
     turns = (nut_z - a.sim_cfg.scene.bolt_position[2] - spec.start_nut_height) / spec.pitch
     assert np.all(np.abs(turns) <= a.task_cfg.reset.nut_turn_noise + 1e-4)
     assert np.allclose(a.sim.thread_turns(), turns, atol=1e-4)
+    # ... and goes on bit for bit under contact-rich random actions.
+    g = torch.Generator().manual_seed(0)
+    for _ in range(20):
+        act = torch.rand(WORLDS, 7, generator=g) * 2 - 1
+        obs_batch, *_ = a.step(act)
+        obs_single, *_ = single.step(act[2:3])
+        assert torch.equal(obs_batch[2], obs_single[0])
 
 
 def test_actions_are_checked(env):

@@ -198,8 +198,12 @@ class SceneConfig:
     """Opening of each finger in the start pose [m]."""
     start_tcp_clearance: float = 0.06
     """Height of the tool centre point above the nut centre in the start pose [m]."""
-    world_spacing: float = 1.5
-    """Distance between replicated worlds, for viewing only [m]."""
+    world_spacing: float = 0.0
+    """Distance between replicated worlds [m]. Zero: every world at one origin (Newton's broad
+    phase pairs shapes within a world only), so a world computes the same floats whatever batch it
+    is in and trial i of an eval replays alone bit for bit. With 1.5 m the worlds' different
+    global offsets round differently in float32 and, through contact, a lone replay of a 700-step
+    trial drifted 8 mm from its batch run within 50 steps (CPU, 2026-12-12)."""
 
 
 @dataclass(frozen=True)
