@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from warp_nutbolt.cli import main
-from warp_nutbolt.episode_file import DISTANCE_NAMES, Episode
+from warp_nutbolt.episode_file import DISTANCE_NAMES, Episode, read_episode
 from warp_nutbolt.evaluation import table_one, wilson_interval
 
 TARGET = np.array([0.45, 0.1, 0.0545])
@@ -78,6 +78,11 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     assert "paper rt-ir" in text and "90%" in text and "21.67" in text and "Nut-target distance" in text
     assert text.count("paper rt-ir") == 1  # two evaluations of one variant share the paper's column
     assert "| Nut rise, first to last frame (m) | " in text
+    # Trial 2 of seed 7 replays alone as seed 9, bit for bit: env and policy are batch-invariant.
+    assert main(["eval", "--checkpoint", ckpt, "--trials", "1", "--seed", "9", "--out", str(tmp_path / "alone")]) == 0
+    batch, alone = read_episode(tmp_path / "a" / "episodes.npz"), read_episode(tmp_path / "alone" / "episodes.npz")
+    for key in ("body_q", "actions", "distances"):
+        assert np.array_equal(batch[key][2], alone[key][0]), key
     # At a time limit the policy never saw (trained at 8 steps, evaluated at 5).
     assert main(["eval", "--checkpoint", ckpt, "--trials", "2", "--episode-length", "5", "--out", str(tmp_path / "c")]) == 0
     short = json.loads((tmp_path / "c" / "eval.json").read_text())

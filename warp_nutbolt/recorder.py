@@ -91,7 +91,7 @@ def record_policy(
     rec.capture(env.command.numpy())
     actions, terms = [], []
     for _ in range(steps or env.task_cfg.episode_length):
-        a = agent.act_deterministic(obs)
+        a = agent.act_deterministic(obs, batch_invariant=True)  # trial i replays alone
         obs, _, _, _, extras = env.step(a)
         rec.capture(env.command.numpy())
         actions.append(env.applied_action.numpy().copy())

@@ -9,7 +9,7 @@ from warp_nutbolt.ppo.config import PPOConfig
 from warp_nutbolt.ppo.distributed import Reducer
 from warp_nutbolt.ppo.gae import compute_gae
 from warp_nutbolt.ppo.kl_schedule import KLAdaptiveLR
-from warp_nutbolt.ppo.networks import Actor, Critic, RunningNorm
+from warp_nutbolt.ppo.networks import Actor, Critic, RunningNorm, batch_invariant_forward
 from warp_nutbolt.ppo.storage import RolloutStorage
 
 
@@ -56,8 +56,11 @@ class PPOAgent(nn.Module):
             offset += n
 
     @torch.inference_mode()
-    def act_deterministic(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.actor.mean(self._normalise(obs))
+    def act_deterministic(self, obs: torch.Tensor, batch_invariant: bool = False) -> torch.Tensor:
+        """The policy's mean action; `batch_invariant` makes each row independent of the batch
+        size (slower), so that a trial evaluated alone acts exactly as in its batch."""
+        z = self._normalise(obs)
+        return batch_invariant_forward(self.actor.mean, z) if batch_invariant else self.actor.mean(z)
 
     @torch.inference_mode()
     def value(self, obs: torch.Tensor) -> torch.Tensor:

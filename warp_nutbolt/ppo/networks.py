@@ -19,6 +19,17 @@ def mlp(inputs: int, hidden: tuple[int, ...], outputs: int, activation: str) -> 
     return nn.Sequential(*layers)
 
 
+def batch_invariant_forward(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor:
+    """`net(x)` with each row computed alike whatever the batch: a matrix product's summation
+    order depends on the batch size (BLAS picks other kernels), so one trial replayed alone would
+    act 1e-7 differently and, through contact, end elsewhere. A broadcast product summed over the
+    last axis reduces every row the same way (checked on the CPU). For evaluation, not training:
+    it holds a [batch, out, in] temporary."""
+    for layer in net:
+        x = (x.unsqueeze(1) * layer.weight).sum(-1) + layer.bias if isinstance(layer, nn.Linear) else layer(x)
+    return x
+
+
 class Actor(nn.Module):
     """Gaussian policy: an MLP gives the mean, one learned log std per action (state-independent)."""
 
