@@ -14,7 +14,10 @@ Steps, in order of what the open issues need most:
   3. time limits drawn per episode, then both policies evaluated at 25, 35 and 45 s (issue 5)
   4. the particle swarm at GPU size (issue 8)
 
-Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550
+Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
+
+Still to run (2026-12-12): `--only sdf train-ppo eval-ppo sysid` (the sdf bench with the larger
+triangle-pair budget, ppo to the same 15.7M transitions as the others, the GPU-size swarm).
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ def eval_cmd(run: Path, out: Path, limit: int | None = None) -> list[str]:
 def plan(work: Path) -> list[tuple[str, object]]:
     runs, evals = work / "runs", work / "eval"
     steps: list[tuple[str, object]] = [
-        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--train-worlds", "0", "--steps", "20", "--device", DEVICE]),
+        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--worlds", "256", "4096", "--train-worlds", "0", "--steps", "20", "--device", DEVICE]),
     ]
     for v in VARIANTS:
         steps.append((f"train-{v}", lambda v=v: train_cmd(runs / v, v, [])))
@@ -90,6 +93,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--budget", type=float, required=True, help="seconds this call may spend")
     ap.add_argument("--smoke", action="store_true", help="CPU, 4 worlds, 1 iteration, 2 trials: checks the plan itself")
+    ap.add_argument("--only", nargs="+", default=None, metavar="STEP", help="run just these steps (names as in the summary, e.g. sdf train-ppo eval-ppo sysid)")
     args = ap.parse_args()
     if args.smoke:
         global DEVICE, WORLDS, ITERATIONS, TRIALS
@@ -99,8 +103,12 @@ def main() -> None:
     (work / "logs").mkdir(parents=True, exist_ok=True)
     done_path = work / "done.json"
     done = json.loads(done_path.read_text()) if done_path.exists() else {}
-    for name, cmd in plan(work):
-        if name in done:
+    steps = plan(work)
+    unknown = sorted(set(args.only or ()) - {name for name, _ in steps})
+    if unknown:
+        ap.error(f"unknown step(s) {', '.join(unknown)}; the plan has {', '.join(name for name, _ in steps)}")
+    for name, cmd in steps:
+        if name in done or (args.only and name not in args.only):
             continue
         left = deadline - time.monotonic()
         if left < 20:
