@@ -110,7 +110,7 @@ def run_cli(args) -> dict:
     if args.synthetic:
         from warp_nutbolt.sysid.synthetic import synthetic_log
 
-        log, truth = synthetic_log(groups, seconds=args.seconds, seed=args.seed)
+        log, truth = synthetic_log(groups, seconds=args.seconds, cfg=SimConfig(device=args.device), seed=args.seed)
         write_log(Path(args.out) / "synthetic_log.npz", log)
     else:
         log = read_log(args.data)
