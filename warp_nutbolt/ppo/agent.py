@@ -90,9 +90,10 @@ class PPOAgent(nn.Module):
 
         sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
         updates = 0
-        for _ in range(c.epochs):
+        orders = storage.epoch_orders(c.epochs, generator)
+        for epoch in range(c.epochs):
             epoch_kl = []
-            for idx in storage.minibatches(c.minibatches, generator):
+            for idx in storage.minibatches(orders[epoch], c.minibatches):
                 z = z_all[idx]
                 dist = self.actor.distribution(z)
                 logp = dist.log_prob(actions[idx]).sum(-1)

@@ -42,7 +42,9 @@ class Actor(nn.Module):
             self.mean[-1].bias.zero_()
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
-        return torch.distributions.Normal(self.mean(obs), self.log_std.exp().expand(obs.shape[0], -1))
+        # No argument validation: each check is a host sync on CUDA (three per rollout step and
+        # per minibatch), and the rollout already guards against non-finite actions.
+        return torch.distributions.Normal(self.mean(obs), self.log_std.exp().expand(obs.shape[0], -1), validate_args=False)
 
 
 class Critic(nn.Module):

@@ -22,10 +22,16 @@ class RolloutStorage:
         self.advantages = z()
         self.returns = z()
 
-    def minibatches(self, count: int, generator: torch.Generator):
-        """Shuffled flat index sets covering every transition once."""
+    def epoch_orders(self, epochs: int, generator: torch.Generator) -> torch.Tensor:
+        """One shuffled order of every transition per epoch, [epochs, steps * worlds], drawn on
+        the host (so CPU and CUDA runs shuffle alike) and moved to the device in one copy: a copy
+        from pageable memory waits for the device, so once per update rather than per epoch."""
         total = self.steps * self.worlds
-        order = torch.randperm(total, generator=generator).to(self.obs.device)
-        size = total // count
+        return torch.stack([torch.randperm(total, generator=generator) for _ in range(epochs)]).to(self.obs.device)
+
+    @staticmethod
+    def minibatches(order: torch.Tensor, count: int):
+        """Split one epoch's order into `count` index sets covering every transition once."""
+        size = order.numel() // count
         for k in range(count):
             yield order[k * size : (k + 1) * size] if k < count - 1 else order[k * size :]
