@@ -91,3 +91,17 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["table", str(tmp_path), "--out", str(tmp_path / "x.md")])
     assert info.value.code == 2
+
+
+def test_policy_trained_on_a_range_of_limits_is_evaluated_at_one(tmp_path):
+    from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
+    from warp_nutbolt.ppo.trainer import Trainer
+
+    env = {"episode_length": 8, "episode_length_range": (4, 8)}
+    cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides=env, ppo=PPOConfig(rollout_steps=4, actor_hidden=(16,), critic_hidden=(16,)))
+    Trainer(cfg, tmp_path / "run").run(progress=False)
+    assert main(["eval", "--checkpoint", str(tmp_path / "run" / "checkpoints" / "latest.pt"), "--trials", "3", "--out", str(tmp_path / "e")]) == 0
+    result = json.loads((tmp_path / "e" / "eval.json").read_text())
+    assert result["episode_length"] == 8 and result["time_limit_s"] == pytest.approx(0.4)
+    ep = read_episode(tmp_path / "e" / "episodes.npz")
+    assert ep.metadata["task_config"]["episode_length_range"] is None and ep.frames == 9

@@ -68,7 +68,9 @@ def record_policy(
 ) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
     starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
-    than the one trained for (the remaining-time input and r_TL then use it)."""
+    than the one trained for (the remaining-time input and r_TL then use it). Every trial has
+    the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
+    by default the config's (the range's upper end when `train` set it)."""
     import torch
 
     from warp_nutbolt.env import make_env
@@ -82,7 +84,7 @@ def record_policy(
     overrides["auto_reset"] = False
     if episode_length is not None:
         overrides["episode_length"] = episode_length
-        overrides.pop("episode_length_range", None)
+    overrides.pop("episode_length_range", None)  # one stated limit for every trial
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     agent.load_state_dict(state["agent"])
