@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from warp_nutbolt.cli import main
+from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
 from warp_nutbolt.ppo.trainer import TIMING_FIELDS, Trainer
 
@@ -103,3 +104,20 @@ def test_train_cli_writes_the_run(tmp_path, capsys):
     assert exit_info.value.code == 2 and "only --iterations may change" in capsys.readouterr().err
     assert main(["train", "--resume", str(out), "--iterations", "3", "--no-progress"]) == 0
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 3
+
+
+def test_train_set_reaches_the_env_and_the_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
+            "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    saved = json.loads((out / "config.json").read_text())["env_overrides"]
+    assert saved == {"episode_length": 9, "reward": {"im_near_nut_only": True, "tl_bonus": 25.5}}
+    # The checkpoint rebuilds the same env: its episode file records the reward it ran with.
+    episode = tmp_path / "ep.npz"
+    assert main(["record", "--checkpoint", str(out / "checkpoints" / "latest.pt"), "--steps", "2", "--out", str(episode)]) == 0
+    reward = read_episode(episode).metadata["task_config"]["reward"]
+    assert reward["im_near_nut_only"] is True and reward["tl_bonus"] == 25.5 and reward["success_z"] == 0.00075
+    with pytest.raises(SystemExit) as exit_info:
+        main(["train", "--resume", str(out), "--set", "reward.tl_bonus=1"])
+    assert exit_info.value.code == 2 and "--set" in capsys.readouterr().err
