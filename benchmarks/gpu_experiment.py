@@ -17,7 +17,9 @@ Steps, in order of what the open issues need most:
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
 Still to run (2026-12-12): `--only sdf train-ppo eval-ppo sysid` (the sdf bench with the larger
-triangle-pair budget, ppo to the same 15.7M transitions as the others, the GPU-size swarm).
+triangle-pair budget, ppo to the same 15.7M transitions as the others, the GPU-size swarm). The
+code has moved since the other four trained (worlds at one origin, no distribution validation):
+same config and seed, but float rounding differs, so for a strict comparison run all five again.
 """
 
 from __future__ import annotations
