@@ -31,46 +31,54 @@ import subprocess
 import sys
 import tarfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 VARIANTS = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
-WORLDS = 4096
-ITERATIONS = 120  # 4096 worlds x 32 steps x 120 = 15.7M transitions per variant
-TRIALS = 100
 # The paper's reward pays r_IM anywhere; gated on the boundary terms it cannot be farmed in the
 # air (docs/results.md, CPU run). Every variant trains on the same gated reward.
 REWARD = ["--set", "reward.im_near_nut_only=true"]
 LIMITS = (500, 700, 900)  # 25, 35 and 45 s at 20 Hz
 CLI = [sys.executable, "-m", "warp_nutbolt"]
-DEVICE = "cuda"
 
 
-def train_cmd(run: Path, variant: str, extra: list[str]) -> list[str]:
+@dataclass(frozen=True)
+class Scale:
+    device: str = "cuda"
+    worlds: int = 4096
+    iterations: int = 120  # 4096 worlds x 32 steps x 120 = 15.7M transitions per variant
+    trials: int = 100
+
+
+SMOKE = Scale(device="cpu", worlds=4, iterations=1, trials=2)
+
+
+def train_cmd(scale: Scale, run: Path, variant: str, extra: list[str]) -> list[str]:
     if (run / "config.json").exists():
         return CLI + ["train", "--resume", str(run), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)  # cut off before its config was written
-    return CLI + ["train", "--variant", variant, "--device", DEVICE, "--worlds", str(WORLDS), "--iterations", str(ITERATIONS), "--seed", "0", "--out", str(run), "--no-progress", *REWARD, *extra]
+    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(scale.iterations), "--seed", "0", "--out", str(run), "--no-progress", *REWARD, *extra]
 
 
-def eval_cmd(run: Path, out: Path, limit: int | None = None) -> list[str]:
-    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(TRIALS), "--seed", "0", "--device", DEVICE, "--out", str(out)]
+def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None) -> list[str]:
+    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", "0", "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
-def plan(work: Path) -> list[tuple[str, object]]:
-    runs, evals = work / "runs", work / "eval"
+def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
+    runs, evals, dev = work / "runs", work / "eval", scale.device
     steps: list[tuple[str, object]] = [
-        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--worlds", "256", "4096", "--train-worlds", "0", "--steps", "20", "--device", DEVICE]),
+        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--worlds", "256", "4096", "--train-worlds", "0", "--steps", "20", "--device", dev]),
     ]
     for v in VARIANTS:
-        steps.append((f"train-{v}", lambda v=v: train_cmd(runs / v, v, [])))
-        steps.append((f"eval-{v}", eval_cmd(runs / v, evals / v)))
-    steps.append(("train-range", lambda: train_cmd(runs / "rt-ir-range", "rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])))
+        steps.append((f"train-{v}", lambda v=v: train_cmd(scale, runs / v, v, [])))
+        steps.append((f"eval-{v}", eval_cmd(scale, runs / v, evals / v)))
+    steps.append(("train-range", lambda: train_cmd(scale, runs / "rt-ir-range", "rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])))
     for limit in LIMITS:
-        steps.append((f"eval-range-{limit}", eval_cmd(runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
+        steps.append((f"eval-range-{limit}", eval_cmd(scale, runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
         if limit != 700:
-            steps.append((f"eval-fixed-{limit}", eval_cmd(runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
-    steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", DEVICE, "--out", str(work / "sysid")]))
+            steps.append((f"eval-fixed-{limit}", eval_cmd(scale, runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
+    steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", dev, "--out", str(work / "sysid")]))
     return steps
 
 
@@ -97,15 +105,12 @@ def main() -> None:
     ap.add_argument("--smoke", action="store_true", help="CPU, 4 worlds, 1 iteration, 2 trials: checks the plan itself")
     ap.add_argument("--only", nargs="+", default=None, metavar="STEP", help="run just these steps (names as in the summary, e.g. sdf train-ppo eval-ppo sysid)")
     args = ap.parse_args()
-    if args.smoke:
-        global DEVICE, WORLDS, ITERATIONS, TRIALS
-        DEVICE, WORLDS, ITERATIONS, TRIALS = "cpu", 4, 1, 2
     deadline = time.monotonic() + args.budget
     work = args.work
     (work / "logs").mkdir(parents=True, exist_ok=True)
     done_path = work / "done.json"
     done = json.loads(done_path.read_text()) if done_path.exists() else {}
-    steps = plan(work)
+    steps = plan(work, SMOKE if args.smoke else Scale())
     unknown = sorted(set(args.only or ()) - {name for name, _ in steps})
     if unknown:
         ap.error(f"unknown step(s) {', '.join(unknown)}; the plan has {', '.join(name for name, _ in steps)}")

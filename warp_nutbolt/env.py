@@ -483,9 +483,9 @@ def env_configs(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", th
         raise ConfigError(
             f"unknown override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(SIM_FIELDS | TASK_FIELDS))}"
         )
-    sim = config_from_dict(SimConfig, {k: v for k, v in overrides.items() if k in SIM_FIELDS}, strict=True)
-    task = config_from_dict(TaskConfig, {k: v for k, v in overrides.items() if k in TASK_FIELDS}, strict=True)
-    return dataclasses.replace(sim, worlds=worlds, device=device, thread=thread), dataclasses.replace(task, variant=variant, seed=seed)
+    sim = {k: v for k, v in overrides.items() if k in SIM_FIELDS} | {"worlds": worlds, "device": device, "thread": thread}
+    task = {k: v for k, v in overrides.items() if k in TASK_FIELDS} | {"variant": variant, "seed": seed}
+    return config_from_dict(SimConfig, sim, strict=True), config_from_dict(TaskConfig, task, strict=True)
 
 
 def make_env(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> UnscrewEnv:

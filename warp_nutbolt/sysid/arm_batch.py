@@ -31,12 +31,13 @@ def resample(log: JointLog, dt: float) -> JointLog:
 
 
 class ArmBatch:
-    def __init__(self, particles: int, cfg: SimConfig = SimConfig(), device: str = "cpu"):
+    def __init__(self, particles: int, cfg: SimConfig = SimConfig()):
+        """One world per particle, on `cfg.device`."""
         self.cfg, self.particles = cfg, particles
         world, arm, grip = free_robot_builder(cfg.robot, cfg.gripper, cfg.scene.start_finger_opening)
         scene = newton.ModelBuilder()
         scene.replicate(world, particles)
-        self.model = m = scene.finalize(device=device)
+        self.model = m = scene.finalize(device=cfg.device)
         # No collision shapes: MuJoCo's own (empty) collision stage is all the contact handling needed.
         self.solver = newton.solvers.SolverMuJoCo(m, use_mujoco_contacts=True, solver="newton", integrator="implicitfast", iterations=cfg.solver_iterations)
         self.state_0, self.state_1, self.control = m.state(), m.state(), m.control()

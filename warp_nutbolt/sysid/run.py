@@ -32,7 +32,7 @@ def identify(log: JointLog, groups: list[str], particles: int, iterations: int, 
     cfg = SimConfig(device=device)
     log = resample(log, cfg.physics_dt)
     space = ParamSpace(groups, cfg.robot, cfg.gripper)
-    batch = ArmBatch(particles, cfg, device=device)
+    batch = ArmBatch(particles, cfg)
 
     def cost(x: np.ndarray) -> np.ndarray:
         pad = np.zeros((particles, space.dim))
@@ -110,6 +110,7 @@ def run_cli(args) -> dict:
     if args.synthetic:
         from warp_nutbolt.sysid.synthetic import synthetic_log
 
+        # On the swarm's device: a GPU run then compiles one set of kernels, not two.
         log, truth = synthetic_log(groups, seconds=args.seconds, cfg=SimConfig(device=args.device), seed=args.seed)
         write_log(Path(args.out) / "synthetic_log.npz", log)
     else:

@@ -31,7 +31,7 @@ def synthetic_log(groups: list[str], seconds: float = 3.0, cfg: SimConfig = SimC
     space = ParamSpace(groups, cfg.robot, cfg.gripper)
     truth = dict(space.nominal_all)
     truth.update({n: space.nominal_all[n] * TRUE_FACTORS[n] for n in space.names})
-    batch = ArmBatch(1, cfg, device=cfg.device)  # the swarm's device: one set of compiled kernels
+    batch = ArmBatch(1, cfg)
     batch.set_particles([truth])
     start = np.asarray(cfg.scene.ik_seed)
     t, target = excitation(seconds, cfg.physics_dt, start, seed=seed)
