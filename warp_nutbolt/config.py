@@ -202,8 +202,9 @@ class SceneConfig:
     """Distance between replicated worlds [m]. Zero: every world at one origin (Newton's broad
     phase pairs shapes within a world only), so a world computes the same floats whatever batch it
     is in and trial i of an eval replays alone bit for bit. With 1.5 m the worlds' different
-    global offsets round differently in float32 and, through contact, a lone replay of a 700-step
-    trial drifted 8 mm from its batch run within 50 steps (CPU, 2026-12-12)."""
+    global offsets round differently in float32: under the same random actions a lone world's
+    observation differed from its batch twin by 1e-7 after one step and by 0.03 (largest element)
+    after 20 (CPU, 2026-12-12)."""
 
 
 @dataclass(frozen=True)
