@@ -12,12 +12,13 @@ Steps, in order of what the open issues need most:
      the training logs give transitions/s and the update share at 4096 worlds, issue 4); the
      final policy (latest.pt) is evaluated, so every variant is judged after the same transitions
   3. time limits drawn per episode, then both policies evaluated at 25, 35 and 45 s (issue 5)
-  4. the particle swarm at GPU size (issue 8)
+  4. what bounds the PPO update: one update profiled (issue 4)
+  5. the particle swarm at GPU size (issue 8)
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
-Still to run (2026-12-12): `--only sdf train-ppo eval-ppo sysid` (the sdf bench with the larger
-triangle-pair budget, ppo to the same 15.7M transitions as the others, the GPU-size swarm). The
+Still to run (2026-12-12): `--only train-ppo eval-ppo sysid sdf` (ppo to the same 15.7M
+transitions as the others, the GPU-size swarm, the sdf bench with the larger triangle-pair budget). The
 code has moved since the other four trained (worlds at one origin, no distribution validation):
 same config and seed, but float rounding differs, so for a strict comparison run all five again.
 """
@@ -68,7 +69,8 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None) -> li
 def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     runs, evals, dev = work / "runs", work / "eval", scale.device
     steps: list[tuple[str, object]] = [
-        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--worlds", "256", "4096", "--train-worlds", "0", "--steps", "20", "--device", dev]),
+        # The torque sweep already ran without overflow (docs/results/gpu-h100-2026-12-12/).
+        ("sdf", [sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / "sdf"), "--threads", "sdf", "--worlds", "256", "1024", "4096", "--skip-sweep", "--train-worlds", "0", "--steps", "20", "--device", dev]),
     ]
     for v in VARIANTS:
         steps.append((f"train-{v}", lambda v=v: train_cmd(scale, runs / v, v, [])))
@@ -78,6 +80,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"eval-range-{limit}", eval_cmd(scale, runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
         if limit != 700:
             steps.append((f"eval-fixed-{limit}", eval_cmd(scale, runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
+    steps.append(("update-profile", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--worlds", str(scale.worlds), "--device", dev]))
     steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", dev, "--out", str(work / "sysid")]))
     return steps
 
@@ -103,7 +106,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--budget", type=float, required=True, help="seconds this call may spend")
     ap.add_argument("--smoke", action="store_true", help="CPU, 4 worlds, 1 iteration, 2 trials: checks the plan itself")
-    ap.add_argument("--only", nargs="+", default=None, metavar="STEP", help="run just these steps (names as in the summary, e.g. sdf train-ppo eval-ppo sysid)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="STEP", help="run just these steps, in this order (names as in the summary, e.g. train-ppo eval-ppo sysid sdf)")
     args = ap.parse_args()
     deadline = time.monotonic() + args.budget
     work = args.work
@@ -114,8 +117,11 @@ def main() -> None:
     unknown = sorted(set(args.only or ()) - {name for name, _ in steps})
     if unknown:
         ap.error(f"unknown step(s) {', '.join(unknown)}; the plan has {', '.join(name for name, _ in steps)}")
+    if args.only:  # in the order given: the most needed first, in case the budget runs out
+        by_name = dict(steps)
+        steps = [(name, by_name[name]) for name in args.only]
     for name, cmd in steps:
-        if name in done or (args.only and name not in args.only):
+        if name in done:
             continue
         left = deadline - time.monotonic()
         if left < 20:

@@ -1,0 +1,68 @@
+"""What bounds the PPO update on a GPU: its wall time against the GPU's busy time.
+
+Trains `rt-ir` for a few iterations at `--worlds`, then profiles one more update with
+torch.profiler. If the kernels' summed device time is far below the update's wall time, the
+update is launch-bound (Python and kernel-launch overhead), not compute-bound.
+
+Usage: python benchmarks/update_profile.py --out DIR [--worlds 4096] [--warm-iterations 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from warp_nutbolt.atomic_write import write_json_atomic
+from warp_nutbolt.ppo.config import TrainConfig
+from warp_nutbolt.ppo.trainer import Trainer
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--worlds", type=int, default=4096)
+    ap.add_argument("--warm-iterations", type=int, default=3)
+    ap.add_argument("--device", default="cuda")
+    args = ap.parse_args()
+    cfg = TrainConfig(variant="rt-ir", device=args.device, worlds=args.worlds, iterations=args.warm_iterations + 1, env_overrides={"episode_length": 700})
+    trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
+    records = [trainer.iterate() for _ in range(args.warm_iterations)]
+    trainer._rollout()
+    last_values = trainer.agent.value(trainer.obs)
+    sync = torch.cuda.synchronize if trainer.device.type == "cuda" else (lambda: None)
+    sync()
+    activities = [torch.profiler.ProfilerActivity.CPU] + ([torch.profiler.ProfilerActivity.CUDA] if trainer.device.type == "cuda" else [])
+    with torch.profiler.profile(activities=activities) as prof:
+        start = time.perf_counter()
+        trainer.agent.update(trainer.storage, last_values, cfg.bootstrap_truncation, trainer.generator)
+        sync()
+        wall = time.perf_counter() - start
+    events = prof.key_averages()
+    device_us = sum(e.self_device_time_total for e in events)
+    launches = sum(e.count for e in events if e.key.startswith(("cudaLaunchKernel", "cuLaunchKernel", "cudaLaunchKernelExC")))
+    top = sorted(events, key=lambda e: e.self_device_time_total, reverse=True)[:12]
+    result = {
+        "device_name": torch.cuda.get_device_name(trainer.device) if trainer.device.type == "cuda" else "cpu",
+        "date": time.strftime("%Y-%m-%d"),
+        "worlds": args.worlds,
+        "minibatch_steps": cfg.ppo.epochs * cfg.ppo.minibatches,
+        "update_wall_s_profiled": wall,
+        "gpu_busy_s": device_us / 1e6,
+        "kernel_launches": launches,
+        "warm_iterations": [{k: r[k] for k in ("transitions_per_s", "rollout_s", "update_s", "update_fraction")} for r in records],
+        "top_device_ops": [{"name": e.key, "count": e.count, "device_ms": e.self_device_time_total / 1e3} for e in top],
+    }
+    write_json_atomic(args.out / "update_profile.json", result)
+    for r in result["warm_iterations"]:
+        print(f"iteration: rollout {r['rollout_s']:.3f} s, update {r['update_s']:.3f} s, share {100 * r['update_fraction']:.1f}%")
+    print(f"profiled update: wall {wall:.3f} s, GPU busy {device_us / 1e6:.3f} s, {launches} kernel launches")
+    for e in result["top_device_ops"]:
+        print(f"  {e['device_ms']:8.2f} ms  x{e['count']:5d}  {e['name'][:90]}")
+
+
+if __name__ == "__main__":
+    main()
