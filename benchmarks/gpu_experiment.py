@@ -12,15 +12,16 @@ Steps, in order of what the open issues need most:
      the training logs give transitions/s and the update share at 4096 worlds, issue 4); the
      final policy (latest.pt) is evaluated, so every variant is judged after the same transitions
   3. time limits drawn per episode, then both policies evaluated at 25, 35 and 45 s (issue 5)
-  4. what bounds the PPO update: one update profiled (issue 4)
+  4. the CUDA-graph minibatch step checked against the eager one, then one update profiled in
+     each mode after 8 training iterations at 4096 worlds (issue 4)
   5. the particle swarm at GPU size (issue 8)
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
-Still to run (2026-12-12): `--only train-ppo eval-ppo sysid sdf` (ppo to the same 15.7M
-transitions as the others, the GPU-size swarm, the sdf bench with the larger triangle-pair budget). The
-code has moved since the other four trained (worlds at one origin, no distribution validation):
-same config and seed, but float rounding differs, so for a strict comparison run all five again.
+Still to run (2026-12-12, third call of the day): `--only cuda-graph-test update-profile-off
+update-profile-on sysid sdf`. ppo re-ran to 15.7M transitions in the second call; the code had
+moved since the other four trained (worlds at one origin, no distribution validation): same
+config and seed, but float rounding differs, so for a strict comparison run all five again.
 """
 
 from __future__ import annotations
@@ -80,7 +81,9 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"eval-range-{limit}", eval_cmd(scale, runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
         if limit != 700:
             steps.append((f"eval-fixed-{limit}", eval_cmd(scale, runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
-    steps.append(("update-profile", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--worlds", str(scale.worlds), "--device", dev]))
+    steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
+    for mode in ("off", "on"):
+        steps.append((f"update-profile-{mode}", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--worlds", str(scale.worlds), "--warm-iterations", "8", "--cuda-graph", mode, "--device", dev]))
     steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", dev, "--out", str(work / "sysid")]))
     return steps
 

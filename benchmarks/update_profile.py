@@ -4,7 +4,7 @@ Trains `rt-ir` for a few iterations at `--worlds`, then profiles one more update
 torch.profiler. If the kernels' summed device time is far below the update's wall time, the
 update is launch-bound (Python and kernel-launch overhead), not compute-bound.
 
-Usage: python benchmarks/update_profile.py --out DIR [--worlds 4096] [--warm-iterations 3]
+Usage: python benchmarks/update_profile.py --out DIR [--worlds 4096] [--warm-iterations 3] [--cuda-graph on|off]
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import torch
 
 from warp_nutbolt.atomic_write import write_json_atomic
-from warp_nutbolt.ppo.config import TrainConfig
+from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
 from warp_nutbolt.ppo.trainer import Trainer
 
 
@@ -27,8 +27,10 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=4096)
     ap.add_argument("--warm-iterations", type=int, default=3)
     ap.add_argument("--device", default="cuda")
+    ap.add_argument("--cuda-graph", choices=("on", "off"), default="on", help="replay the minibatch step as a CUDA graph")
     args = ap.parse_args()
-    cfg = TrainConfig(variant="rt-ir", device=args.device, worlds=args.worlds, iterations=args.warm_iterations + 1, env_overrides={"episode_length": 700})
+    ppo = PPOConfig(cuda_graph=args.cuda_graph == "on")
+    cfg = TrainConfig(variant="rt-ir", device=args.device, worlds=args.worlds, iterations=args.warm_iterations + 1, env_overrides={"episode_length": 700}, ppo=ppo)
     trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
     records = [trainer.iterate() for _ in range(args.warm_iterations)]
     trainer._rollout()
@@ -49,6 +51,7 @@ def main() -> None:
         "device_name": torch.cuda.get_device_name(trainer.device) if trainer.device.type == "cuda" else "cpu",
         "date": time.strftime("%Y-%m-%d"),
         "worlds": args.worlds,
+        "cuda_graph": trainer.agent.graphed,
         "minibatch_steps": cfg.ppo.epochs * cfg.ppo.minibatches,
         "update_wall_s_profiled": wall,
         "gpu_busy_s": device_us / 1e6,
@@ -56,7 +59,7 @@ def main() -> None:
         "warm_iterations": [{k: r[k] for k in ("transitions_per_s", "rollout_s", "update_s", "update_fraction")} for r in records],
         "top_device_ops": [{"name": e.key, "count": e.count, "device_ms": e.self_device_time_total / 1e3} for e in top],
     }
-    write_json_atomic(args.out / "update_profile.json", result)
+    write_json_atomic(args.out / f"update_profile_graph_{args.cuda_graph}.json", result)
     for r in result["warm_iterations"]:
         print(f"iteration: rollout {r['rollout_s']:.3f} s, update {r['update_s']:.3f} s, share {100 * r['update_fraction']:.1f}%")
     print(f"profiled update: wall {wall:.3f} s, GPU busy {device_us / 1e6:.3f} s, {launches} kernel launches")

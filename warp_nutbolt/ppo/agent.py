@@ -2,15 +2,42 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from torch import nn
 
 from warp_nutbolt.ppo.config import PPOConfig
+from warp_nutbolt.ppo.cuda_graph import GraphedStep
 from warp_nutbolt.ppo.distributed import Reducer
 from warp_nutbolt.ppo.gae import compute_gae
 from warp_nutbolt.ppo.kl_schedule import KLAdaptiveLR
 from warp_nutbolt.ppo.networks import Actor, Critic, RunningNorm, batch_invariant_forward
 from warp_nutbolt.ppo.storage import RolloutStorage
+
+
+STAT_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac")
+"""What each minibatch step returns, averaged over the update."""
+
+
+@dataclass(frozen=True)
+class FlatBatch:
+    """A rollout flattened to [T x N, ...]: views of the storage, plus the normalised
+    observations and advantages written in place each update, so that every update (and a
+    captured step) reads the same memory."""
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    old_logp: torch.Tensor
+    old_v: torch.Tensor
+    returns: torch.Tensor
+    z: torch.Tensor
+    advantages: torch.Tensor
+
+    @classmethod
+    def of(cls, st: RolloutStorage) -> FlatBatch:
+        obs = st.obs.flatten(0, 1)
+        return cls(obs, st.actions.flatten(0, 1), st.log_probs.flatten(0, 1), st.values.flatten(0, 1), st.returns.flatten(0, 1), torch.empty_like(obs), torch.empty_like(st.advantages.flatten(0, 1)))
 
 
 class PPOAgent(nn.Module):
@@ -23,11 +50,42 @@ class PPOAgent(nn.Module):
         self.to(device)
         for p in [*self.parameters(), *self.buffers()]:
             reducer.broadcast_(p.data)  # every rank starts from rank 0's networks
-        # Fused Adam on CUDA: one kernel per step instead of several per parameter tensor (the
-        # update is launch-bound at these network sizes).
-        fused = {"fused": True} if torch.device(device).type == "cuda" else {}
-        self.optimizer = torch.optim.Adam([*self.actor.parameters(), *self.critic.parameters()], lr=cfg.learning_rate, **fused)
+        self._params = [*self.actor.parameters(), *self.critic.parameters()]
+        # On CUDA: fused Adam (one kernel per step, not several per tensor), and the minibatch
+        # step replayed as a CUDA graph (ppo/cuda_graph.py): the update is launch-bound at these
+        # network sizes. A captured Adam must read its learning rate from device memory.
+        cuda = torch.device(device).type == "cuda"
+        self.graphed = cfg.cuda_graph and cuda and reducer.world_size == 1
+        self._adam_mode = {"fused": True if cuda else None, "capturable": self.graphed}
+        self.optimizer = torch.optim.Adam(self._params, lr=cfg.learning_rate, **self._adam_mode)
         self.schedule = KLAdaptiveLR(cfg.learning_rate, threshold=cfg.kl_threshold, min_lr=cfg.min_lr, max_lr=cfg.max_lr)
+        self._flat: tuple[RolloutStorage, FlatBatch, GraphedStep | None] | None = None
+        self.set_lr(cfg.learning_rate)
+
+    def set_lr(self, lr: float) -> None:
+        for group in self.optimizer.param_groups:
+            if self.graphed:  # in place: a captured graph holds this tensor's address
+                if isinstance(group["lr"], torch.Tensor) and group["lr"].device == self._params[0].device:
+                    group["lr"].fill_(lr)
+                else:
+                    group["lr"] = torch.tensor(float(lr), device=self._params[0].device)
+            else:
+                group["lr"] = float(lr)
+
+    def load_optimizer(self, state: dict, lr: float) -> None:
+        """Load an optimiser state (saved in either mode) and set the rate; a graph captured
+        before holds the old state's tensors, so the next update captures again."""
+        self.optimizer.load_state_dict(state)
+        for group in self.optimizer.param_groups:  # this run's mode, whatever the saving run's was
+            group.update(self._adam_mode)
+            group["lr"] = float(group["lr"])  # set_lr puts it where this mode reads it
+        on_device = self._adam_mode["fused"] or self.graphed  # where torch's Adam keeps its step count
+        for st in self.optimizer.state.values():
+            if "step" in st:
+                st["step"] = st["step"].to(self._params[0].device if on_device else "cpu", torch.float32)
+        self.schedule.lr = lr
+        self.set_lr(lr)
+        self._flat = None
 
     def _normalise(self, obs: torch.Tensor) -> torch.Tensor:
         return self.norm(obs) if self.cfg.normalize_obs else obs
@@ -66,6 +124,41 @@ class PPOAgent(nn.Module):
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self.critic(self._normalise(obs))
 
+    def _flat_batch(self, storage: RolloutStorage) -> tuple[FlatBatch, GraphedStep | None]:
+        """The storage's flat views and static buffers, kept while the storage is the same one
+        (a captured step reads their addresses)."""
+        if self._flat is None or self._flat[0] is not storage:
+            batch = FlatBatch.of(storage)
+            graphed = GraphedStep(lambda idx: self._minibatch_step(batch, idx)) if self.graphed else None
+            self._flat = (storage, batch, graphed)
+        return self._flat[1], self._flat[2]
+
+    def _minibatch_step(self, b: FlatBatch, idx: torch.Tensor) -> torch.Tensor:
+        """One clipped-surrogate step on the transitions `idx`; returns STAT_NAMES' values."""
+        c = self.cfg
+        z = b.z[idx]
+        dist = self.actor.distribution(z)
+        logp = dist.log_prob(b.actions[idx]).sum(-1)
+        entropy = dist.entropy().sum(-1).mean()
+        log_ratio = logp - b.old_logp[idx]
+        ratio = log_ratio.exp()
+        a = b.advantages[idx]
+        policy_loss = -torch.min(ratio * a, torch.clamp(ratio, 1 - c.clip, 1 + c.clip) * a).mean()
+        v = self.critic(z)
+        old_v, returns = b.old_v[idx], b.returns[idx]
+        v_clipped = old_v + torch.clamp(v - old_v, -c.value_clip, c.value_clip)
+        value_loss = torch.max((v - returns) ** 2, (v_clipped - returns) ** 2).mean()
+        loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self._average_gradients()
+        nn.utils.clip_grad_norm_(self._params, c.max_grad_norm)
+        self.optimizer.step()
+        with torch.no_grad():
+            kl = ((ratio - 1) - log_ratio).mean()
+            clip_frac = ((ratio - 1).abs() > c.clip).float().mean()
+            return torch.stack([policy_loss.detach(), value_loss.detach(), entropy.detach(), kl, clip_frac])
+
     def update(self, storage: RolloutStorage, last_values: torch.Tensor, bootstrap_truncation: bool, generator: torch.Generator) -> dict:
         """GAE, then `epochs` x `minibatches` clipped-surrogate steps; returns the update's statistics."""
         c = self.cfg
@@ -75,57 +168,30 @@ class PPOAgent(nn.Module):
         )  # fmt: skip
         storage.advantages.copy_(adv)
         storage.returns.copy_(ret)
-        obs = storage.obs.flatten(0, 1)
-        actions = storage.actions.flatten(0, 1)
-        old_logp = storage.log_probs.flatten(0, 1)
-        old_v = storage.values.flatten(0, 1)
-        returns = ret.flatten(0, 1)
-        advantages = adv.flatten(0, 1)
+        batch, graphed = self._flat_batch(storage)
+        advantages = storage.advantages.flatten(0, 1)
         # Normalised by the moments of every rank's batch, so all ranks scale alike.
         m = self.reducer.sum_(torch.stack([torch.tensor(float(advantages.numel()), device=advantages.device), advantages.sum(), (advantages**2).sum()]))
         mean = m[1] / m[0]
         std = torch.sqrt(torch.clamp((m[2] - m[0] * mean**2) / (m[0] - 1), min=0.0))
-        advantages = (advantages - mean) / (std + 1e-8)
-        z_all = self._normalise(obs)
+        batch.advantages.copy_((advantages - mean) / (std + 1e-8))
+        batch.z.copy_(self._normalise(batch.obs))
 
-        sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "approx_kl": 0.0, "clip_frac": 0.0}
+        step = graphed or (lambda idx: self._minibatch_step(batch, idx))
+        sums = torch.zeros(len(STAT_NAMES), device=batch.z.device)
         updates = 0
         orders = storage.epoch_orders(c.epochs, generator)
         for epoch in range(c.epochs):
-            epoch_kl = []
+            epoch_sums, count = torch.zeros_like(sums), 0
             for idx in storage.minibatches(orders[epoch], c.minibatches):
-                z = z_all[idx]
-                dist = self.actor.distribution(z)
-                logp = dist.log_prob(actions[idx]).sum(-1)
-                entropy = dist.entropy().sum(-1).mean()
-                log_ratio = logp - old_logp[idx]
-                ratio = log_ratio.exp()
-                a = advantages[idx]
-                policy_loss = -torch.min(ratio * a, torch.clamp(ratio, 1 - c.clip, 1 + c.clip) * a).mean()
-                v = self.critic(z)
-                v_clipped = old_v[idx] + torch.clamp(v - old_v[idx], -c.value_clip, c.value_clip)
-                value_loss = torch.max((v - returns[idx]) ** 2, (v_clipped - returns[idx]) ** 2).mean()
-                loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy
-                self.optimizer.zero_grad(set_to_none=True)
-                loss.backward()
-                self._average_gradients()
-                nn.utils.clip_grad_norm_([*self.actor.parameters(), *self.critic.parameters()], c.max_grad_norm)
-                self.optimizer.step()
-                with torch.no_grad():
-                    kl = ((ratio - 1) - log_ratio).mean()
-                    epoch_kl.append(kl)
-                    for name, val in (
-                        ("policy_loss", policy_loss), ("value_loss", value_loss), ("entropy", entropy), ("approx_kl", kl),
-                        ("clip_frac", ((ratio - 1).abs() > c.clip).float().mean()),
-                    ):  # fmt: skip
-                        sums[name] += val.detach()
-                updates += 1
+                stats = step(idx)  # out of place below: a graph's stats are overwritten next replay
+                epoch_sums, count = epoch_sums + stats, count + 1
+            sums, updates = sums + epoch_sums, updates + count
             # SKRL's rule: one learning-rate step per epoch, from the epoch's mean KL.
-            lr = self.schedule.update(float(self.reducer.mean_(torch.stack(epoch_kl).mean())))
-            for group in self.optimizer.param_groups:
-                group["lr"] = lr
-        means = self.reducer.mean_(torch.stack([torch.as_tensor(v, dtype=torch.float64, device=obs.device) for v in sums.values()]))
-        stats = dict(zip(sums, (means / updates).tolist()))  # one all-reduce, one host sync
+            self.set_lr(self.schedule.update(float(self.reducer.mean_(epoch_sums[STAT_NAMES.index("approx_kl")] / count))))
+        returns, old_v = batch.returns, batch.old_v
+        means = self.reducer.mean_(sums.to(torch.float64))
+        stats = dict(zip(STAT_NAMES, (means / updates).tolist()))  # one all-reduce, one host sync
         var_r = returns.var()
         stats["explained_variance"] = float(1 - (returns - old_v).var() / var_r) if var_r > 0 else 0.0
         stats["lr"] = self.schedule.lr

@@ -34,6 +34,9 @@ class PPOConfig:
     activation: str = "elu"
     init_log_std: float = 0.0
     normalize_obs: bool = True
+    cuda_graph: bool = True
+    """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
+    effect on the CPU or with several ranks."""
 
 
 @dataclass(frozen=True)

@@ -241,8 +241,7 @@ class Trainer:
         state = torch.load(path, map_location="cpu", weights_only=False)
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
         self.agent.load_state_dict(state["agent"])
-        self.agent.optimizer.load_state_dict(state["optimizer"])
-        self.agent.schedule.lr = state["lr"]
+        self.agent.load_optimizer(state["optimizer"], state["lr"])
         torch.set_rng_state(state["torch_rng"])
         if state["cuda_rng"] is not None:
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
