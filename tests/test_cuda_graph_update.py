@@ -1,9 +1,15 @@
 """The CUDA-graph minibatch step does the eager step's math (GPU only; CI has none, so this runs
-on the device machine: `python tests/test_cuda_graph_update.py`, results in docs/performance.md)."""
+on the device machine: `python tests/test_cuda_graph_update.py`, results in docs/performance.md).
+
+Two comparisons. Against the same optimiser run without capture (capturable Adam, learning rate
+in device memory), a replay must give the same numbers: a stale gradient, a missed learning-rate
+change or a wrong minibatch would show as differences of the size of an Adam step (1e-4 to 1e-3).
+Against the plain eager path (fused Adam with a Python-float rate), the kernels differ in
+rounding only; Adam turns those into small differences where a gradient is near zero.
+"""
 
 import copy
 import dataclasses
-import math
 import unittest
 
 import torch
@@ -15,26 +21,32 @@ from warp_nutbolt.ppo.storage import RolloutStorage
 # unittest, not pytest: the device machine runs this file as a script, without pytest.
 needs_cuda = unittest.skipUnless(torch.cuda.is_available(), "CUDA graphs need a CUDA device")
 CFG = PPOConfig(rollout_steps=16, epochs=3, minibatches=4, actor_hidden=(64, 32), critic_hidden=(64, 32))
+EAGER = dataclasses.replace(CFG, cuda_graph=False)
 WORLDS, OBS, ACT = 64, 9, 4
+NO_CAPTURE = 10**9
 
 
 def fill(st: RolloutStorage, agent: PPOAgent, seed: int) -> torch.Tensor:
+    """A rollout whose actions and log-probabilities come from the agent itself."""
     g = torch.Generator(device=st.obs.device).manual_seed(seed)
     for t in range(st.steps):
         obs = torch.randn(WORLDS, OBS, generator=g, device=st.obs.device)
+        actions, logp, values = agent.act(obs)
         st.obs[t].copy_(obs)
-        st.actions[t].copy_(torch.randn(WORLDS, ACT, generator=g, device=st.obs.device))
-        st.log_probs[t].copy_(-torch.rand(WORLDS, generator=g, device=st.obs.device) * 5)
-        st.values[t].copy_(agent.value(obs))
+        st.actions[t].copy_(actions)
+        st.log_probs[t].copy_(logp)
+        st.values[t].copy_(values)
         st.rewards[t].copy_(torch.randn(WORLDS, generator=g, device=st.obs.device))
         st.terminated[t].copy_(torch.rand(WORLDS, generator=g, device=st.obs.device) < 0.05)
     return torch.zeros(WORLDS, device=st.obs.device)
 
 
-def run_updates(cfg: PPOConfig, start: dict, updates: int, opt_state: dict | None = None) -> tuple[PPOAgent, list[dict]]:
+def run_updates(cfg: PPOConfig, start: dict, updates: int, warmup: int = 3, opt_state: dict | None = None):
     dev = torch.device("cuda")
+    torch.manual_seed(123)  # the rollouts' action noise, alike in every run
     agent = PPOAgent(cfg, OBS, ACT, dev)
     agent.load_state_dict(start)
+    agent.graph_warmup = warmup
     if opt_state is not None:
         agent.load_optimizer(opt_state, 7e-4)
     st = RolloutStorage(cfg.rollout_steps, WORLDS, OBS, ACT, dev)
@@ -46,38 +58,53 @@ def run_updates(cfg: PPOConfig, start: dict, updates: int, opt_state: dict | Non
     return agent, stats
 
 
-def assert_same(a: PPOAgent, b: PPOAgent, sa: list[dict], sb: list[dict]) -> None:
-    for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values()):
-        assert torch.allclose(pa, pb, rtol=1e-4, atol=1e-6), (name, (pa - pb).abs().max().item())
-    for x, y in zip(sa, sb):
-        for k in x:
-            assert math.isclose(x[k], y[k], rel_tol=1e-4, abs_tol=1e-7), (k, x[k], y[k])
+def max_differences(a: PPOAgent, b: PPOAgent, sa: list[dict], sb: list[dict]) -> dict:
+    diff = {name: (pa - pb).abs().max().item() for (name, pa), pb in zip(a.state_dict().items(), b.state_dict().values())}
+    diff.update({f"stat/{k}": max(abs(x[k] - y[k]) for x, y in zip(sa, sb)) for k in sa[0]})
+    return diff
+
+
+def check(label: str, diff: dict, tol: float) -> None:
+    worst = max(diff, key=diff.get)
+    print(f"{label}: largest difference {diff[worst]:.3g} ({worst}); tolerance {tol:g}")
+    assert diff[worst] <= tol, diff
 
 
 @needs_cuda
-def test_graphed_update_matches_eager():
-    torch.manual_seed(0)
+def test_replay_does_the_uncaptured_steps_math():
     start = PPOAgent(CFG, OBS, ACT, torch.device("cuda")).state_dict()
-    eager, se = run_updates(dataclasses.replace(CFG, cuda_graph=False), start, updates=3)
+    plain, sp = run_updates(CFG, start, updates=3, warmup=NO_CAPTURE)
     graphed, sg = run_updates(CFG, start, updates=3)
-    assert graphed.graphed and not eager.graphed
-    assert len(graphed._flat[2].graphs) == 1  # captured once, replayed in the later updates
-    assert_same(eager, graphed, se, sg)
+    assert graphed._flat[2].graphs and not plain._flat[2].graphs  # captured once, replayed after
+    check("graph vs the same steps uncaptured", max_differences(plain, graphed, sp, sg), 1e-5)
 
 
 @needs_cuda
-def test_graphed_update_after_loading_an_eager_optimizer():
-    """Resume across modes: an optimiser saved eagerly (float lr, no capturable) drives a graph."""
-    torch.manual_seed(1)
-    eager_cfg = dataclasses.replace(CFG, cuda_graph=False)
-    warm, _ = run_updates(eager_cfg, PPOAgent(CFG, OBS, ACT, torch.device("cuda")).state_dict(), updates=1)
+def test_graph_against_the_plain_eager_path():
+    start = PPOAgent(CFG, OBS, ACT, torch.device("cuda")).state_dict()
+    eager, se = run_updates(EAGER, start, updates=1)
+    graphed, sg = run_updates(CFG, start, updates=1)
+    assert graphed.graphed and not eager.graphed
+    check("graph vs fused eager Adam, one update", max_differences(eager, graphed, se, sg), 1e-4)
+
+
+@needs_cuda
+def test_graph_after_loading_an_eager_optimizer():
+    """Resume across modes: an optimiser saved eagerly (Python-float rate, not capturable)."""
+    warm, _ = run_updates(EAGER, PPOAgent(CFG, OBS, ACT, torch.device("cuda")).state_dict(), updates=1)
     start, opt = copy.deepcopy(warm.state_dict()), copy.deepcopy(warm.optimizer.state_dict())
-    a, sa = run_updates(eager_cfg, start, updates=2, opt_state=opt)
-    b, sb = run_updates(CFG, start, updates=2, opt_state=opt)
-    assert_same(a, b, sa, sb)
+    plain, sp = run_updates(CFG, start, updates=2, warmup=NO_CAPTURE, opt_state=opt)
+    graphed, sg = run_updates(CFG, start, updates=2, opt_state=opt)
+    check("graph vs uncaptured after loading an eager optimiser", max_differences(plain, graphed, sp, sg), 1e-5)
 
 
 if __name__ == "__main__":
-    test_graphed_update_matches_eager()
-    test_graphed_update_after_loading_an_eager_optimizer()
-    print("cuda graph update: both tests passed")
+    failed = 0
+    for test in (test_replay_does_the_uncaptured_steps_math, test_graph_against_the_plain_eager_path, test_graph_after_loading_an_eager_optimizer):
+        try:
+            test()
+        except AssertionError as err:
+            failed += 1
+            print(f"FAILED {test.__name__}: {err}")
+    print("cuda graph update:", "all passed" if not failed else f"{failed} failed")
+    raise SystemExit(1 if failed else 0)

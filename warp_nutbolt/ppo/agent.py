@@ -60,6 +60,8 @@ class PPOAgent(nn.Module):
         self.optimizer = torch.optim.Adam(self._params, lr=cfg.learning_rate, **self._adam_mode)
         self.schedule = KLAdaptiveLR(cfg.learning_rate, threshold=cfg.kl_threshold, min_lr=cfg.min_lr, max_lr=cfg.max_lr)
         self._flat: tuple[RolloutStorage, FlatBatch, GraphedStep | None] | None = None
+        self.graph_warmup = 3
+        """Eager minibatch steps before the capture (a test sets it past the run: no capture)."""
         self.set_lr(cfg.learning_rate)
 
     def set_lr(self, lr: float) -> None:
@@ -129,7 +131,7 @@ class PPOAgent(nn.Module):
         (a captured step reads their addresses)."""
         if self._flat is None or self._flat[0] is not storage:
             batch = FlatBatch.of(storage)
-            graphed = GraphedStep(lambda idx: self._minibatch_step(batch, idx)) if self.graphed else None
+            graphed = GraphedStep(lambda idx: self._minibatch_step(batch, idx), self.graph_warmup) if self.graphed else None
             self._flat = (storage, batch, graphed)
         return self._flat[1], self._flat[2]
 
