@@ -18,9 +18,9 @@ Steps, in order of what the open issues need most:
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
-Still to run (2026-12-12, third call of the day): `--only cuda-graph-test update-profile-off
-update-profile-on sysid sdf`. ppo re-ran to 15.7M transitions in the second call; the code had
-moved since the other four trained (worlds at one origin, no distribution validation): same
+Still to run (2026-12-12, third call of the day): `--only cuda-graph-test update-synthetic
+update-profile-on update-profile-off sysid sdf`. ppo re-ran to 15.7M transitions in the second
+call; the code had moved since the other four trained (worlds at one origin, no distribution validation): same
 config and seed, but float rounding differs, so for a strict comparison run all five again.
 """
 
@@ -82,6 +82,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         if limit != 700:
             steps.append((f"eval-fixed-{limit}", eval_cmd(scale, runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
+    steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
         steps.append((f"update-profile-{mode}", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--worlds", str(scale.worlds), "--warm-iterations", "8", "--cuda-graph", mode, "--device", dev]))
     steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", dev, "--out", str(work / "sysid")]))

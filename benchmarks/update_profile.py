@@ -4,7 +4,12 @@ Trains `rt-ir` for a few iterations at `--worlds`, then profiles one more update
 torch.profiler. If the kernels' summed device time is far below the update's wall time, the
 update is launch-bound (Python and kernel-launch overhead), not compute-bound.
 
+With `--synthetic` there is no env (nothing for Warp to compile): the learner updates from random
+rollouts of the nut task's shapes, eagerly and as a graph in one process, and the update's wall
+time is compared between the two.
+
 Usage: python benchmarks/update_profile.py --out DIR [--worlds 4096] [--warm-iterations 3] [--cuda-graph on|off]
+       python benchmarks/update_profile.py --out DIR --synthetic [--worlds 4096] [--repeats 6]
 """
 
 from __future__ import annotations
@@ -21,6 +26,42 @@ from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
 from warp_nutbolt.ppo.trainer import Trainer
 
 
+def synthetic_updates(worlds: int, device: str, repeats: int) -> dict:
+    """Update wall time per mode on random rollouts of the nut task's shapes (rt-ir: 42 inputs)."""
+    from warp_nutbolt.kernels.controller import COMMANDS
+    from warp_nutbolt.kernels.observations import BASE_OBS_DIM
+    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.ppo.storage import RolloutStorage
+
+    dev, obs_dim = torch.device(device), BASE_OBS_DIM + 1
+    sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
+    out = {}
+    for graph in (False, True):
+        torch.manual_seed(0)
+        cfg = PPOConfig(cuda_graph=graph)
+        agent = PPOAgent(cfg, obs_dim, COMMANDS, dev)
+        st = RolloutStorage(cfg.rollout_steps, worlds, obs_dim, COMMANDS, dev)
+        for t in range(cfg.rollout_steps):
+            obs = torch.randn(worlds, obs_dim, device=dev)
+            st.obs[t], (st.actions[t], st.log_probs[t], st.values[t]) = obs, agent.act(obs)
+            st.rewards[t] = torch.randn(worlds, device=dev)
+        times = []
+        for k in range(repeats + 1):  # the first update also warms up and captures
+            sync()
+            start = time.perf_counter()
+            agent.update(st, torch.zeros(worlds, device=dev), False, torch.Generator().manual_seed(k))
+            sync()
+            times.append(time.perf_counter() - start)
+        out["graph" if graph else "eager"] = {
+            "first_s": times[0],
+            "update_s": times[1:],
+            "mean_s": sum(times[1:]) / repeats,
+            "graphed": agent.graphed,
+        }
+    out["speedup"] = out["eager"]["mean_s"] / out["graph"]["mean_s"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", type=Path, required=True)
@@ -28,16 +69,43 @@ def main() -> None:
     ap.add_argument("--warm-iterations", type=int, default=3)
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--cuda-graph", choices=("on", "off"), default="on", help="replay the minibatch step as a CUDA graph")
+    ap.add_argument("--synthetic", action="store_true", help="no env: time updates on random rollouts, both modes")
+    ap.add_argument("--repeats", type=int, default=6)
     args = ap.parse_args()
+    if args.synthetic:
+        name = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
+        result = {
+            "device_name": name,
+            "date": time.strftime("%Y-%m-%d"),
+            "worlds": args.worlds,
+            **synthetic_updates(args.worlds, args.device, args.repeats),
+        }
+        write_json_atomic(args.out / "update_synthetic.json", result)
+        for mode in ("eager", "graph"):
+            r = result[mode]
+            print(
+                f"{mode:5s}: update {r['mean_s'] * 1e3:.1f} ms (mean of {args.repeats}; first {r['first_s'] * 1e3:.0f} ms), graphed={r['graphed']}"
+            )
+        print(f"graph speed-up {result['speedup']:.2f}x on {name}")
+        return
     ppo = PPOConfig(cuda_graph=args.cuda_graph == "on")
-    cfg = TrainConfig(variant="rt-ir", device=args.device, worlds=args.worlds, iterations=args.warm_iterations + 1, env_overrides={"episode_length": 700}, ppo=ppo)
+    cfg = TrainConfig(
+        variant="rt-ir",
+        device=args.device,
+        worlds=args.worlds,
+        iterations=args.warm_iterations + 1,
+        env_overrides={"episode_length": 700},
+        ppo=ppo,
+    )
     trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
     records = [trainer.iterate() for _ in range(args.warm_iterations)]
     trainer._rollout()
     last_values = trainer.agent.value(trainer.obs)
     sync = torch.cuda.synchronize if trainer.device.type == "cuda" else (lambda: None)
     sync()
-    activities = [torch.profiler.ProfilerActivity.CPU] + ([torch.profiler.ProfilerActivity.CUDA] if trainer.device.type == "cuda" else [])
+    activities = [torch.profiler.ProfilerActivity.CPU] + (
+        [torch.profiler.ProfilerActivity.CUDA] if trainer.device.type == "cuda" else []
+    )
     with torch.profiler.profile(activities=activities) as prof:
         start = time.perf_counter()
         trainer.agent.update(trainer.storage, last_values, cfg.bootstrap_truncation, trainer.generator)
@@ -56,7 +124,9 @@ def main() -> None:
         "update_wall_s_profiled": wall,
         "gpu_busy_s": device_us / 1e6,
         "kernel_launches": launches,
-        "warm_iterations": [{k: r[k] for k in ("transitions_per_s", "rollout_s", "update_s", "update_fraction")} for r in records],
+        "warm_iterations": [
+            {k: r[k] for k in ("transitions_per_s", "rollout_s", "update_s", "update_fraction")} for r in records
+        ],
         "top_device_ops": [{"name": e.key, "count": e.count, "device_ms": e.self_device_time_total / 1e3} for e in top],
     }
     write_json_atomic(args.out / f"update_profile_graph_{args.cuda_graph}.json", result)

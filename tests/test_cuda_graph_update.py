@@ -100,7 +100,11 @@ def test_graph_after_loading_an_eager_optimizer():
 
 if __name__ == "__main__":
     failed = 0
-    for test in (test_replay_does_the_uncaptured_steps_math, test_graph_against_the_plain_eager_path, test_graph_after_loading_an_eager_optimizer):
+    for test in (
+        test_replay_does_the_uncaptured_steps_math,
+        test_graph_against_the_plain_eager_path,
+        test_graph_after_loading_an_eager_optimizer,
+    ):
         try:
             test()
         except AssertionError as err:

@@ -37,7 +37,15 @@ class FlatBatch:
     @classmethod
     def of(cls, st: RolloutStorage) -> FlatBatch:
         obs = st.obs.flatten(0, 1)
-        return cls(obs, st.actions.flatten(0, 1), st.log_probs.flatten(0, 1), st.values.flatten(0, 1), st.returns.flatten(0, 1), torch.empty_like(obs), torch.empty_like(st.advantages.flatten(0, 1)))
+        return cls(
+            obs,
+            st.actions.flatten(0, 1),
+            st.log_probs.flatten(0, 1),
+            st.values.flatten(0, 1),
+            st.returns.flatten(0, 1),
+            torch.empty_like(obs),
+            torch.empty_like(st.advantages.flatten(0, 1)),
+        )
 
 
 class PPOAgent(nn.Module):
@@ -161,7 +169,9 @@ class PPOAgent(nn.Module):
             clip_frac = ((ratio - 1).abs() > c.clip).float().mean()
             return torch.stack([policy_loss.detach(), value_loss.detach(), entropy.detach(), kl, clip_frac])
 
-    def update(self, storage: RolloutStorage, last_values: torch.Tensor, bootstrap_truncation: bool, generator: torch.Generator) -> dict:
+    def update(
+        self, storage: RolloutStorage, last_values: torch.Tensor, bootstrap_truncation: bool, generator: torch.Generator
+    ) -> dict:
         """GAE, then `epochs` x `minibatches` clipped-surrogate steps; returns the update's statistics."""
         c = self.cfg
         adv, ret = compute_gae(
@@ -173,7 +183,11 @@ class PPOAgent(nn.Module):
         batch, graphed = self._flat_batch(storage)
         advantages = storage.advantages.flatten(0, 1)
         # Normalised by the moments of every rank's batch, so all ranks scale alike.
-        m = self.reducer.sum_(torch.stack([torch.tensor(float(advantages.numel()), device=advantages.device), advantages.sum(), (advantages**2).sum()]))
+        m = self.reducer.sum_(
+            torch.stack(
+                [torch.tensor(float(advantages.numel()), device=advantages.device), advantages.sum(), (advantages**2).sum()]
+            )
+        )
         mean = m[1] / m[0]
         std = torch.sqrt(torch.clamp((m[2] - m[0] * mean**2) / (m[0] - 1), min=0.0))
         batch.advantages.copy_((advantages - mean) / (std + 1e-8))

@@ -35,7 +35,9 @@ def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
         from warp_nutbolt.point_mass_env import PointMassEnv
         from warp_nutbolt.task_config import VARIANTS
 
-        return PointMassEnv(device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
+        return PointMassEnv(
+            device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides
+        )
     from warp_nutbolt.env import make_env
 
     return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
@@ -53,7 +55,10 @@ class EpisodeTracker:
 
     def clear_totals(self) -> None:
         d = self.ret.device
-        self.totals = {k: torch.zeros((), dtype=torch.float64, device=d) for k in ("episodes", "return", "successes", "separated", "separation_steps")}
+        self.totals = {
+            k: torch.zeros((), dtype=torch.float64, device=d)
+            for k in ("episodes", "return", "successes", "separated", "separation_steps")
+        }
 
     def record(self, reward, done, success=None, separated=None) -> None:
         self.ret += reward
@@ -183,7 +188,13 @@ class Trainer:
         records = []
         lead = self.rank == 0  # rank 0 alone writes logs and the learner's checkpoints
         writer = SummaryWriter(logdir=str(self.out / "tb")) if lead else None
-        bar = tqdm(total=self.cfg.iterations, initial=self.iteration, disable=not (progress and lead), unit="it", desc=f"train {self.cfg.variant}")
+        bar = tqdm(
+            total=self.cfg.iterations,
+            initial=self.iteration,
+            disable=not (progress and lead),
+            unit="it",
+            desc=f"train {self.cfg.variant}",
+        )
         try:
             with open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
                 while self.iteration < self.cfg.iterations:
@@ -201,7 +212,11 @@ class Trainer:
                     if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration == self.cfg.iterations:
                         self._save(self.out / "checkpoints" / "latest.pt")
                     bar.update(1)
-                    bar.set_postfix(ret=f"{ret:.1f}" if ret is not None else "-", sr=rec["success_rate"], tps=f"{rec['transitions_per_s']:.0f}")
+                    bar.set_postfix(
+                        ret=f"{ret:.1f}" if ret is not None else "-",
+                        sr=rec["success_rate"],
+                        tps=f"{rec['transitions_per_s']:.0f}",
+                    )
         finally:
             bar.close()
             if writer is not None:
