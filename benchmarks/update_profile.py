@@ -26,21 +26,20 @@ from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
 from warp_nutbolt.ppo.trainer import Trainer
 
 
-def synthetic_updates(worlds: int, device: str, repeats: int) -> dict:
-    """Update wall time per mode on random rollouts of the nut task's shapes (rt-ir: 42 inputs)."""
-    from warp_nutbolt.kernels.controller import COMMANDS
-    from warp_nutbolt.kernels.observations import BASE_OBS_DIM
+def synthetic_updates(worlds: int, device: str, repeats: int, obs_dim: int, action_dim: int) -> dict:
+    """Update wall time per mode on random rollouts of the nut task's shapes. Torch only: it
+    runs where Warp is not installed."""
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.ppo.storage import RolloutStorage
 
-    dev, obs_dim = torch.device(device), BASE_OBS_DIM + 1
+    dev = torch.device(device)
     sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)
     out = {}
     for graph in (False, True):
         torch.manual_seed(0)
         cfg = PPOConfig(cuda_graph=graph)
-        agent = PPOAgent(cfg, obs_dim, COMMANDS, dev)
-        st = RolloutStorage(cfg.rollout_steps, worlds, obs_dim, COMMANDS, dev)
+        agent = PPOAgent(cfg, obs_dim, action_dim, dev)
+        st = RolloutStorage(cfg.rollout_steps, worlds, obs_dim, action_dim, dev)
         for t in range(cfg.rollout_steps):
             obs = torch.randn(worlds, obs_dim, device=dev)
             st.obs[t], (st.actions[t], st.log_probs[t], st.values[t]) = obs, agent.act(obs)
@@ -71,6 +70,9 @@ def main() -> None:
     ap.add_argument("--cuda-graph", choices=("on", "off"), default="on", help="replay the minibatch step as a CUDA graph")
     ap.add_argument("--synthetic", action="store_true", help="no env: time updates on random rollouts, both modes")
     ap.add_argument("--repeats", type=int, default=6)
+    # rt-ir's env.obs_dim and env.action_dim (tests/test_env.py checks them)
+    ap.add_argument("--obs-dim", type=int, default=42)
+    ap.add_argument("--action-dim", type=int, default=7)
     args = ap.parse_args()
     if args.synthetic:
         name = torch.cuda.get_device_name() if args.device.startswith("cuda") else "cpu"
@@ -78,7 +80,9 @@ def main() -> None:
             "device_name": name,
             "date": time.strftime("%Y-%m-%d"),
             "worlds": args.worlds,
-            **synthetic_updates(args.worlds, args.device, args.repeats),
+            "obs_dim": args.obs_dim,
+            "action_dim": args.action_dim,
+            **synthetic_updates(args.worlds, args.device, args.repeats, args.obs_dim, args.action_dim),
         }
         write_json_atomic(args.out / "update_synthetic.json", result)
         for mode in ("eager", "graph"):
