@@ -20,7 +20,7 @@ from warp_nutbolt.ppo.storage import RolloutStorage
 
 # unittest, not pytest: the device machine runs this file as a script, without pytest.
 needs_cuda = unittest.skipUnless(torch.cuda.is_available(), "CUDA graphs need a CUDA device")
-CFG = PPOConfig(rollout_steps=16, epochs=3, minibatches=4, actor_hidden=(64, 32), critic_hidden=(64, 32))
+CFG = PPOConfig(rollout_steps=16, epochs=3, minibatches=4, actor_hidden=(64, 32), critic_hidden=(64, 32), cuda_graph=True)
 EAGER = dataclasses.replace(CFG, cuda_graph=False)
 WORLDS, OBS, ACT = 64, 9, 4
 NO_CAPTURE = 10**9

@@ -26,7 +26,13 @@ def strip(records):
 def test_ppo_learns_the_point_mass_task(tmp_path):
     """Doing nothing scores about -52 (mean start-goal distance 1.04 for 50 steps); straight to
     the goal at 0.1-0.14 per step about -5.5. PPO must get past -12 within 60 iterations."""
-    cfg = TrainConfig(task="point-mass", variant="ppo", worlds=64, iterations=60, ppo=PPOConfig(rollout_steps=25, actor_hidden=(64, 64), critic_hidden=(64, 64)))
+    cfg = TrainConfig(
+        task="point-mass",
+        variant="ppo",
+        worlds=64,
+        iterations=60,
+        ppo=PPOConfig(rollout_steps=25, actor_hidden=(64, 64), critic_hidden=(64, 64)),
+    )
     records = Trainer(cfg, tmp_path).run(progress=False)
     finished = [r["episode_return_mean"] for r in records if r["episode_return_mean"] is not None]
     assert finished[0] < -40
@@ -81,7 +87,20 @@ def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
 
 def test_train_cli_writes_the_run(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "--task", "point-mass", "--variant", "rt-i", "--worlds", "4", "--iterations", "2", "--rollout-steps", "5", "--no-progress"]
+    args = [
+        "train",
+        "--task",
+        "point-mass",
+        "--variant",
+        "rt-i",
+        "--worlds",
+        "4",
+        "--iterations",
+        "2",
+        "--rollout-steps",
+        "5",
+        "--no-progress",
+    ]
     assert main([*args, "--out", str(out)]) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert summary["iteration"] == 2 and summary["transitions"] == 40
@@ -109,8 +128,9 @@ def test_train_cli_writes_the_run(tmp_path, capsys):
 def test_train_set_reaches_the_env_and_the_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
-            "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--out", str(out)]  # fmt: skip
+            "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--cuda-graph", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
+    assert json.loads((out / "config.json").read_text())["ppo"]["cuda_graph"] is True  # no effect on the CPU
     saved = json.loads((out / "config.json").read_text())["env_overrides"]
     assert saved == {"episode_length": 9, "reward": {"im_near_nut_only": True, "tl_bonus": 25.5}}
     # The checkpoint rebuilds the same env: its episode file records the reward it ran with.

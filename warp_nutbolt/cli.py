@@ -35,7 +35,7 @@ def _setting(text: str) -> tuple[list[str], object]:
     try:
         parsed = json.loads(value)
     except json.JSONDecodeError:
-        raise argparse.ArgumentTypeError(f"{text!r}: the value must be JSON (true, 0.5, \"text\", [1, 2])") from None
+        raise argparse.ArgumentTypeError(f'{text!r}: the value must be JSON (true, 0.5, "text", [1, 2])') from None
     return key.split("."), parsed
 
 
@@ -64,8 +64,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=_positive_int, default=20, help="timed policy steps (default 20)")
     bench.add_argument("--warmup", type=_positive_int, default=2, help="untimed policy steps first (default 2)")
     bench.add_argument("--no-graph", action="store_true", help="launch kernels eagerly instead of replaying a captured graph")
-    bench.add_argument("--physics-only", action="store_true", help="skip the env.step loop (controller, observation, reward, resets)")
-    bench.add_argument("--out", type=Path, default=None, help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)")
+    bench.add_argument(
+        "--physics-only", action="store_true", help="skip the env.step loop (controller, observation, reward, resets)"
+    )
+    bench.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)",
+    )
 
     train = sub.add_parser("train", help="train PPO on the task; writes config.json, metrics.jsonl, tb/ and checkpoints/")
     train.add_argument("--variant", choices=VARIANT_NAMES, default=None, help="time-limit variant (default rt-ir)")
@@ -77,14 +84,38 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default=None, help="a named starting config; flags override it")
     train.add_argument("--task", choices=("nut", "point-mass"), default=None, help="nut (default) or the point-mass toy task")
     train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
-    train.add_argument("--episode-length-range", type=_positive_int, nargs=2, metavar=("LO", "HI"), default=None, help="draw each episode's length from [LO, HI] policy steps")
-    train.add_argument("--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)")
     train.add_argument(
-        "--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+        "--episode-length-range",
+        type=_positive_int,
+        nargs=2,
+        metavar=("LO", "HI"),
+        default=None,
+        help="draw each episode's length from [LO, HI] policy steps",
+    )
+    train.add_argument(
+        "--rollout-steps", type=_positive_int, default=None, help="policy steps per world per iteration (default 32)"
+    )
+    train.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        type=_setting,
+        default=[],
+        metavar="KEY=VALUE",
         help="set an env config field, nested with dots, VALUE in JSON (e.g. reward.im_near_nut_only=true, substeps=6); repeatable",
     )
+    train.add_argument(
+        "--cuda-graph",
+        action="store_true",
+        help="on CUDA, replay each minibatch step as a CUDA graph (ppo.cuda_graph; see docs/performance.md)",
+    )
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
-    train.add_argument("--gpus", type=_positive_int, default=None, help="data-parallel over G GPUs of this host (torchrun, NCCL); --worlds is per GPU")
+    train.add_argument(
+        "--gpus",
+        type=_positive_int,
+        default=None,
+        help="data-parallel over G GPUs of this host (torchrun, NCCL); --worlds is per GPU",
+    )
     record = sub.add_parser("record", help="record episodes of a checkpoint's policy or of the scripted demo to an episode file")
     source = record.add_mutually_exclusive_group(required=True)
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint (DIR/checkpoints/best.pt or latest.pt)")
@@ -101,7 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("out", type=Path, help="CSV to write; the JSON sidecar goes beside it")
     ex.add_argument("--trial", type=int, default=0)
     ex.add_argument("--rate", type=float, default=480.0, help="output rate [Hz] (480 as in the paper; 500 for e-Series servoJ)")
-    for name, default, unit in (("velocity", 1.0, "rad/s"), ("acceleration", 4.0, "rad/s^2"), ("jerk", 40.0, "rad/s^3"), ("clip-per-step", 0.05, "rad per 20 Hz step")):
+    for name, default, unit in (
+        ("velocity", 1.0, "rad/s"),
+        ("acceleration", 4.0, "rad/s^2"),
+        ("jerk", 40.0, "rad/s^3"),
+        ("clip-per-step", 0.05, "rad per 20 Hz step"),
+    ):
         ex.add_argument(f"--{name}", type=float, default=default, help=f"joint bound [{unit}] (default {default})")
     ck = sub.add_parser("check-trajectory", help="check an exported trajectory; exits 1 naming the first violation")
     ck.add_argument("file", type=Path)
@@ -113,14 +149,23 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("file", type=Path)
     rp.add_argument("--device", type=_device, default="cpu")
 
-    ev = sub.add_parser("eval", help="run seeded trials of a checkpoint; writes eval.json, table.md, plots, per-step data, episodes")
+    ev = sub.add_parser(
+        "eval", help="run seeded trials of a checkpoint; writes eval.json, table.md, plots, per-step data, episodes"
+    )
     ev.add_argument("--checkpoint", type=Path, required=True)
-    ev.add_argument("--trials", type=_positive_int, default=10, help="trials (default 10, as in the paper); trial i uses seed + i")
+    ev.add_argument(
+        "--trials", type=_positive_int, default=10, help="trials (default 10, as in the paper); trial i uses seed + i"
+    )
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--out", type=Path, required=True)
     ev.add_argument("--device", type=_device, default="cpu")
     ev.add_argument("--steps", type=_positive_int, default=None, help="policy steps per trial (default: the episode length)")
-    ev.add_argument("--episode-length", type=_positive_int, default=None, help="evaluate at this time limit [policy steps] instead of the trained one")
+    ev.add_argument(
+        "--episode-length",
+        type=_positive_int,
+        default=None,
+        help="evaluate at this time limit [policy steps] instead of the trained one",
+    )
     tb = sub.add_parser("table", help="put several evaluations side by side with the paper's Table I")
     tb.add_argument("dirs", type=Path, nargs="+")
     tb.add_argument("--out", type=Path, required=True)
@@ -129,10 +174,14 @@ def build_parser() -> argparse.ArgumentParser:
     src = si.add_mutually_exclusive_group(required=True)
     src.add_argument("--data", type=Path, help="joint log (.csv or .npz: time, target_q1-6, q1-6, qd1-6)")
     src.add_argument("--synthetic", action="store_true", help="make a log from known parameters and identify them back")
-    si.add_argument("--params", default="stiffness,friction,masses", help="groups to identify, comma separated (stiffness, friction, masses)")
+    si.add_argument(
+        "--params", default="stiffness,friction,masses", help="groups to identify, comma separated (stiffness, friction, masses)"
+    )
     si.add_argument("--particles", type=_positive_int, default=32, help="swarm size: one simulated world per particle")
     si.add_argument("--iterations", type=_positive_int, default=30)
-    si.add_argument("--method", choices=("pso", "gradient", "both"), default="pso", help="gradient: Featherstone + wp.Tape, stiffness only")
+    si.add_argument(
+        "--method", choices=("pso", "gradient", "both"), default="pso", help="gradient: Featherstone + wp.Tape, stiffness only"
+    )
     si.add_argument("--seconds", type=float, default=3.0, help="length of the synthetic log [s]")
     si.add_argument("--seed", type=int, default=0)
     si.add_argument("--device", type=_device, default="cpu")
@@ -150,7 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     where = train.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", type=Path, help="new run directory")
-    where.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)")
+    where.add_argument(
+        "--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)"
+    )
     return parser
 
 
@@ -165,7 +216,14 @@ def _train_config(args):
         given = [f"--{k.replace('_', '-')}" for k, v in flags.items() if v is not None and k != "iterations"]
         given += [
             f
-            for f, v in (("--preset", args.preset), ("--episode-length", args.episode_length), ("--episode-length-range", args.episode_length_range), ("--rollout-steps", args.rollout_steps), ("--set", args.settings or None))
+            for f, v in (
+                ("--preset", args.preset),
+                ("--episode-length", args.episode_length),
+                ("--episode-length-range", args.episode_length_range),
+                ("--rollout-steps", args.rollout_steps),
+                ("--set", args.settings or None),
+                ("--cuda-graph", args.cuda_graph or None),
+            )
             if v is not None
         ]
         if given:
@@ -176,7 +234,9 @@ def _train_config(args):
         cfg = TrainConfig.from_dict(json.loads(path.read_text()))
         return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
     if args.out.exists() and any(args.out.iterdir()):
-        raise ConfigError(f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out")
+        raise ConfigError(
+            f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out"
+        )
     base = dict(TRAIN_PRESETS[args.preset]) if args.preset else {}
     base.update({k: v for k, v in flags.items() if v is not None})
     env = dict(base.pop("env_overrides", {}))
@@ -196,6 +256,8 @@ def _train_config(args):
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
+    if args.cuda_graph:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=True))
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs
 
@@ -249,7 +311,17 @@ def relaunch_with_torchrun(gpus: int, argv: list[str]) -> int:
             continue
         if not a.startswith("--gpus="):
             rest.append(a)
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", str(gpus), "-m", "warp_nutbolt", *rest]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc-per-node",
+        str(gpus),
+        "-m",
+        "warp_nutbolt",
+        *rest,
+    ]
     print("warp-nutbolt: " + " ".join(cmd), file=sys.stderr)
     return subprocess.call(cmd, env=dict(os.environ))
 
@@ -283,12 +355,20 @@ def cmd_hardware(args) -> dict:
     from warp_nutbolt.hardware.replay import replay_trajectory
 
     if args.command == "export-trajectory":
-        limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
+        limits = MotionLimits(
+            velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step
+        )
         path, result = export_trajectory(args.episode, args.out, trial=args.trial, rate=args.rate, limits=limits)
         return {"written_to": str(path), "samples": result.samples, "rate_hz": args.rate, "peaks": result.peaks}
     if args.command == "check-trajectory":
         data, rate, limits = load_checked(args.file)  # raises TrajectoryError on the first violation
-        return {"file": str(args.file), "ok": True, "samples": len(data), "rate_hz": rate, "peaks": check_trajectory(data, rate, limits).peaks}
+        return {
+            "file": str(args.file),
+            "ok": True,
+            "samples": len(data),
+            "rate_hz": rate,
+            "peaks": check_trajectory(data, rate, limits).peaks,
+        }
     if args.command == "play-ur":
         return play_ur(args.file, args.host, execute=args.execute, out=lambda line: print(line, file=sys.stderr))
     return replay_trajectory(args.file, device=args.device)
@@ -331,7 +411,9 @@ def main(argv: list[str] | None = None) -> int:
                 if "WORLD_SIZE" in os.environ:
                     raise ConfigError("--gpus starts torchrun itself; under torchrun leave it out")
                 if not device.startswith("cuda"):
-                    raise ConfigError("--gpus needs --device cuda; for CPU processes run torchrun --nproc-per-node N -m warp_nutbolt train ...")
+                    raise ConfigError(
+                        "--gpus needs --device cuda; for CPU processes run torchrun --nproc-per-node N -m warp_nutbolt train ..."
+                    )
                 _check_device(parser, device)
                 return relaunch_with_torchrun(args.gpus, sys.argv[1:] if argv is None else list(argv))
         elif args.command == "eval":
@@ -365,7 +447,9 @@ def main(argv: list[str] | None = None) -> int:
             path = args.episode if args.command == "export-trajectory" else args.file
             if not path.is_file():
                 raise ConfigError(f"{path}: no such file")
-            if args.command == "export-trajectory" and (args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0):
+            if args.command == "export-trajectory" and (
+                args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0
+            ):
                 raise ConfigError("--rate, --velocity, --acceleration, --jerk and --clip-per-step must be positive")
         elif args.command == "record":
             device = args.device
@@ -392,8 +476,18 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "eval":
             from warp_nutbolt.eval_report import evaluate
 
-            r = evaluate(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps, episode_length=args.episode_length)
-            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {"out": str(args.out)}
+            r = evaluate(
+                args.checkpoint,
+                args.out,
+                trials=args.trials,
+                seed=args.seed,
+                device=args.device,
+                steps=args.steps,
+                episode_length=args.episode_length,
+            )
+            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {
+                "out": str(args.out)
+            }
         elif args.command == "sysid":
             from warp_nutbolt.sysid.run import run_cli
 

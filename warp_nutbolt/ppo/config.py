@@ -34,9 +34,10 @@ class PPOConfig:
     activation: str = "elu"
     init_log_std: float = 0.0
     normalize_obs: bool = True
-    cuda_graph: bool = True
+    cuda_graph: bool = False
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
-    effect on the CPU or with several ranks."""
+    effect on the CPU or with several ranks. Off until tests/test_cuda_graph_update.py has passed
+    on a GPU (docs/performance.md)."""
 
 
 @dataclass(frozen=True)
