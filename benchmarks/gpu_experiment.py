@@ -18,8 +18,8 @@ Steps, in order of what the open issues need most:
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
-Still to run (2026-12-12, third call of the day): `--only cuda-graph-test update-synthetic
-update-profile-on update-profile-off sysid sdf`. ppo re-ran to 15.7M transitions in the second
+Still to run (after 2026-12-12): `--only cuda-graph-test update-synthetic update-profile-on
+update-profile-off sysid sdf`. ppo re-ran to 15.7M transitions in the second
 call; the code had moved since the other four trained (worlds at one origin, no distribution validation): same
 config and seed, but float rounding differs, so for a strict comparison run all five again.
 """

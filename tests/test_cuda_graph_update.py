@@ -47,8 +47,8 @@ def run_updates(cfg: PPOConfig, start: dict, updates: int, warmup: int = 3, opt_
     agent = PPOAgent(cfg, OBS, ACT, dev)
     agent.load_state_dict(start)
     agent.graph_warmup = warmup
-    if opt_state is not None:
-        agent.load_optimizer(opt_state, 7e-4)
+    if opt_state is not None:  # a copy: torch's load_state_dict keeps the given tensors, and the
+        agent.load_optimizer(copy.deepcopy(opt_state), 7e-4)  # run would then step another's state
     st = RolloutStorage(cfg.rollout_steps, WORLDS, OBS, ACT, dev)
     stats = []
     for k in range(updates):

@@ -36,8 +36,8 @@ class PPOConfig:
     normalize_obs: bool = True
     cuda_graph: bool = False
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
-    effect on the CPU or with several ranks. Off until tests/test_cuda_graph_update.py has passed
-    on a GPU (docs/performance.md)."""
+    effect on the CPU or with several ranks. Off until its speed-up is measured on a GPU
+    (docs/performance.md)."""
 
 
 @dataclass(frozen=True)
