@@ -74,13 +74,12 @@ class PPOAgent(nn.Module):
 
     def set_lr(self, lr: float) -> None:
         for group in self.optimizer.param_groups:
-            if self.graphed:  # in place: a captured graph holds this tensor's address
-                if isinstance(group["lr"], torch.Tensor) and group["lr"].device == self._params[0].device:
-                    group["lr"].fill_(lr)
-                else:
-                    group["lr"] = torch.tensor(float(lr), device=self._params[0].device)
-            else:
+            if not self.graphed:
                 group["lr"] = float(lr)
+            elif isinstance(group["lr"], torch.Tensor):  # in place: a captured graph holds its address
+                group["lr"].fill_(lr)
+            else:  # first call, or after load_optimizer (which leaves a float)
+                group["lr"] = torch.tensor(float(lr), device=self._params[0].device)
 
     def load_optimizer(self, state: dict, lr: float) -> None:
         """Load an optimiser state (saved in either mode) and set the rate; a graph captured
@@ -114,7 +113,7 @@ class PPOAgent(nn.Module):
         """All ranks step with the mean gradient (one flat all-reduce)."""
         if self.reducer.world_size == 1:
             return
-        params = [p for p in [*self.actor.parameters(), *self.critic.parameters()] if p.grad is not None]
+        params = [p for p in self._params if p.grad is not None]
         flat = torch.cat([p.grad.reshape(-1) for p in params])
         self.reducer.mean_(flat)
         offset = 0
