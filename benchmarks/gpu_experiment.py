@@ -18,6 +18,11 @@ Steps, in order of what the open issues need most:
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
+On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
+builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
+  mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
+  export WARP_CACHE_PATH=/tmp/wcache
+
 Still to run (after 2026-12-12): `--only cuda-graph-test update-synthetic update-profile-on
 update-profile-off sysid sdf`. ppo re-ran to 15.7M transitions in the second
 call; the code had moved since the other four trained (worlds at one origin, no distribution validation): same
