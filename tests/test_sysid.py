@@ -1,5 +1,6 @@
 """System identification: the swarm recovers known parameters; Newton's gradients are right but
-serve a different model; bad logs are refused naming the row."""
+serve a different model; bad logs are refused naming the row; a swarm cut off midway has
+reported its best so far."""
 
 import json
 
@@ -21,6 +22,9 @@ def test_swarm_recovers_the_stiffness(tmp_path):
         assert abs(err) < 0.03, (name, err)
     history = json.loads((out / "cost_history.json").read_text())["pso"]
     assert history[-1] < 0.01 * result["nominal_cost"] and all(b <= a for a, b in zip(history, history[1:]))
+    progress = json.loads((out / "progress.json").read_text())  # the last iteration's best, as a cut-off run would leave it
+    assert progress["iterations_done"] == progress["iterations"] == 10 == len(history) - 1
+    assert progress["cost"] == history[-1] and progress["values"] == result["runs"]["pso"]["values"]
     robot, gripper = load_identified(out / "identified.json")
     assert robot.stiffness == pytest.approx((result["identified"]["stiffness_j1-3"], result["identified"]["stiffness_j4-6"]))
     assert (out / "fig2.png").stat().st_size > 10_000
@@ -84,3 +88,24 @@ def test_bad_logs_are_refused_naming_the_row(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["sysid", "--synthetic", "--params", "stiffness,colour", "--out", str(tmp_path / "o")])
     assert info.value.code == 2 and "allowed groups are stiffness, friction, masses" in capsys.readouterr().err
+
+
+def test_a_swarm_cut_off_midway_has_reported_its_best_so_far():
+    """The progress callback after iteration k holds the lowest cost of every evaluation so
+    far (NumPy quadratic; the cost raises on the 5th call, as a killed run stops)."""
+    from warp_nutbolt.sysid.pso import particle_swarm
+
+    seen, reports = [], []
+
+    def cost(x):
+        if len(seen) == 4:
+            raise KeyboardInterrupt
+        c = ((x - 0.3) ** 2).sum(axis=1)
+        seen.append(c)
+        return c
+
+    with pytest.raises(KeyboardInterrupt):
+        particle_swarm(cost, dim=3, bound=1.0, particles=8, iterations=10, on_iteration=lambda r: reports.append(dict(r)))
+    assert [r["iterations"] for r in reports] == [0, 1, 2, 3]
+    assert reports[-1]["cost"] == float(np.concatenate(seen).min())
+    assert ((reports[-1]["x"] - 0.3) ** 2).sum() == pytest.approx(reports[-1]["cost"])

@@ -44,8 +44,16 @@ def identify(log: JointLog, groups: list[str], particles: int, iterations: int, 
     result = {"method": method, "groups": groups, "particles": particles, "log_seconds": float(log.time[-1])}
     nominal_cost = float(cost(x0[None])[0])
     runs = {}
+    out = Path(out)
+
+    def progress(r: dict) -> None:  # the best so far, for a run that is cut off (or watched)
+        state = {"iterations_done": r["iterations"], "iterations": iterations, "cost": r["cost"], "nominal_cost": nominal_cost,
+                 "wall_s": r["wall_s"], "values": dict(zip(space.names, space.values(r["x"]).tolist()))}  # fmt: skip
+        write_text_atomic(out / "progress.json", json.dumps(state, indent=2) + "\n")
+        print(f"sysid: iteration {r['iterations']}/{iterations}, best cost {r['cost']:.4g} ({r['wall_s']:.0f} s)", flush=True)
+
     if method in ("pso", "both"):
-        runs["pso"] = particle_swarm(cost, space.dim, space.bound, particles, iterations, seed=seed, x0=x0)
+        runs["pso"] = particle_swarm(cost, space.dim, space.bound, particles, iterations, seed=seed, x0=x0, on_iteration=progress)
     if method in ("gradient", "both"):
         if groups != ["stiffness"]:
             raise ValueError("--method gradient refines the stiffness groups only (--params stiffness): see docs/sysid.md")
@@ -71,7 +79,6 @@ def identify(log: JointLog, groups: list[str], particles: int, iterations: int, 
     if truth is not None:
         result["truth"] = {n: truth[n] for n in space.names}
         result["relative_error"] = {n: result["identified"][n] / truth[n] - 1 for n in space.names}
-    out = Path(out)
     write_text_atomic(out / "identified.json", json.dumps(result, indent=2) + "\n")
     write_text_atomic(out / "cost_history.json", json.dumps({k: r["history"] for k, r in runs.items()}) + "\n")
     batch.set_particles([space.full(x0)] + [space.full(best["x"])] * (particles - 1))
