@@ -25,7 +25,8 @@ import warp as wp
 
 
 def workloads() -> list[list[str]]:
-    """CLI runs that load what benchmarks/gpu_experiment.py's steps load (train, eval, bench, sysid)."""
+    """CLI runs that load what benchmarks/gpu_experiment.py's steps load: train (whose env eval
+    also builds), bench and sysid."""
     out = tempfile.mkdtemp()
     return [
         ["train", "--variant", "rt-ir", "--device", "cpu", "--worlds", "2", "--iterations", "1", "--out", f"{out}/run", "--no-progress"],
@@ -63,7 +64,7 @@ def main() -> None:
             if p.is_file() and p.suffix in (".cubin", ".meta", ".cu"):  # a load reads the binary and metadata, and notes the source
                 tar.add(p, arcname=str(p.relative_to(cache)))
     tmp.replace(args.out)
-    print(f"{len(loaded) - len(failed)} of {len(loaded)} modules compiled for sm_{args.arch}; {args.out} {args.out.stat().st_size / 2**20:.1f} MiB")
+    print(f"{len(loaded) - len(failed)} of {len(loaded)} modules compiled for sm_{'/'.join(map(str, args.arch))}; {args.out} {args.out.stat().st_size / 2**20:.1f} MiB")
     for f in failed:
         print("not compiled:", f)
 

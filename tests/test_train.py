@@ -130,9 +130,9 @@ def test_train_set_reaches_the_env_and_the_checkpoint(tmp_path, capsys):
     args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
             "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--cuda-graph", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
-    assert json.loads((out / "config.json").read_text())["ppo"]["cuda_graph"] is True  # no effect on the CPU
-    saved = json.loads((out / "config.json").read_text())["env_overrides"]
-    assert saved == {"episode_length": 9, "reward": {"im_near_nut_only": True, "tl_bonus": 25.5}}
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["ppo"]["cuda_graph"] is True  # no effect on the CPU
+    assert saved["env_overrides"] == {"episode_length": 9, "reward": {"im_near_nut_only": True, "tl_bonus": 25.5}}
     # The checkpoint rebuilds the same env: its episode file records the reward it ran with.
     episode = tmp_path / "ep.npz"
     assert main(["record", "--checkpoint", str(out / "checkpoints" / "latest.pt"), "--steps", "2", "--out", str(episode)]) == 0
