@@ -106,6 +106,7 @@ def test_train_cli_writes_the_run(tmp_path, capsys):
     assert summary["iteration"] == 2 and summary["transitions"] == 40
     config = json.loads((out / "config.json").read_text())
     assert config["variant"] == "rt-i" and config["ppo"]["rollout_steps"] == 5
+    assert config["ppo"]["cuda_graph"] is True  # the default; it acts only on CUDA
     records = [json.loads(ln) for ln in (out / "metrics.jsonl").read_text().splitlines()]
     required = ("iteration", "transitions", "transitions_per_s", "episode_return_mean", "success_rate", "separation_time_mean",
                 "lr", "approx_kl", "clip_frac", "explained_variance", "value_loss", "policy_loss", "entropy", "reward_term_mean/distance")  # fmt: skip
@@ -128,10 +129,10 @@ def test_train_cli_writes_the_run(tmp_path, capsys):
 def test_train_set_reaches_the_env_and_the_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
-            "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--cuda-graph", "--out", str(out)]  # fmt: skip
+            "--set", "reward.im_near_nut_only=true", "--set", "reward.tl_bonus=25.5", "--no-cuda-graph", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     saved = json.loads((out / "config.json").read_text())
-    assert saved["ppo"]["cuda_graph"] is True  # no effect on the CPU
+    assert saved["ppo"]["cuda_graph"] is False
     assert saved["env_overrides"] == {"episode_length": 9, "reward": {"im_near_nut_only": True, "tl_bonus": 25.5}}
     # The checkpoint rebuilds the same env: its episode file records the reward it ran with.
     episode = tmp_path / "ep.npz"

@@ -106,8 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument(
         "--cuda-graph",
-        action="store_true",
-        help="on CUDA, replay each minibatch step as a CUDA graph (ppo.cuda_graph; see docs/performance.md)",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="on CUDA, replay each minibatch step as a CUDA graph (ppo.cuda_graph, default on; "
+        "--no-cuda-graph runs it eagerly; see docs/performance.md)",
     )
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument(
@@ -222,7 +224,7 @@ def _train_config(args):
                 ("--episode-length-range", args.episode_length_range),
                 ("--rollout-steps", args.rollout_steps),
                 ("--set", args.settings or None),
-                ("--cuda-graph", args.cuda_graph or None),
+                ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
         ]
@@ -256,8 +258,8 @@ def _train_config(args):
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
-    if args.cuda_graph:
-        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=True))
+    if args.cuda_graph is not None:
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs
 

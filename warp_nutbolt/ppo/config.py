@@ -34,10 +34,10 @@ class PPOConfig:
     activation: str = "elu"
     init_log_std: float = 0.0
     normalize_obs: bool = True
-    cuda_graph: bool = False
+    cuda_graph: bool = True
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
-    effect on the CPU or with several ranks. Off until its speed-up is measured on a GPU
-    (docs/performance.md)."""
+    effect on the CPU or with several ranks. On the H100 it cut the update from 0.091 s to 0.038 s
+    per iteration at 4096 worlds (docs/performance.md)."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,110 @@
+"""What bounds the sdf thread model's throughput: a GPU kernel profile of one policy step, and
+the step rate against the mesh and SDF resolution.
+
+The sdf bench's policy steps/s barely grows from 256 to 4096 worlds (docs/performance.md), so the
+GPU is already full at 256: the cost is work per world, not launches. This names the kernels that
+do that work (torch's profiler sees Warp's launches through CUPTI; the step runs uncaptured here,
+so each kernel is its own launch) and measures how the rate moves with the two resolutions that
+set the work: the meshes' segments per turn (triangles per thread) and the SDF grid.
+
+Usage: python benchmarks/sdf_cost.py --out DIR [--worlds 1024] [--device cuda]
+(`--thread helix --device cpu --worlds 2` checks the script itself on a CPU.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+import traceback
+from pathlib import Path
+
+import torch
+
+from warp_nutbolt.atomic_write import write_json_atomic
+from warp_nutbolt.bench import device_name, run_bench
+from warp_nutbolt.config import SimConfig
+from warp_nutbolt.simulator import Simulator
+
+RESOLUTIONS = ((48, 512), (48, 256), (24, 512), (24, 256))
+"""(segments per turn, SDF max resolution); the first is the default scene."""
+
+
+def with_resolution(cfg: SimConfig, segments: int, sdf_resolution: int) -> SimConfig:
+    return dataclasses.replace(
+        cfg,
+        nut_bolt=dataclasses.replace(cfg.nut_bolt, segments_per_turn=segments),
+        sdf=dataclasses.replace(cfg.sdf, max_resolution=sdf_resolution),
+    )
+
+
+def kernel_profile(cfg: SimConfig, steps: int = 2, top: int = 15) -> dict:
+    """GPU time per kernel name over `steps` uncaptured policy steps, largest first."""
+    sim = Simulator(dataclasses.replace(cfg, graph_capture=False))
+    sim.set_nut_torque(0.2)
+    for _ in range(3):  # compile and settle outside the profile
+        sim.step()
+    torch.cuda.synchronize() if cfg.device.startswith("cuda") else None
+    activities = [torch.profiler.ProfilerActivity.CPU]
+    if cfg.device.startswith("cuda"):
+        activities.append(torch.profiler.ProfilerActivity.CUDA)
+    with torch.profiler.profile(activities=activities) as prof:
+        for _ in range(steps):
+            sim.step()
+        torch.cuda.synchronize() if cfg.device.startswith("cuda") else None
+    sim.check_capacity()
+    kernels = []
+    for item in prof.key_averages():
+        us = getattr(item, "self_device_time_total", None)
+        us = getattr(item, "self_cuda_time_total", 0.0) if us is None else us
+        if us > 0:
+            kernels.append({"name": item.key, "calls": item.count, "gpu_ms_per_policy_step": us / 1e3 / steps})
+    kernels.sort(key=lambda k: -k["gpu_ms_per_policy_step"])
+    total = sum(k["gpu_ms_per_policy_step"] for k in kernels)
+    for k in kernels:
+        k["share"] = k["gpu_ms_per_policy_step"] / total if total else 0.0
+    return {"worlds": cfg.worlds, "gpu_ms_per_policy_step": total, "kernels": kernels[:top], "kernel_names": len(kernels)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--worlds", type=int, default=1024)
+    ap.add_argument("--thread", default="sdf", choices=("sdf", "helix"))
+    ap.add_argument("--device", default="cuda")
+    ap.add_argument("--steps", type=int, default=10)
+    args = ap.parse_args()
+    base = SimConfig(worlds=args.worlds, device=args.device, thread=args.thread)
+    out = args.out / "sdf_cost.json"
+    result = {"device_name": device_name(args.device), "date": time.strftime("%Y-%m-%d"), "thread": args.thread, "profile": None, "resolutions": []}
+    try:
+        result["profile"] = kernel_profile(base)
+    except Exception as err:  # keep measuring; the error goes into the record
+        traceback.print_exc()
+        result["profile"] = {"error": repr(err)}
+    write_json_atomic(out, result)
+    for segments, sdf_res in RESOLUTIONS:
+        try:
+            r = run_bench(with_resolution(base, segments, sdf_res), steps=args.steps, warmup=3, env=False)
+        except Exception as err:
+            traceback.print_exc()
+            r = {"error": repr(err)}
+        r.update(segments_per_turn=segments, sdf_max_resolution=sdf_res)
+        result["resolutions"].append(r)
+        write_json_atomic(out, result)
+        print(json.dumps(r), flush=True)
+
+    print(f"\ncard: {result['device_name']}  date: {result['date']}  thread: {args.thread}  worlds: {args.worlds}")
+    prof = result["profile"]
+    if "kernels" in prof:
+        print(f"GPU time per policy step {prof['gpu_ms_per_policy_step']:.2f} ms over {prof['kernel_names']} kernel names")
+        for k in prof["kernels"]:
+            print(f"  {k['share']:6.1%} {k['gpu_ms_per_policy_step']:9.3f} ms  {k['calls']:6d} calls  {k['name'][:90]}")
+    print("segments/turn  sdf res  policy steps/s  error")
+    for r in result["resolutions"]:
+        print(f"{r['segments_per_turn']:13d} {r['sdf_max_resolution']:8d} {r.get('policy_steps_per_s', 0):15,.0f}  {r.get('error', '')}")
+
+
+if __name__ == "__main__":
+    main()
