@@ -23,11 +23,10 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Still to run (after 2026-12-12): `--only cuda-graph-test update-synthetic update-profile-on
-update-profile-off sysid sdf`. The first two need torch alone, so they can run in the first
-staging call, before Warp is unpacked (`python3 tests/test_cuda_graph_update.py` and
-`benchmarks/update_profile.py --synthetic`): a lease cut short still leaves the graph's check.
-ppo re-ran to 15.7M transitions in the second call; the code had moved since the other four
+Run on 2026-12-12 (fifth session, H100): cuda-graph-test, update-synthetic, update-profile-on,
+update-profile-off, sysid and sdf (docs/results/gpu-h100-2026-12-12/fifth-session/). The two
+torch-only checks ran in the first staging call, before Warp was unpacked.
+Earlier, ppo re-ran to 15.7M transitions in a second call; the code had moved since the other four
 trained (worlds at one origin, no distribution validation): same config and seed, but float
 rounding differs, so for a strict comparison run all five again.
 """
