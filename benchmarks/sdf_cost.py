@@ -21,6 +21,7 @@ import traceback
 from pathlib import Path
 
 import torch
+import warp as wp
 
 from warp_nutbolt.atomic_write import write_json_atomic
 from warp_nutbolt.bench import device_name, run_bench
@@ -45,14 +46,14 @@ def kernel_profile(cfg: SimConfig, steps: int = 2, top: int = 15) -> dict:
     sim.set_nut_torque(0.2)
     for _ in range(3):  # compile and settle outside the profile
         sim.step()
-    torch.cuda.synchronize() if cfg.device.startswith("cuda") else None
+    wp.synchronize_device(sim.device)
     activities = [torch.profiler.ProfilerActivity.CPU]
-    if cfg.device.startswith("cuda"):
+    if sim.device.is_cuda:
         activities.append(torch.profiler.ProfilerActivity.CUDA)
     with torch.profiler.profile(activities=activities) as prof:
         for _ in range(steps):
             sim.step()
-        torch.cuda.synchronize() if cfg.device.startswith("cuda") else None
+        wp.synchronize_device(sim.device)
     sim.check_capacity()
     kernels = []
     for item in prof.key_averages():
