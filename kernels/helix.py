@@ -118,10 +118,12 @@ def helix_thread_kernel(
             # turn, however far it fell within this step.
             catch = wp.min(local[2], spec.separation_height - 1.0e-4)
             theta = thread_angle_for(spec, catch, yaw_about_z(rot))
-            if spec.start_height + spec.lead * theta >= spec.separation_height:
-                theta = theta - 6.283185307179586 * wp.sign(spec.lead)
-            engaged[w] = 1
-        else:
+            # A nut whose turn puts it at or past the thread's end has not met the thread yet: it
+            # stays free (a nut let go there falls until its turn meets the thread a pitch lower).
+            # Catching it a turn lower at once dropped a nut just released in the fingers by 2 mm.
+            if spec.start_height + spec.lead * theta < spec.separation_height:
+                engaged[w] = 1
+        if engaged[w] == 0:
             set_thread_friction(spec, 0.0, w, spin_dof[w], dof_frictionloss, dof_damping)
             return
 

@@ -2,9 +2,10 @@
 
 Layout (OBS_FIELDS): nut pose, bolt pose, six arm joints and the finger opening, tool centre
 point pose, each finger's contact force from the nut (Newton's SensorContact), the previous
-action and, for the RT I variants, the remaining time (EL - CT) / EL. Poses are position [m] and
-xyzw quaternion with w >= 0 (one sign per rotation). The same pass keeps the wrist direction JT
-of eq. (10): it flips when joint 6 reaches a joint limit.
+action, the wrist direction JT of eq. (10) (r_IM pays by it, so the policy must see it: it is
+hysteresis, not a function of the joints) and, for the RT I variants, the remaining time
+(EL - CT) / EL. Poses are position [m] and xyzw quaternion with w >= 0 (one sign per rotation).
+The same pass keeps JT: it flips when joint 6 reaches a joint limit.
 """
 
 from __future__ import annotations
@@ -23,9 +24,21 @@ OBS_FIELDS = (
     ("finger_force_pos_y", 3),
     ("finger_force_neg_y", 3),
     ("previous_action", 7),
+    ("wrist_direction", 1),
 )
 BASE_OBS_DIM = sum(n for _, n in OBS_FIELDS)
 TIME_FIELD = ("remaining_time", 1)
+WRIST_COLUMN = wp.constant(BASE_OBS_DIM - 1)
+TIME_COLUMN = wp.constant(BASE_OBS_DIM)
+
+
+def obs_columns(time_input: bool) -> dict[str, tuple[int, int]]:
+    """Each field's [start, end) columns in the observation."""
+    cols, at = {}, 0
+    for name, size in OBS_FIELDS + ((TIME_FIELD,) if time_input else ()):
+        cols[name] = (at, at + size)
+        at += size
+    return cols
 
 
 @wp.struct
@@ -103,10 +116,11 @@ def observe_kernel(
     for i in range(7):
         obs[w, 34 + i] = applied_action[w, i]
     if spec.time_input != 0:
-        obs[w, 41] = float(episode_len[w] - step[w]) / float(episode_len[w])
+        obs[w, TIME_COLUMN] = float(episode_len[w] - step[w]) / float(episode_len[w])
 
     q6 = joint_q[arm_coords[w, 5]]
     if q6 <= spec.wrist_lower:
         wrist_direction[w] = 1
     elif q6 >= spec.wrist_upper:
         wrist_direction[w] = -1
+    obs[w, WRIST_COLUMN] = float(wrist_direction[w])
