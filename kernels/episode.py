@@ -11,9 +11,15 @@ from __future__ import annotations
 import warp as wp
 
 from warp_nutbolt.kernels.helix import HelixSpec, set_thread_friction
+from warp_nutbolt.kernels.observations import FORCE_COLUMN
 
-METRIC_NAMES = ("fingertip_nut_xy", "fingertip_nut_z", "nut_target", "separated", "success")
-"""Per-step Table I quantities [m] and flags (1.0 / 0.0), columns of the metrics array."""
+METRIC_NAMES = (
+    "fingertip_nut_xy", "fingertip_nut_z", "nut_target", "separated", "success",
+    "in_box", "grasped", "lifted", "turns_to_go",
+)  # fmt: skip
+"""Per-step Table I quantities [m] and flags (1.0 / 0.0), columns of the metrics array, then the
+phase metrics that show where learning stalls: the fingertips inside r_BB2's box, both fingers
+pressing on the nut, the nut within r_TL's band of target C, and the turns left to separation."""
 
 LOG_NAMES = ("faults", "episodes", "successes", "nonfinite_actions")
 """Counters since the environment was made (int32)."""
@@ -28,6 +34,12 @@ class EpisodeSpec:
     max_joint_speed: float
     max_nut_distance: float
     target: wp.vec3
+    bb_xy_scale: float
+    bb_z_scale: float
+    lifted_band: float
+    grasp_force: float
+    """Both fingers press on the nut with at least this force [N]: 'grasped'."""
+    pitch: float
 
 
 @wp.kernel
@@ -101,6 +113,14 @@ def finish_step_kernel(
     metrics[w, 2] = wp.length(ac)
     metrics[w, 3] = float(separated[w])
     metrics[w, 4] = wp.where(success, 1.0, 0.0)
+    in_box = metrics[w, 0] / spec.bb_xy_scale < 0.15 and metrics[w, 1] / spec.bb_z_scale < 0.1  # r_BB2's box (eq. 3)
+    metrics[w, 5] = wp.where(in_box, 1.0, 0.0)
+    f_pos = wp.vec3(obs[w, FORCE_COLUMN], obs[w, FORCE_COLUMN + 1], obs[w, FORCE_COLUMN + 2])
+    f_neg = wp.vec3(obs[w, FORCE_COLUMN + 3], obs[w, FORCE_COLUMN + 4], obs[w, FORCE_COLUMN + 5])
+    grasped = wp.length(f_pos) > spec.grasp_force and wp.length(f_neg) > spec.grasp_force
+    metrics[w, 6] = wp.where(grasped, 1.0, 0.0)
+    metrics[w, 7] = wp.where(d_z_ac < spec.lifted_band, 1.0, 0.0)
+    metrics[w, 8] = wp.max(d_z_ac - spec.separation_band, 0.0) / spec.pitch
 
     sound = world_is_sound(spec, w, joint_q, joint_qd, arm_coords, arm_dofs, a, obs, obs_dim, reward[w])
     term = success and spec.terminate_on_success != 0

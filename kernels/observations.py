@@ -28,8 +28,6 @@ OBS_FIELDS = (
 )
 BASE_OBS_DIM = sum(n for _, n in OBS_FIELDS)
 TIME_FIELD = ("remaining_time", 1)
-WRIST_COLUMN = wp.constant(BASE_OBS_DIM - 1)
-TIME_COLUMN = wp.constant(BASE_OBS_DIM)
 
 
 def obs_columns(time_input: bool) -> dict[str, tuple[int, int]]:
@@ -39,6 +37,12 @@ def obs_columns(time_input: bool) -> dict[str, tuple[int, int]]:
         cols[name] = (at, at + size)
         at += size
     return cols
+
+
+WRIST_COLUMN = wp.constant(BASE_OBS_DIM - 1)
+TIME_COLUMN = wp.constant(BASE_OBS_DIM)
+FORCE_COLUMN = wp.constant(obs_columns(False)["finger_force_pos_y"][0])
+"""First of the two fingers' contact forces (+y finger xyz, then -y finger xyz)."""
 
 
 @wp.struct

@@ -122,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     source = record.add_mutually_exclusive_group(required=True)
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint (DIR/checkpoints/best.pt or latest.pt)")
     source.add_argument("--scripted", action="store_true", help="the scripted grasp / turn / re-grasp demo")
+    source.add_argument("--expert", action="store_true", help="the scripted expert, through the policy's action interface")
     record.add_argument("--out", type=Path, required=True, help="episode file to write (.npz)")
     record.add_argument("--trials", type=_positive_int, default=1, help="trials (one world each; trial i is seeded seed + i)")
     record.add_argument("--seed", type=int, default=0)
@@ -154,7 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser(
         "eval", help="run seeded trials of a checkpoint; writes eval.json, table.md, plots, per-step data, episodes"
     )
-    ev.add_argument("--checkpoint", type=Path, required=True)
+    ev_source = ev.add_mutually_exclusive_group(required=True)
+    ev_source.add_argument("--checkpoint", type=Path, help="a training checkpoint (DIR/checkpoints/latest.pt)")
+    ev_source.add_argument("--expert", action="store_true", help="the scripted expert (warp_nutbolt/expert.py) instead of a policy")
     ev.add_argument(
         "--trials", type=_positive_int, default=10, help="trials (default 10, as in the paper); trial i uses seed + i"
     )
@@ -340,10 +343,12 @@ def cmd_train(args, cfg) -> dict:
 
 
 def cmd_record(args) -> dict:
-    from warp_nutbolt.recorder import record_policy, record_scripted
+    from warp_nutbolt.recorder import record_expert, record_policy, record_scripted
 
     if args.scripted:
         path = record_scripted(args.out, worlds=args.trials, grasps=args.grasps, device=args.device)
+    elif args.expert:
+        path = record_expert(args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps)
     else:
         path = record_policy(args.checkpoint, args.out, trials=args.trials, seed=args.seed, device=args.device, steps=args.steps)
     return {"written_to": str(path)}
@@ -420,7 +425,7 @@ def main(argv: list[str] | None = None) -> int:
                 return relaunch_with_torchrun(args.gpus, sys.argv[1:] if argv is None else list(argv))
         elif args.command == "eval":
             device = args.device
-            if not args.checkpoint.is_file():
+            if args.checkpoint is not None and not args.checkpoint.is_file():
                 raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
         elif args.command == "sysid":
             device = args.device
@@ -486,8 +491,9 @@ def main(argv: list[str] | None = None) -> int:
                 device=args.device,
                 steps=args.steps,
                 episode_length=args.episode_length,
+                expert=args.expert,
             )
-            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s")} | {
+            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase")} | {
                 "out": str(args.out)
             }
         elif args.command == "sysid":

@@ -155,6 +155,11 @@ class UnscrewEnv:
         e.max_joint_speed = tc.faults.max_joint_speed
         e.max_nut_distance = tc.faults.max_nut_distance
         e.target = target
+        e.bb_xy_scale = rw.bb_xy_scale
+        e.bb_z_scale = rw.bb_z_scale
+        e.lifted_band = rw.tl_band
+        e.grasp_force = tc.grasp_force
+        e.pitch = nb.pitch
         self.episode_spec = e
 
         self.lower = wp.array(np.asarray(robot.joint_lower, dtype=np.float32))

@@ -12,12 +12,14 @@ Format `warp_nutbolt.episode`, version 1: one NumPy `.npz` archive (written atom
     distances      float32 [K, F+1, 4]     Table I quantities per frame: fingertip-midpoint-nut
                                     xy and z [m], nut-target [m], separated (1/0)
     actions        float32 [K, F, 7]       policy actions in [-1, 1] (policy episodes only)
-    reward_terms   float32 [K, F, 8]       eq. (1)-(9) terms per step (policy episodes only)
+    reward_terms   float32 [K, F, 8]       eq. (1)-(9) terms per step (policy and expert episodes)
+    metrics        float32 [K, F, M]       the env's per-step metrics, named by `metric_names`
+                                    (policy and expert episodes; Table I quantities, phase flags)
 
 K trials (one world each), F policy steps. The metadata names everything needed to rebuild the
 scene: `sim_config` and `task_config` (the full dataclasses as dicts), `seed`, `policy_dt`,
 `body_labels`, `distance_names`, `term_names`, `target` (point C), `separation_height`,
-`controller` ('policy' or 'scripted') and, for policies, `checkpoint`.
+`controller` ('policy', 'expert' or 'scripted') and, for policies, `checkpoint`.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from warp_nutbolt.atomic_write import atomic_file
 FORMAT = "warp_nutbolt.episode"
 VERSION = 1
 REQUIRED = ("time", "body_q", "joint_q", "targets", "nut_turns", "distances")
-OPTIONAL = ("actions", "reward_terms")
+OPTIONAL = ("actions", "reward_terms", "metrics")
 DISTANCE_NAMES = ("fingertip_nut_xy", "fingertip_nut_z", "nut_target", "separated")
 
 

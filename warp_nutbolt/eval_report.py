@@ -14,20 +14,27 @@ LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingert
 
 
 def evaluate(
-    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None
-) -> dict:
-    """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions."""
-    from warp_nutbolt.recorder import record_policy
+    checkpoint: Path | None, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None,
+    episode_length: int | None = None, expert: bool = False,
+) -> dict:  # fmt: skip
+    """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions
+    of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None)."""
+    from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
-    episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
+    if expert:
+        episode_path = record_expert(out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
+    else:
+        episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
-    result = {"checkpoint": str(checkpoint), "variant": ep.metadata["variant"], "seed": seed, "episode_length": length, "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep)}
+    source = {"controller": "expert"} if expert else {"checkpoint": str(checkpoint)}
+    result = {**source, "variant": ep.metadata["variant"], "seed": seed, "episode_length": length, "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep)}
+    name = "expert" if expert else result["variant"]
     write_text_atomic(out / "eval.json", json.dumps(result, indent=2) + "\n")
     write_text_atomic(out / "table.md", markdown_table([result], [out.name]))
     write_per_step_csv(ep, out / "per_step.csv")
-    plot_distances(ep, out / "distances.png", title=f"{result['variant']}: {trials} trials")
+    plot_distances(ep, out / "distances.png", title=f"{name}: {trials} trials")
     return result
 
 

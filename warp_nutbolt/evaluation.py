@@ -7,6 +7,12 @@ frames and over its post-separation frames. Table I's Mean / Max / Min are then 
 trials of those per-trial means (the paper does not say; this reading keeps every trial's weight
 equal, however long it took to separate). Post-separation statistics use the trials that
 separated. We add the success rate's 95% Wilson interval.
+
+The success tolerances are the run's own (`task_config.reward.success_z` / `success_xy` in the
+episode's metadata, as the env that recorded it used them); episodes without a task config (the
+scripted demo) are judged by `RewardParams`' defaults. Beyond Table I, each trial reports its
+phase metrics: the fraction of steps with the fingertips in r_BB2's box and with both fingers
+pressing on the nut, net nut turns, whether it separated, was lifted into r_TL's band, succeeded.
 """
 
 from __future__ import annotations
@@ -30,6 +36,24 @@ PAPER_TABLE_I = {
 }
 
 
+PHASE_FRACTIONS = {"in_box": "fraction_in_box", "grasped": "fraction_grasped", "lifted": "lifted"}
+
+
+def _phase_columns(ep: Episode) -> dict[str, np.ndarray]:
+    """Per-step phase flags [K, F] of an episode recorded with the env's metrics; 'lifted' as a
+    per-step flag becomes 'was it ever lifted' through its max below."""
+    if "metrics" not in ep.arrays or "metric_names" not in ep.metadata:
+        return {}
+    m = ep["metrics"].astype(np.float64)
+    names = ep.metadata["metric_names"]
+    out = {}
+    for name, label in PHASE_FRACTIONS.items():
+        if name in names:
+            col = m[..., names.index(name)]
+            out[label] = col if name != "lifted" else np.maximum.accumulate(col, axis=1)[:, -1:]
+    return out
+
+
 def wilson_interval(successes: int, trials: int, z: float = 1.959963984540054) -> tuple[float, float]:
     """95% Wilson score interval of a binomial proportion."""
     if trials == 0:
@@ -48,7 +72,17 @@ def _stats(values: list[float]) -> dict | None:
     return {"mean": float(v.mean()), "max": float(v.max()), "min": float(v.min())}
 
 
-def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.0025) -> dict:
+def success_tolerances(metadata: dict) -> tuple[float, float]:
+    """(success_z, success_xy) [m] of the run that recorded an episode: one place for them."""
+    from warp_nutbolt.task_config import RewardParams
+
+    reward = (metadata.get("task_config") or {}).get("reward") or {}
+    default = RewardParams()
+    return float(reward.get("success_z", default.success_z)), float(reward.get("success_xy", default.success_xy))
+
+
+def table_one(ep: Episode) -> dict:
+    success_z, success_xy = success_tolerances(ep.metadata)
     names = ep.metadata["distance_names"]
     d = ep["distances"].astype(np.float64)  # [K, F+1, 4]
     col = {n: i for i, n in enumerate(names)}
@@ -57,6 +91,7 @@ def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.002
     target = np.asarray(ep.metadata["target"])
     off = target - nut
     at_target = (np.abs(off[..., 2]) < success_z) & (np.hypot(off[..., 0], off[..., 1]) < success_xy)
+    phase = _phase_columns(ep)
     trials = []
     pre = {n: [] for n in PRE}
     post = {n: [] for n in POST}
@@ -70,6 +105,8 @@ def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.002
             "separation_time_s": first * dt if first is not None else None,
             # Beyond Table I: progress when nothing succeeds (2 mm of rise per turn of M16 x 2).
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
+            "nut_turns": float(ep["nut_turns"][k, -1]),
+            **({name: float(col[k].mean()) for name, col in phase.items()}),
         })  # fmt: skip
         before = ~sep
         if before.any():
@@ -91,5 +128,8 @@ def table_one(ep: Episode, success_z: float = 0.00075, success_xy: float = 0.002
         "pre_separation": {n: _stats(v) for n, v in pre.items()},
         "post_separation": {n: _stats(v) for n, v in post.items()},
         "nut_rise_m": _stats([t["nut_rise_m"] for t in trials]),
+        "nut_turns": _stats([t["nut_turns"] for t in trials]),
+        "phase": {name: float(np.mean([t[name] for t in trials])) for name in phase},
+        "success_tolerance_m": {"z": success_z, "xy": success_xy},
         "per_trial": trials,
     }

@@ -63,6 +63,44 @@ def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, **extr
     }
 
 
+def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: str, **meta) -> Path:
+    """Play `act(obs) -> actions` in `env` (auto-reset off) for one episode and write the file."""
+    from warp_nutbolt.kernels.episode import METRIC_NAMES
+    from warp_nutbolt.kernels.reward import TERM_NAMES
+
+    rec = FrameRecorder(env.sim, env.target, env.task_cfg.reward.separation_band)
+    obs = env.reset()
+    rec.capture(env.command.numpy())
+    actions, terms, metrics = [], [], []
+    for _ in range(steps or env.task_cfg.episode_length):
+        obs, _, _, _, extras = env.step(act(obs))
+        rec.capture(env.command.numpy())
+        actions.append(env.applied_action.numpy().copy())
+        terms.append(env.terms.numpy().copy())
+        metrics.append(env.metrics.numpy().copy())
+    arrays = rec.arrays()
+    arrays["actions"] = np.stack(actions, axis=1)
+    arrays["reward_terms"] = np.stack(terms, axis=1)
+    arrays["metrics"] = np.stack(metrics, axis=1)
+    meta = _metadata(
+        env.sim_cfg, env.task_cfg, env.target, controller, seed, env.sim, term_names=list(TERM_NAMES), metric_names=list(METRIC_NAMES), **meta
+    )
+    return write_episode(out, meta, arrays)
+
+
+def evaluation_overrides(env_overrides: dict, episode_length: int | None) -> dict:
+    """A run's env settings for evaluation: recorded worlds keep their last state, every trial
+    has one stated time limit, and every trial starts from the paper's start state, whatever
+    start-state curriculum the run trained with."""
+    overrides = dict(env_overrides)
+    overrides["auto_reset"] = False
+    if episode_length is not None:
+        overrides["episode_length"] = episode_length
+    overrides.pop("episode_length_range", None)
+    overrides.pop("curriculum", None)
+    return overrides
+
+
 def record_policy(
     checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None
 ) -> Path:
@@ -74,35 +112,42 @@ def record_policy(
     import torch
 
     from warp_nutbolt.env import make_env
-    from warp_nutbolt.kernels.reward import TERM_NAMES
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.ppo.config import TrainConfig
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
     cfg = TrainConfig.from_dict(state["config"])
-    overrides = dict(cfg.env_overrides)
-    overrides["auto_reset"] = False
-    if episode_length is not None:
-        overrides["episode_length"] = episode_length
-    overrides.pop("episode_length_range", None)  # one stated limit for every trial
+    overrides = evaluation_overrides(cfg.env_overrides, episode_length)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
+    saved_dim = state["agent"]["norm.mean"].shape[0]
+    if saved_dim != env.obs_dim:
+        raise ValueError(
+            f"{checkpoint}: the policy observes {saved_dim} values but this version's {cfg.variant} observation has "
+            f"{env.obs_dim} (the wrist direction was added); evaluate it with the version that trained it, or retrain"
+        )
     agent.load_state_dict(state["agent"])
-    rec = FrameRecorder(env.sim, env.target, env.task_cfg.reward.separation_band)
-    obs = env.reset()
-    rec.capture(env.command.numpy())
-    actions, terms = [], []
-    for _ in range(steps or env.task_cfg.episode_length):
-        a = agent.act_deterministic(obs, batch_invariant=True)  # trial i replays alone
-        obs, _, _, _, extras = env.step(a)
-        rec.capture(env.command.numpy())
-        actions.append(env.applied_action.numpy().copy())
-        terms.append(env.terms.numpy().copy())
-    arrays = rec.arrays()
-    arrays["actions"] = np.stack(actions, axis=1)
-    arrays["reward_terms"] = np.stack(terms, axis=1)
-    meta = _metadata(env.sim_cfg, env.task_cfg, env.target, "policy", seed, env.sim, checkpoint=str(checkpoint), term_names=list(TERM_NAMES), variant=cfg.variant)
-    return write_episode(out, meta, arrays)
+    # batch_invariant: trial i acts exactly as it would alone.
+    return _record_env(
+        env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), out, seed, steps, "policy",
+        checkpoint=str(checkpoint), variant=cfg.variant,
+    )  # fmt: skip
+
+
+def record_expert(
+    out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
+    variant: str = "rt-ir", thread: str = "helix", **env_overrides,
+) -> Path:  # fmt: skip
+    """Play the scripted expert (`warp_nutbolt.expert`) through the task's action interface,
+    trials as in `record_policy`."""
+    from warp_nutbolt.env import make_env
+    from warp_nutbolt.expert import PushUnscrewExpert
+
+    overrides = evaluation_overrides(env_overrides, episode_length)
+    env = make_env(device=device, worlds=trials, variant=variant, thread=thread, seed=seed, **overrides)
+    expert = PushUnscrewExpert(env)
+    expert.reset()
+    return _record_env(env, expert.act, out, seed, steps, "expert", variant=variant)
 
 
 def record_scripted(out: Path, worlds: int = 1, grasps: int = 3, device: str = "cpu", thread: str = "helix") -> Path:

@@ -120,6 +120,8 @@ class TaskConfig:
     auto_reset: bool = True
     """Reset finished worlds inside `step`. Recording and evaluation turn it off so that a finished
     world keeps its last state (it then stays put until `reset`)."""
+    grasp_force: float = 1.0
+    """Phase metric 'grasped': both fingers press on the nut with more than this [N]."""
     capacity_check_interval: int = 50
     """On CUDA, check the contact buffers for overflow every this many steps (one host sync)."""
     controller: ControllerParams = field(default_factory=ControllerParams)
