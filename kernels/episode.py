@@ -164,6 +164,10 @@ class ResetSpec:
     """Each episode's length is drawn uniformly from [length_min, length_max] policy steps."""
     lower: wp.array[float]
     upper: wp.array[float]
+    min_turns_left: float
+    turns_left_max: wp.array[float]
+    """One value: the curriculum stage's most turns to separation at the start; < 0 is the
+    paper's start (an array, so that a captured graph sees a stage change)."""
 
 
 @wp.kernel
@@ -225,6 +229,11 @@ def reset_worlds_kernel(
         applied_action[w, i] = 0.0
 
     theta = spec.nut_turn_noise * 6.283185307179586 * wp.randf(rng, -1.0, 1.0)
+    stage = spec.turns_left_max[0]
+    if stage >= 0.0:
+        # Curriculum: the nut starts `left` turns short of the separation point.
+        left = wp.randf(rng, spec.min_turns_left, wp.max(stage, spec.min_turns_left))
+        theta = (helix.separation_height - helix.start_height) / helix.lead - left * 6.283185307179586 * wp.sign(helix.lead)
     p = bolt_position[w] + wp.vec3(0.0, 0.0, helix.start_height + helix.lead * theta)
     q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), helix.start_yaw + theta)
     c = nut_coord[w]

@@ -5,14 +5,22 @@ bolt. NU (eq. 11) is 1 once the nut is within `separation_band` of C in z: the s
 R_z and A_g are the policy's z-rotation and gripper actions in [-1, 1] (A_g < 0 closes).
 J_TH (eq. 10) is +1 while the wrist should turn the nut off (JT = -1) and -1 while it winds back.
 Which printed details we follow and which we read by their description: docs/reward.md.
+
+Beyond the paper, `progress` pays the nut's progress toward C as a potential difference,
+Phi(z') - Phi(z) with Phi linear in the nut's height (clamped to [floor, C]): it telescopes, so
+no motion that leaves the nut where it was can farm it. Every term is multiplied by its weight
+in `RewardSpec.weights` (the preset, `RewardParams.preset`); the columns hold weighted values.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-TERM_NAMES = ("bb1", "bb2", "im", "nt1", "nt2", "b", "s", "tl")
-"""Columns of the reward-term array, in the order of eq. (1)."""
+TERM_NAMES = ("bb1", "bb2", "im", "nt1", "nt2", "b", "s", "tl", "progress")
+"""Columns of the reward-term array, in the order of eq. (1), then ours."""
+
+TERM_COUNT = wp.constant(len(TERM_NAMES))
+weights_vec = wp.types.vector(length=len(TERM_NAMES), dtype=float)
 
 
 @wp.struct
@@ -29,6 +37,11 @@ class RewardSpec:
     tl_band: float
     tl_bonus: float
     time_reward: int
+    progress_per_m: float
+    """Reward per metre of nut rise toward C (progress_per_turn / pitch)."""
+    progress_floor: float
+    """Nut heights below this count as this [m] (a dropped nut loses its progress once, not more)."""
+    weights: weights_vec
 
 
 @wp.func
@@ -100,11 +113,13 @@ def reward_kernel(
     step: wp.array[wp.int32],
     episode_len: wp.array[wp.int32],
     # outputs
+    progress_height: wp.array[float],
     terms: wp.array2d[float],
     reward: wp.array[float],
 ):
     """All positions in one frame per world [m]; `step` is CT, the steps taken this episode, and
-    `episode_len` EL, this episode's length."""
+    `episode_len` EL, this episode's length. `progress_height` holds the nut's clamped height of
+    the previous step on entry (set at reset) and this step's on exit."""
     w = wp.tid()
     a = nut_pos[w]
     ab = tcp_pos[w] - a
@@ -140,12 +155,21 @@ def reward_kernel(
     b = below(d_z_ac, spec.separation_band, 9.0, 0.0)
     s = r_s(spec, d_z_ac, rot_z, grip)
     tl = r_tl(spec, d_z_ac, step[w], episode_len[w])
-    terms[w, 0] = bb1
-    terms[w, 1] = bb2
-    terms[w, 2] = im
-    terms[w, 3] = nt1
-    terms[w, 4] = nt2
-    terms[w, 5] = b
-    terms[w, 6] = s
-    terms[w, 7] = tl
-    reward[w] = bb1 + bb2 + im + nt1 + nt2 + b + s + tl
+    h = wp.clamp(a[2], spec.progress_floor, target[2])
+    progress = spec.progress_per_m * (h - progress_height[w])
+    progress_height[w] = h
+    values = weights_vec(bb1, bb2, im, nt1, nt2, b, s, tl, progress)
+    total = float(0.0)
+    for k in range(TERM_COUNT):
+        v = spec.weights[k] * values[k]
+        terms[w, k] = v
+        total += v
+    reward[w] = total
+
+
+@wp.kernel
+def latch_progress_kernel(reset: wp.array[wp.int32], spec: RewardSpec, nut_pos: wp.array[wp.vec3], target: wp.vec3, progress_height: wp.array[float]):
+    """A world just reset starts its progress potential from its new nut height."""
+    w = wp.tid()
+    if reset[w] != 0:
+        progress_height[w] = wp.clamp(nut_pos[w][2], spec.progress_floor, target[2])

@@ -78,10 +78,12 @@ def test_observation_matches_the_state(env):
                 quat_canonical(hx[3:]),
                 env.sensor.force_matrix.numpy()[2 * w : 2 * w + 2, 0].reshape(-1),
                 np.full(7, 0.3),
+                [env.wrist_direction.numpy()[w]],  # JT: -1 (turning off) until joint 6 nears its lower limit
                 [(EL - 2) / EL],
             ]
         )
         np.testing.assert_allclose(obs[w], expected, atol=2e-6)
+        assert obs[w, BASE_OBS_DIM - 1] == -1.0  # two steps from the start pose: still turning off
 
 
 def test_zero_action_holds_and_tcp_follows_the_action():

@@ -95,7 +95,8 @@ def test_record_policy_episode(tmp_path):
     out = tmp_path / "policy.npz"
     assert main(["record", "--checkpoint", str(tmp_path / "run/checkpoints/latest.pt"), "--trials", "2", "--out", str(out)]) == 0
     ep = read_episode(out)
-    assert ep["actions"].shape == (2, 6, 7) and ep["reward_terms"].shape == (2, 6, 8)
+    assert ep["actions"].shape == (2, 6, 7) and ep["reward_terms"].shape == (2, 6, len(ep.metadata["term_names"])) == (2, 6, 9)
+    assert ep["metrics"].shape == (2, 6, len(ep.metadata["metric_names"]))
     assert ep["body_q"].shape[1] == 7  # start + 6 steps, no reset at the limit
     assert np.all(np.abs(ep["actions"]) <= 1.0) and torch.isfinite(torch.from_numpy(ep["body_q"])).all()
     with pytest.raises(SystemExit) as info:

@@ -8,10 +8,13 @@ import warp as wp
 
 from warp_nutbolt.env import reward_spec
 from warp_nutbolt.kernels.reward import TERM_NAMES, reward_kernel
-from warp_nutbolt.task_config import RewardParams
+from warp_nutbolt.task_config import REWARD_PRESETS, RewardParams
+
+PAPER = RewardParams(preset="paper")
 
 EL = 700
 TARGET = np.array([0.45, 0.10, 0.0545])  # C: separation height 41.5 mm + band 13 mm
+FLOOR = 0.0165  # the seated nut's centre: head 10 mm + half the 13 mm nut
 
 
 def reference_terms(p: RewardParams, nut, tcp, action, jt, separated_before, step, time_reward):
@@ -32,7 +35,7 @@ def reference_terms(p: RewardParams, nut, tcp, action, jt, separated_before, ste
     b = 9.0 if d < 0.013 else 0.0
     s = ((6.0 if abs(rz) < p.s_rotation_threshold else 0.0) + (3.0 if ag < 0 else 0.0)) if d < 0.013 else 0.0
     tl = (50.0 * ((EL - step) / EL if time_reward else 1.0)) if d < 0.005 else 0.0
-    return [bb1, bb2, im, nt1, nt2, b, s, tl]
+    return [bb1, bb2, im, nt1, nt2, b, s, tl, 0.0]  # progress: 0 with the nut where it was
 
 
 # (nut z, tcp offset from nut, action, JT, separated before, step): one row per world.
@@ -48,14 +51,17 @@ CASES = [
 ]
 
 
-def run_kernel(p: RewardParams, time_reward: bool):
-    spec = reward_spec(p, time_reward)
+def run_kernel(p: RewardParams, time_reward: bool, previous_height=None):
+    """`previous_height`: each world's nut height at the last step (default: where it is now)."""
+    spec = reward_spec(p, time_reward, pitch=0.002, progress_floor=FLOOR)
     n = len(CASES)
     nut = np.array([[TARGET[0], TARGET[1], c[0]] for c in CASES])
+    prev = np.clip(nut[:, 2] if previous_height is None else np.asarray(previous_height), FLOOR, TARGET[2])
     tcp = nut + np.array([c[1] for c in CASES])
     actions = np.array([c[2] for c in CASES], dtype=np.float32)
     terms = wp.zeros((n, len(TERM_NAMES)), dtype=float, device="cpu")
     reward = wp.zeros(n, dtype=float, device="cpu")
+    progress = wp.array(prev.astype(np.float32), dtype=float, device="cpu")
     wp.launch(
         reward_kernel,
         dim=n,
@@ -70,7 +76,7 @@ def run_kernel(p: RewardParams, time_reward: bool):
             wp.array([c[5] for c in CASES], dtype=wp.int32, device="cpu"),
             wp.full(n, EL, dtype=wp.int32, device="cpu"),
         ],
-        outputs=[terms, reward],
+        outputs=[progress, terms, reward],
         device="cpu",
     )
     return nut, tcp, actions, terms.numpy(), reward.numpy()
@@ -78,7 +84,7 @@ def run_kernel(p: RewardParams, time_reward: bool):
 
 @pytest.mark.parametrize("time_reward", [False, True])
 def test_every_term_matches_the_reference(time_reward):
-    p = RewardParams()
+    p = PAPER
     nut, tcp, actions, terms, reward = run_kernel(p, time_reward)
     for w, c in enumerate(CASES):
         ref = reference_terms(p, nut[w], tcp[w], actions[w], c[3], c[4], c[5], time_reward)
@@ -88,7 +94,7 @@ def test_every_term_matches_the_reference(time_reward):
 
 def test_hand_checked_values():
     """A few values worked out by hand from the equations, independent of the reference above."""
-    _, _, _, terms, _ = run_kernel(RewardParams(), time_reward=True)
+    _, _, _, terms, _ = run_kernel(PAPER, time_reward=True)
     t = {name: terms[:, k] for k, name in enumerate(TERM_NAMES)}
     # Start: xy 0 -> -0; z 0.06 / 0.05 = 1.2 > 0.15 -> -1. Nut 32 mm below C:
     # r_NT1 = -2 log10(0.32001) / 0.55 = 1.7994.
@@ -112,8 +118,8 @@ def test_hand_checked_values():
 
 def test_printed_readings_are_selectable():
     """The literal printed equations remain available as config, and they differ where we said."""
-    literal = RewardParams(im_gate="post_separation", nt1_gate="post_separation", nt1_sign=1.0, bb_max_after_separation=False)
-    _, _, _, ours, _ = run_kernel(RewardParams(), time_reward=False)
+    literal = RewardParams(preset="paper", im_gate="post_separation", nt1_gate="post_separation", nt1_sign=1.0, bb_max_after_separation=False)
+    _, _, _, ours, _ = run_kernel(PAPER, time_reward=False)
     _, _, _, printed, _ = run_kernel(literal, time_reward=False)
     assert printed[0, TERM_NAMES.index("nt1")] == 0.0  # printed: NU gates r_NT1 off before separation
     assert printed[4, TERM_NAMES.index("im")] != 0.0  # printed: r_IM only after separation
@@ -124,8 +130,30 @@ def test_printed_readings_are_selectable():
 def test_ideal_motion_near_the_nut_only():
     """With im_near_nut_only, r_IM pays only inside r_BB2's boundary (case 1: at the nut), not
     for the same motion 60 mm above it (case 0)."""
-    _, _, _, base, _ = run_kernel(RewardParams(), time_reward=False)
-    _, _, _, gated, _ = run_kernel(RewardParams(im_near_nut_only=True), time_reward=False)
+    _, _, _, base, _ = run_kernel(PAPER, time_reward=False)
+    _, _, _, gated, _ = run_kernel(RewardParams(preset="paper", im_near_nut_only=True), time_reward=False)
     im = TERM_NAMES.index("im")
     assert base[0, im] == 6.0 and gated[0, im] == 0.0
     assert base[1, im] == gated[1, im] == 6.0
+
+
+@pytest.mark.parametrize("time_reward", [False, True])
+def test_progress_preset_weights_the_paper_terms_and_pays_the_potential_difference(time_reward):
+    """The progress preset: each paper term times its weight, plus 20 per pitch of rise toward C
+    since the last step, the heights clamped to [floor, C] (NumPy reference)."""
+    p = RewardParams()
+    assert p.preset == "progress"
+    nut_z = np.array([c[0] for c in CASES])
+    previous = nut_z - np.array([0.0005, -0.001, 0.002, 0.0, 0.0001, 0.0, 0.003, -0.05])  # last step's heights
+    nut, _, actions, terms, reward = run_kernel(p, time_reward, previous_height=previous)
+    _, _, _, paper_terms, _ = run_kernel(PAPER, time_reward)
+    w = np.array([REWARD_PRESETS["progress"][n] for n in TERM_NAMES])
+    k = TERM_NAMES.index("progress")
+    expected_progress = 20.0 / 0.002 * (np.clip(nut_z, FLOOR, TARGET[2]) - np.clip(previous, FLOOR, TARGET[2]))
+    np.testing.assert_allclose(terms[:, k], expected_progress, rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(np.delete(terms, k, axis=1), np.delete(paper_terms * w, k, axis=1), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(reward, terms.sum(axis=1), rtol=1e-6, atol=1e-4)
+    # Hand-checked: half a millimetre up is a quarter turn, 5 reward; a drop from above C to the
+    # ground costs only the part between C and the floor.
+    assert terms[0, k] == pytest.approx(5.0, rel=1e-3)
+    assert terms[7, k] == pytest.approx(-20.0 / 0.002 * (TARGET[2] - FLOOR), rel=1e-3)

@@ -142,3 +142,46 @@ def test_train_set_reaches_the_env_and_the_checkpoint(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["train", "--resume", str(out), "--set", "reward.tl_bonus=1"])
     assert exit_info.value.code == 2 and "--set" in capsys.readouterr().err
+
+
+def test_set_reaches_ppo_fields_and_unknown_ones_exit_2(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
+            "--set", "ppo.gamma=0.995", "--set", "ppo.value_clip=0", "--set", "ppo.critic_hidden=[16,16]",
+            "--set", "curriculum.stages=[0.5]", "--out", str(out)]  # fmt: skip
+    assert main(args) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["ppo"]["gamma"] == 0.995 and saved["ppo"]["value_clip"] == 0 and saved["ppo"]["critic_hidden"] == [16, 16]
+    assert saved["env_overrides"]["curriculum"] == {"stages": [0.5]}
+    record = json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])
+    assert record["curriculum_stage"] == 0 and 0.0 <= record["phase/turns_to_go"] <= 0.5 + 1e-3
+    for bad in ("ppo.gama=0.9", "ppo.gamma=1.5"):
+        with pytest.raises(SystemExit) as info:
+            main(["train", "--worlds", "2", "--set", bad, "--out", str(tmp_path / "bad")])
+        assert info.value.code == 2 and "ppo.gam" in capsys.readouterr().err
+
+
+def test_value_normalisation_scales_the_targets_and_maps_values_back():
+    """After an update the critic's targets are the returns standardised by their running
+    moments (NumPy reference) and `value` answers in return units."""
+    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.ppo.storage import RolloutStorage
+
+    cfg = PPOConfig(rollout_steps=8, epochs=1, minibatches=1, actor_hidden=(8,), critic_hidden=(8,))
+    agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
+    st = RolloutStorage(8, 4, 3, 2, torch.device("cpu"))
+    g = torch.Generator().manual_seed(0)
+    obs = torch.randn(4, 3, generator=g)
+    for t in range(8):
+        a, logp, v = agent.act(obs)
+        st.obs[t].copy_(obs)
+        st.actions[t], st.log_probs[t], st.values[t] = a, logp, v
+        st.rewards[t] = 100.0 + 10.0 * torch.randn(4, generator=g)  # returns near 10^3
+    agent.update(st, agent.value(obs), False, torch.Generator().manual_seed(1))
+    mean = float(agent.value_norm.mean[0])
+    assert 300.0 < mean < 900.0  # the returns' scale, not the rewards'
+    # value() in return units: a critic output of z maps to mean + std z.
+    std = float(agent.value_norm.var[0].sqrt())
+    assert float(agent._denormalise_value(torch.tensor([1.0]))) == pytest.approx(mean + std, rel=1e-5)
+    # The stored targets were standardised in place: |mean| small against 1.
+    assert abs(float(st.returns.mean())) < 1.0 and float(st.returns.std()) < 3.0

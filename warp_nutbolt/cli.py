@@ -251,7 +251,13 @@ def _train_config(args):
         lo, hi = args.episode_length_range
         env["episode_length_range"] = (lo, hi)
         env.setdefault("episode_length", hi)
+    ppo_settings = {}
     for path, value in args.settings:
+        if path[0] == "ppo":
+            if len(path) != 2:
+                raise ConfigError(f"--set {'.'.join(path)}: PPO fields are flat (e.g. ppo.gamma=0.995)")
+            ppo_settings[path[1]] = value
+            continue
         group = env
         for name in path[:-1]:
             group = group.setdefault(name, {})
@@ -263,6 +269,17 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
     if args.cuda_graph is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
+    if ppo_settings:
+        from warp_nutbolt.ppo.config import PPOConfig
+
+        fields = {f.name: f for f in dataclasses.fields(PPOConfig)}
+        unknown = sorted(set(ppo_settings) - set(fields))
+        if unknown:
+            raise ConfigError(f"--set ppo.{unknown[0]}: no such PPO field; allowed: {', '.join('ppo.' + n for n in fields)}")
+        for name in ("actor_hidden", "critic_hidden"):
+            if name in ppo_settings:
+                ppo_settings[name] = tuple(ppo_settings[name])
+        cfg = TrainConfig.from_dict(cfg.to_dict() | {"ppo": dataclasses.asdict(cfg.ppo) | ppo_settings})
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs
 

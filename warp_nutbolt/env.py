@@ -34,14 +34,18 @@ from warp_nutbolt.kernels.episode import (
     reset_worlds_kernel,
 )
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
-from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, reward_kernel
+from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, latch_progress_kernel, reward_kernel, weights_vec
 from warp_nutbolt.simulator import Simulator
-from warp_nutbolt.task_config import RewardParams, TaskConfig
+from warp_nutbolt.task_config import REWARD_PRESETS, RewardParams, TaskConfig
 
 
-def reward_spec(params: RewardParams, time_reward: bool) -> RewardSpec:
-    """The reward kernel's constants from the task's RewardParams."""
+def reward_spec(params: RewardParams, time_reward: bool, pitch: float = 0.002, progress_floor: float = 0.0) -> RewardSpec:
+    """The reward kernel's constants from the task's RewardParams (`progress_floor` [m] in the
+    robot base frame: the seated nut's height)."""
     r = RewardSpec()
+    r.weights = weights_vec(*[REWARD_PRESETS[params.preset][name] for name in TERM_NAMES])
+    r.progress_per_m = params.progress_per_turn / pitch
+    r.progress_floor = progress_floor
     r.separation_band = params.separation_band
     r.bb_xy_scale = params.bb_xy_scale
     r.bb_z_scale = params.bb_z_scale
@@ -145,7 +149,8 @@ class UnscrewEnv:
         o.time_input = int(tc.time_input)
         self.obs_spec = o
 
-        self.reward_spec = reward_spec(rw, tc.time_reward)
+        seated = float(bolt[2]) + nb.head_height + 0.5 * nb.nut_height
+        self.reward_spec = reward_spec(rw, tc.time_reward, nb.pitch, seated)
 
         e = EpisodeSpec()
         e.separation_band = rw.separation_band
@@ -171,7 +176,12 @@ class UnscrewEnv:
         rs.length_min, rs.length_max = tc.episode_length_range or (tc.episode_length, tc.episode_length)
         rs.lower = self.lower
         rs.upper = self.upper
+        cu = tc.curriculum
+        rs.min_turns_left = cu.min_turns_left
+        self.curriculum_turns = wp.array([cu.stages[0] if cu.stages else -1.0], dtype=float)
+        rs.turns_left_max = self.curriculum_turns
         self.reset_spec = rs
+        self.curriculum_stage = 0
 
     def _build_buffers(self, n: int) -> None:
         i32 = wp.int32
@@ -191,6 +201,7 @@ class UnscrewEnv:
         self.obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.final_obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.reward = wp.zeros(n, dtype=float)
+        self.progress_height = wp.zeros(n, dtype=float)
         self.terms = wp.zeros((n, len(TERM_NAMES)), dtype=float)
         self.metrics = wp.zeros((n, len(METRIC_NAMES)), dtype=float)
         self.terminated = wp.zeros(n, dtype=wp.bool)
@@ -291,6 +302,12 @@ class UnscrewEnv:
         wp.launch(articulation_mask_kernel, dim=len(self.articulation_mask), inputs=[self.done, self.articulation_world], outputs=[self.articulation_mask])
         newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0, mask=self.articulation_mask)
         self._observe(self.done)
+        wp.launch(
+            latch_progress_kernel,
+            dim=self.num_worlds,
+            inputs=[self.done, self.reward_spec, self.nut_pos, self.episode_spec.target],
+            outputs=[self.progress_height],
+        )
 
     def _blend(self, k: int) -> None:
         s = float(k + 1) / self.sim_cfg.substeps
@@ -349,7 +366,7 @@ class UnscrewEnv:
                 self.step_count,
                 self.episode_len,
             ],
-            outputs=[self.terms, self.reward],
+            outputs=[self.progress_height, self.terms, self.reward],
         )
         wp.launch(
             finish_step_kernel,
@@ -425,6 +442,19 @@ class UnscrewEnv:
         return self.obs_t, self.reward_t, self.terminated_t, self.truncated_t, self.extras
 
     @property
+    def curriculum_stages(self) -> int:
+        """Stages of the start-state curriculum, the paper's start included (1 when it is off)."""
+        return len(self.task_cfg.curriculum.stages) + 1
+
+    def set_curriculum_stage(self, stage: int) -> None:
+        """Start later episodes at `stage` (0 easiest; `curriculum_stages - 1` is the paper's start)."""
+        stages = self.task_cfg.curriculum.stages
+        if not 0 <= stage <= len(stages):
+            raise ValueError(f"curriculum stage {stage} is out of range 0..{len(stages)}")
+        self.curriculum_stage = stage
+        self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
+
+    @property
     def graph_captured(self) -> bool:
         return self._graph is not None
 
@@ -451,7 +481,7 @@ class UnscrewEnv:
             "dof_damping": solver.mjw_model.dof_damping,
             "qacc_warmstart": solver.mjw_data.qacc_warmstart,
         }
-        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log"):
+        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_height", "curriculum_turns"):
             arrays[name] = getattr(self, name)
         return arrays
 

@@ -105,7 +105,7 @@ def table_one(ep: Episode) -> dict:
             "separation_time_s": first * dt if first is not None else None,
             # Beyond Table I: progress when nothing succeeds (2 mm of rise per turn of M16 x 2).
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
-            "nut_turns": float(ep["nut_turns"][k, -1]),
+            **({"nut_turns": float(ep["nut_turns"][k, -1])} if "nut_turns" in ep.arrays else {}),
             **({name: float(col[k].mean()) for name, col in phase.items()}),
         })  # fmt: skip
         before = ~sep
@@ -128,7 +128,7 @@ def table_one(ep: Episode) -> dict:
         "pre_separation": {n: _stats(v) for n, v in pre.items()},
         "post_separation": {n: _stats(v) for n, v in post.items()},
         "nut_rise_m": _stats([t["nut_rise_m"] for t in trials]),
-        "nut_turns": _stats([t["nut_turns"] for t in trials]),
+        "nut_turns": _stats([t["nut_turns"] for t in trials if "nut_turns" in t]),
         "phase": {name: float(np.mean([t[name] for t in trials])) for name in phase},
         "success_tolerance_m": {"z": success_z, "xy": success_xy},
         "per_trial": trials,

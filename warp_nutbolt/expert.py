@@ -46,6 +46,8 @@ class ExpertPlan:
     grip: float = -0.5
     """Gripper action while holding: A_g = -1 squeezes hard enough to fling the nut at separation."""
     close_steps: int = 6
+    turn_rate: float = 1.0
+    """R_z action while turning the grasped nut with the wrist (0 grips and holds)."""
     turn_rise_factor: float = 1.25
     """While turning with the wrist the tool rises this many times the thread's lead per step."""
     release_margin: float = 0.0002
@@ -89,6 +91,8 @@ class PushUnscrewExpert:
         self.orbit_angle = torch.zeros(n, device=dev)
         self.counter = torch.zeros(n, dtype=torch.long, device=dev)
         self.hold_yaw = torch.zeros(n, device=dev)
+        # Turning the nut off (R_z > 0) runs joint 6 down toward its lower limit.
+        self.wrist_stop = sc.robot.joint_lower[5] + tc.reward.wrist_flip_margin
 
     def reset(self, mask: torch.Tensor | None = None) -> None:
         """Start over in the worlds of `mask` (all by default), as after `env.reset`."""
@@ -197,13 +201,14 @@ class PushUnscrewExpert:
         # Rise a little faster than the thread lets the nut, so that the pads never hold it down
         # on the thread and carry it off once it is free.
         t = ph == TURN
-        target[t, 2] = tcp[t, 2] + p.turn_rise_factor * self.lead_per_turn * self.rotation_scale / (2.0 * math.pi)
+        target[t, 2] = tcp[t, 2] + p.turn_rate * p.turn_rise_factor * self.lead_per_turn * self.rotation_scale / (2.0 * math.pi)
         grip[m] = p.grip
         yaw_goal[m] = tool_yaw[m]
         self.counter = torch.where(ph == CLOSE, self.counter + 1, self.counter)
         closed = (ph == CLOSE) & (self.counter >= p.close_steps)
         turning = ph == TURN
-        yaw_rate[turning] = 1.0
+        at_limit = self._field(obs, "arm_joints")[:, 5] <= self.wrist_stop
+        yaw_rate[turning & ~at_limit] = p.turn_rate
         free = turning & (height >= self.separation_height + p.release_margin)
 
         # LIFT the free nut to target C and hold it there; a nut left behind is not chased.
@@ -226,6 +231,6 @@ class PushUnscrewExpert:
         tilt = torch.cross(z_tool, down, dim=1)
         actions[:, 3:5] = (p.rotation_gain * tilt[:, :2] / self.rotation_scale).clamp(-1.0, 1.0)
         yaw_cmd = (p.rotation_gain * _wrap(yaw_goal - tool_yaw) / self.rotation_scale).clamp(-1.0, 1.0)
-        actions[:, 5] = torch.where(yaw_rate != 0.0, yaw_rate, yaw_cmd)
+        actions[:, 5] = torch.where(turning, yaw_rate, yaw_cmd)
         actions[:, 6] = grip
         return actions

@@ -35,6 +35,16 @@ VARIANTS = {
 
 GATES = ("pre_separation", "post_separation")
 
+REWARD_PRESETS = {
+    # Eq. (1) as the paper sums it; our progress term off.
+    "paper": {"bb1": 1.0, "bb2": 1.0, "im": 1.0, "nt1": 1.0, "nt2": 1.0, "b": 1.0, "s": 1.0, "tl": 1.0, "progress": 0.0},
+    # Ours, for training (docs/reward.md): pays the nut's progress and success, never presence or
+    # motion. r_BB1 (never positive) still guides the fingertips to the nut; r_BB2, r_IM and
+    # r_NT1 are off: each paid per step for being near the nut or for moving the wrist, which
+    # PPO learned to farm; the post-separation terms and r_TL pay for separating and holding at C.
+    "progress": {"bb1": 1.0, "bb2": 0.0, "im": 0.0, "nt1": 0.0, "nt2": 1.0, "b": 1.0, "s": 1.0, "tl": 1.0, "progress": 1.0},
+}
+
 
 @dataclass(frozen=True)
 class ControllerParams:
@@ -51,6 +61,12 @@ class ControllerParams:
 @dataclass(frozen=True)
 class RewardParams:
     """Eqs. (1)-(11). Distances in metres; `docs/reward.md` gives the reasoning for each choice."""
+
+    preset: str = "progress"
+    """Which terms are summed, with what weight (REWARD_PRESETS): 'progress' (ours, the default
+    for training) or 'paper' (eq. 1 exactly as before, with the readings below)."""
+    progress_per_turn: float = 20.0
+    """The progress term's pay per turn's worth of nut rise toward C (one pitch) [-]."""
 
     separation_band: float = 0.013
     """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
@@ -95,6 +111,22 @@ class ResetParams:
 
 
 @dataclass(frozen=True)
+class CurriculumParams:
+    """Start-state curriculum (beyond the paper): episodes start with the nut fewer turns from
+    separation, one stage after another, and end at the paper's start. Off when `stages` is empty.
+    Evaluation always starts from the paper's start state."""
+
+    stages: tuple[float, ...] = ()
+    """Most turns to separation at the start of each stage, easiest first; a stage draws each
+    episode's start uniformly from [min_turns_left, stage]. After the last stage: the paper's start."""
+    min_turns_left: float = 0.05
+    advance_success: float = 0.8
+    """Move to the next stage when an iteration's finished episodes succeeded at least this often ..."""
+    min_episodes: int = 16
+    """... and at least this many episodes finished in that iteration."""
+
+
+@dataclass(frozen=True)
 class FaultParams:
     """A world whose state is non-finite or beyond these bounds is reset and counted."""
 
@@ -128,6 +160,7 @@ class TaskConfig:
     reward: RewardParams = field(default_factory=RewardParams)
     reset: ResetParams = field(default_factory=ResetParams)
     faults: FaultParams = field(default_factory=FaultParams)
+    curriculum: CurriculumParams = field(default_factory=CurriculumParams)
 
     def __post_init__(self) -> None:
         validate_task(self)
@@ -163,8 +196,17 @@ def validate_task(cfg: TaskConfig) -> None:
     for name in ("im_gate", "nt1_gate"):
         if getattr(r, name) not in GATES:
             raise ConfigError(f"reward.{name}={getattr(r, name)!r} is not a gate; allowed: {', '.join(GATES)}")
+    if r.preset not in REWARD_PRESETS:
+        raise ConfigError(f"reward.preset={r.preset!r} is not a preset; allowed: {', '.join(REWARD_PRESETS)}")
+    if r.progress_per_turn < 0:
+        raise ConfigError(f"reward.progress_per_turn={r.progress_per_turn!r} must be >= 0")
     if r.nt1_sign not in (-1.0, 1.0):
         raise ConfigError(f"reward.nt1_sign={r.nt1_sign!r} must be -1.0 or 1.0")
+    cu = cfg.curriculum
+    if any(t <= cu.min_turns_left for t in cu.stages) or list(cu.stages) != sorted(cu.stages):
+        raise ConfigError(f"curriculum.stages={list(cu.stages)!r} must rise, each above curriculum.min_turns_left={cu.min_turns_left}")
+    if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:
+        raise ConfigError("curriculum.advance_success must lie in [0, 1] and curriculum.min_episodes be at least 1")
     c = cfg.controller
     if c.position_scale <= 0 or c.rotation_scale <= 0 or c.rotation_scale > math.pi:
         raise ConfigError("controller.position_scale must be > 0 and controller.rotation_scale in (0, pi]")

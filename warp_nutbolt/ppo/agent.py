@@ -55,6 +55,8 @@ class PPOAgent(nn.Module):
         self.actor = Actor(obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std)
         self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation)
         self.norm = RunningNorm(obs_dim)
+        self.value_norm = RunningNorm(1, clip=float("inf"))
+        """Running moments of the value targets (used with `normalize_value`)."""
         self.to(device)
         for p in [*self.parameters(), *self.buffers()]:
             reducer.broadcast_(p.data)  # every rank starts from rank 0's networks
@@ -107,7 +109,14 @@ class PPOAgent(nn.Module):
         z = self._normalise(obs)
         dist = self.actor.distribution(z)
         actions = dist.sample()
-        return actions, dist.log_prob(actions).sum(-1), self.critic(z)
+        return actions, dist.log_prob(actions).sum(-1), self._denormalise_value(self.critic(z))
+
+    def _denormalise_value(self, v: torch.Tensor) -> torch.Tensor:
+        """The critic's output in return units."""
+        if not self.cfg.normalize_value:
+            return v
+        n = self.value_norm
+        return v * torch.sqrt(n.var.to(v.dtype) + 1e-8) + n.mean.to(v.dtype)
 
     def _average_gradients(self) -> None:
         """All ranks step with the mean gradient (one flat all-reduce)."""
@@ -131,7 +140,7 @@ class PPOAgent(nn.Module):
 
     @torch.inference_mode()
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.critic(self._normalise(obs))
+        return self._denormalise_value(self.critic(self._normalise(obs)))
 
     def _flat_batch(self, storage: RolloutStorage) -> tuple[FlatBatch, GraphedStep | None]:
         """The storage's flat views and static buffers, kept while the storage is the same one
@@ -155,8 +164,11 @@ class PPOAgent(nn.Module):
         policy_loss = -torch.min(ratio * a, torch.clamp(ratio, 1 - c.clip, 1 + c.clip) * a).mean()
         v = self.critic(z)
         old_v, returns = b.old_v[idx], b.returns[idx]
-        v_clipped = old_v + torch.clamp(v - old_v, -c.value_clip, c.value_clip)
-        value_loss = torch.max((v - returns) ** 2, (v_clipped - returns) ** 2).mean()
+        if c.value_clip > 0:
+            v_clipped = old_v + torch.clamp(v - old_v, -c.value_clip, c.value_clip)
+            value_loss = torch.max((v - returns) ** 2, (v_clipped - returns) ** 2).mean()
+        else:
+            value_loss = ((v - returns) ** 2).mean()
         loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -192,6 +204,18 @@ class PPOAgent(nn.Module):
         batch.advantages.copy_((advantages - mean) / (std + 1e-8))
         batch.z.copy_(self._normalise(batch.obs))
 
+        returns, old_v = batch.returns, batch.old_v
+        var_r = returns.var()
+        explained_variance = float(1 - (returns - old_v).var() / var_r) if var_r > 0 else 0.0
+        if c.normalize_value:
+            # The critic learns the targets in the scale of their running moments; its outputs
+            # are mapped back in `act` and `value`. Rescaled in place: a captured step reads
+            # these buffers.
+            self.value_norm.update(returns.reshape(-1, 1), self.reducer)
+            mean, std = self.value_norm.mean.to(returns.dtype), torch.sqrt(self.value_norm.var.to(returns.dtype) + 1e-8)
+            returns.sub_(mean).div_(std)
+            old_v.sub_(mean).div_(std)
+
         step = graphed or (lambda idx: self._minibatch_step(batch, idx))
         sums = torch.zeros(len(STAT_NAMES), device=batch.z.device)
         updates = 0
@@ -204,10 +228,8 @@ class PPOAgent(nn.Module):
             sums, updates = sums + epoch_sums, updates + count
             # SKRL's rule: one learning-rate step per epoch, from the epoch's mean KL.
             self.set_lr(self.schedule.update(float(self.reducer.mean_(epoch_sums[STAT_NAMES.index("approx_kl")] / count))))
-        returns, old_v = batch.returns, batch.old_v
         means = self.reducer.mean_(sums.to(torch.float64))
         stats = dict(zip(STAT_NAMES, (means / updates).tolist()))  # one all-reduce, one host sync
-        var_r = returns.var()
-        stats["explained_variance"] = float(1 - (returns - old_v).var() / var_r) if var_r > 0 else 0.0
+        stats["explained_variance"] = explained_variance
         stats["lr"] = self.schedule.lr
         return stats

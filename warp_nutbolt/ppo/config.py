@@ -21,6 +21,13 @@ class PPOConfig:
     lam: float = 0.95
     clip: float = 0.2
     value_clip: float = 0.2
+    """Clip of the value update around the rollout's prediction, in the critic's units: with
+    `normalize_value` a fraction of the returns' running standard deviation (relative), else
+    absolute; <= 0 turns the clip off."""
+    normalize_value: bool = True
+    """The critic predicts returns scaled by their running mean and standard deviation (as
+    rl_games and rsl_rl do): the 700-step task's returns run to 10^4, and an unscaled critic
+    with an absolute clip moved each value by at most 0.2 per update."""
     value_coef: float = 1.0
     entropy_coef: float = 0.0
     max_grad_norm: float = 1.0
@@ -66,6 +73,11 @@ class TrainConfig:
             raise ConfigError(f"ppo.activation={self.ppo.activation!r}; allowed: {', '.join(ACTIVATION_NAMES)}")
         if self.ppo.minibatches < 1 or self.ppo.rollout_steps < 1 or self.ppo.epochs < 1:
             raise ConfigError("ppo.minibatches, ppo.rollout_steps and ppo.epochs must be at least 1")
+        for name in ("gamma", "lam"):
+            if not 0.0 < getattr(self.ppo, name) <= 1.0:
+                raise ConfigError(f"ppo.{name}={getattr(self.ppo, name)!r} must lie in (0, 1]")
+        if self.ppo.learning_rate <= 0 or not self.ppo.min_lr <= self.ppo.learning_rate <= self.ppo.max_lr:
+            raise ConfigError("ppo.learning_rate must be positive and within [ppo.min_lr, ppo.max_lr]")
         if self.iterations < 1:
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1")
 
@@ -82,6 +94,8 @@ class TrainConfig:
         ppo = dict(d.pop("ppo"))
         for k in ("actor_hidden", "critic_hidden"):
             ppo[k] = tuple(ppo[k])
+        # Runs saved before value normalisation existed trained without it.
+        ppo.setdefault("normalize_value", False)
         return cls(ppo=PPOConfig(**ppo), **d)
 
 

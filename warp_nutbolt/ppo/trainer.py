@@ -23,6 +23,9 @@ from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.config import TrainConfig
 from warp_nutbolt.ppo.storage import RolloutStorage
 
+PHASE_METRICS = ("in_box", "grasped", "lifted", "turns_to_go")
+"""Per-step env metrics averaged over each iteration's transitions (metrics.jsonl: phase/NAME)."""
+
 TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction")
 """Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
 
@@ -114,7 +117,7 @@ class Trainer:
 
     def _rollout(self) -> dict:
         env, agent, st, boot = self.env, self.agent, self.storage, self.cfg.bootstrap_truncation
-        term_sums = {}
+        term_sums, metric_sums = {}, {}
         obs = self.obs
         for t in range(st.steps):
             actions, log_probs, values = agent.act(obs)
@@ -132,14 +135,29 @@ class Trainer:
             self.tracker.record(reward, terminated | truncated, metrics.get("success"), metrics.get("separated"))
             for name, term in extras["reward_terms"].items():
                 term_sums[name] = term_sums.get(name, 0.0) + term.sum()
+            for name in PHASE_METRICS:
+                if name in metrics:
+                    metric_sums[name] = metric_sums.get(name, 0.0) + metrics[name].sum()
         self.obs = obs
-        return term_sums
+        return term_sums, metric_sums
+
+    def _advance_curriculum(self, record: dict) -> None:
+        """Move the start-state curriculum on when this iteration's episodes succeeded often
+        enough (every rank decides alike: the record holds all ranks' totals)."""
+        env = self.env
+        stages = getattr(env, "curriculum_stages", 1)
+        if stages > 1:
+            cu = env.task_cfg.curriculum
+            stage = env.curriculum_stage
+            if stage < stages - 1 and record["episodes"] >= cu.min_episodes and record["success_rate"] >= cu.advance_success:
+                env.set_curriculum_stage(stage + 1)
+            record["curriculum_stage"] = env.curriculum_stage
 
     def iterate(self) -> dict:
         cfg, st = self.cfg, self.storage
         self.tracker.clear_totals()
         start = time.perf_counter()
-        term_sums = self._rollout()
+        term_sums, metric_sums = self._rollout()
         last_values = self.agent.value(self.obs)
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
@@ -156,6 +174,9 @@ class Trainer:
         if term_sums:
             reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in term_sums.values()]))
             term_sums = dict(zip(term_sums, reduced.tolist()))
+        if metric_sums:
+            reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in metric_sums.values()]))
+            metric_sums = dict(zip(metric_sums, reduced.tolist()))
         episodes = int(t["episodes"])
         record = {
             "iteration": self.iteration,
@@ -173,6 +194,10 @@ class Trainer:
         }
         for name, total in term_sums.items():
             record[f"reward_term_mean/{name}"] = float(total) / batch
+        for name, total in metric_sums.items():
+            record[f"phase/{name}"] = float(total) / batch
+        record["separated_rate"] = t["separated"] / episodes if episodes else None
+        self._advance_curriculum(record)
         counters = self.env.extras.get("log", {})
         if counters:  # one device-to-host copy for all of them
             for name, count in zip(counters, torch.stack(list(counters.values())).tolist()):
@@ -265,6 +290,9 @@ class Trainer:
         arrays = self.env.state_arrays()
         for k, v in state["env"].items():
             arrays[k].assign(np.asarray(v))
+        if "curriculum_turns" in state["env"]:
+            stages = np.array(list(self.env.task_cfg.curriculum.stages) + [-1.0])
+            self.env.curriculum_stage = int(np.argmin(np.abs(stages - float(np.asarray(state["env"]["curriculum_turns"])[0]))))
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
         if log.exists() and self.rank == 0:

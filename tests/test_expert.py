@@ -1,0 +1,42 @@
+"""The scripted expert unscrews the nut within the paper's 35 s through the policy's actions,
+and `eval --expert` reports it as it reports a checkpoint."""
+
+import json
+
+import numpy as np
+
+from warp_nutbolt.cli import main
+
+
+def test_eval_expert_succeeds_in_time(tmp_path, capsys):
+    out = tmp_path / "expert"
+    assert main(["eval", "--expert", "--trials", "2", "--seed", "0", "--device", "cpu", "--out", str(out)]) == 0
+    last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert last["success_rate"] == 1.0 and 0.0 < last["separation_time_s"] < 35.0
+    result = json.loads((out / "eval.json").read_text())
+    assert result["controller"] == "expert" and result["trials"] == 2
+    assert result["success_tolerance_m"] == {"z": 0.00075, "xy": 0.0025}
+    for trial in result["per_trial"]:
+        # From 9.25-9.75 turns below separation to 13 mm above it: the nut rises one pitch (2 mm)
+        # per turn while threaded, so its net turns are at least its rise on the thread / pitch.
+        assert trial["success"] and trial["separated"]
+        assert trial["nut_turns"] >= 9.0
+        assert trial["nut_rise_m"] > 0.0185 + 0.013 - 0.001
+        assert trial["lifted"] == 1.0 and 0.0 < trial["fraction_grasped"] < 1.0
+    assert (out / "table.md").is_file() and (out / "distances.png").is_file()
+
+
+def test_success_tolerances_come_from_the_run(tmp_path):
+    """A run with tighter tolerances is judged by them: here none succeeds at 1 micrometre."""
+    from warp_nutbolt.episode_file import read_episode
+    from warp_nutbolt.evaluation import table_one
+    from warp_nutbolt.recorder import record_expert
+
+    path = record_expert(tmp_path / "ep.npz", trials=1, seed=3, reward={"success_z": 1e-6, "success_xy": 1e-6})
+    ep = read_episode(path)
+    result = table_one(ep)
+    assert result["success_tolerance_m"] == {"z": 1e-6, "xy": 1e-6}
+    assert result["successes"] == 0 and result["separated_trials"] == 1
+    # The env's own success flag agrees with the file's judgement at every step.
+    success = ep["metrics"][0, :, ep.metadata["metric_names"].index("success")]
+    assert not np.any(success)
