@@ -18,11 +18,18 @@ Steps, in order of what the open issues need most:
 
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
 
+The copied checkout is not pip-installed there: link the packages that pyproject.toml maps into
+warp_nutbolt (`ln -sfn $PWD/kernels warp_nutbolt/kernels`, the same for assets and viewer) and put
+/tmp/site and the checkout on PYTHONPATH (../shared/gpu/README.md). That machine has no
+tensorboardX: training then writes metrics.jsonl alone.
+
 On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
 builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
+Run on 2026-12-15 (H200): eval-expert, train-learnable-1, eval-learnable-1
+(docs/results/gpu-h200-2026-12-15/); train-learnable-2 was cut off (machine taken back).
 Run on 2026-12-12 (fifth session, H100): cuda-graph-test, update-synthetic, update-profile-on,
 update-profile-off, sysid and sdf (docs/results/gpu-h100-2026-12-12/fifth-session/). The two
 torch-only checks ran in the first staging call, before Warp was unpacked.
@@ -69,6 +76,21 @@ def train_cmd(scale: Scale, run: Path, variant: str, extra: list[str]) -> list[s
     return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(scale.iterations), "--seed", "0", "--out", str(run), "--no-progress", *REWARD, *extra]
 
 
+LEARNABLE_ITERATIONS = (700, 1420)
+"""Totals after the first and the second training call (4096 worlds x 32 steps: 92M, 210M transitions)."""
+LEARNABLE = [
+    "--set", 'curriculum={"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 256, "advance_success": 0.6, "expert_episodes": 64}',
+    "--set", "ppo.init_log_std=-1.0",
+]  # fmt: skip
+
+
+def learnable_cmd(scale: Scale, run: Path, total: int) -> list[str]:
+    if (run / "config.json").exists():
+        return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
+    shutil.rmtree(run, ignore_errors=True)
+    return CLI + ["train", "--variant", "rt-ir", "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *LEARNABLE]
+
+
 def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None) -> list[str]:
     cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", "0", "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
@@ -88,6 +110,14 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"eval-range-{limit}", eval_cmd(scale, runs / "rt-ir-range", evals / f"rt-ir-range-{limit}", limit)))
         if limit != 700:
             steps.append((f"eval-fixed-{limit}", eval_cmd(scale, runs / "rt-ir", evals / f"rt-ir-{limit}", limit)))
+    # Making the task learnable (2026-12-15): the expert over 100 trials, then rt-ir on the
+    # progress reward with the expert-state curriculum (PPO from scratch), carried
+    # over two calls with --resume, evaluated after each from the paper's start.
+    steps.append(("eval-expert", CLI + ["eval", "--expert", "--trials", str(scale.trials), "--seed", "0", "--device", dev, "--out", str(evals / "expert")]))
+    learn = runs / "rt-ir-learnable"
+    for k, total in enumerate(LEARNABLE_ITERATIONS if scale is not SMOKE else (1, 2)):
+        steps.append((f"train-learnable-{k + 1}", lambda total=total: learnable_cmd(scale, learn, total)))
+        steps.append((f"eval-learnable-{k + 1}", eval_cmd(scale, learn, evals / f"rt-ir-learnable-{k + 1}")))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):

@@ -168,6 +168,16 @@ class ResetSpec:
     turns_left_max: wp.array[float]
     """One value: the curriculum stage's most turns to separation at the start; < 0 is the
     paper's start (an array, so that a captured graph sees a stage change)."""
+    bank_count: wp.array[wp.int32]
+    """One value: draw the start from the first this many states of the bank (0: no bank)."""
+    bank_arm: wp.array2d[float]
+    """Start states, fewest turns to go first: arm joints [S, 6] [rad] ..."""
+    bank_finger: wp.array[float]
+    """... finger opening [S] [m] ..."""
+    bank_theta: wp.array[float]
+    """... the nut's thread angle [S] [rad] ..."""
+    bank_height: wp.array[float]
+    """... and its centre's height above the bolt base [S] [m]."""
 
 
 @wp.kernel
@@ -210,8 +220,15 @@ def reset_worlds_kernel(
     # One random stream per (world, episode), seeded seed + w: a world's start never depends on
     # the others, and world w of a batch replays as world 0 of a batch seeded seed + w.
     rng = wp.rand_init(spec.seed + w, episode_index[w])
+    stage = spec.turns_left_max[0]
+    banked = stage >= 0.0 and spec.bank_count[0] > 0
+    pick = int(0)
+    if banked:
+        pick = wp.randi(rng, 0, spec.bank_count[0])
     for j in range(6):
         qj = start_command[w, j] + spec.arm_noise * wp.randf(rng, -1.0, 1.0)
+        if banked:
+            qj = spec.bank_arm[pick, j]
         qj = wp.clamp(qj, spec.lower[j], spec.upper[j])
         joint_q[arm_coords[w, j]] = qj
         joint_qd[arm_dofs[w, j]] = 0.0
@@ -219,6 +236,8 @@ def reset_worlds_kernel(
         command[w, j] = qj
         command_start[w, j] = qj
     f = start_command[w, 6]
+    if banked:
+        f = spec.bank_finger[pick]
     command[w, 6] = f
     command_start[w, 6] = f
     for k in range(2):
@@ -229,12 +248,21 @@ def reset_worlds_kernel(
         applied_action[w, i] = 0.0
 
     theta = spec.nut_turn_noise * 6.283185307179586 * wp.randf(rng, -1.0, 1.0)
-    stage = spec.turns_left_max[0]
-    if stage >= 0.0:
+    if banked:
+        theta = spec.bank_theta[pick]
+    elif stage >= 0.0:
         # Curriculum: the nut starts `left` turns short of the separation point.
         left = wp.randf(rng, spec.min_turns_left, wp.max(stage, spec.min_turns_left))
         theta = (helix.separation_height - helix.start_height) / helix.lead - left * 6.283185307179586 * wp.sign(helix.lead)
-    p = bolt_position[w] + wp.vec3(0.0, 0.0, helix.start_height + helix.lead * theta)
+    height = helix.start_height + helix.lead * theta
+    on_thread = 1
+    if banked:
+        # A banked nut may be off the thread, held on its way up: its own height, and the yaw it
+        # left the thread with (the thread angle stops at release).
+        height = spec.bank_height[pick]
+        if height >= helix.separation_height:
+            on_thread = 0
+    p = bolt_position[w] + wp.vec3(0.0, 0.0, height)
     q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), helix.start_yaw + theta)
     c = nut_coord[w]
     for i in range(3):
@@ -243,10 +271,10 @@ def reset_worlds_kernel(
         joint_q[c + 3 + i] = q[i]
     for i in range(6):
         joint_qd[nut_dof[w] + i] = 0.0
-    engaged[w] = 1
+    engaged[w] = on_thread
     thread_angle[w] = theta
     if thread_enabled[w] != 0:
-        set_thread_friction(helix, 1.0, w, spin_dof[w], dof_frictionloss, dof_damping)
+        set_thread_friction(helix, float(on_thread), w, spin_dof[w], dof_frictionloss, dof_damping)
     # The solver warm-starts from last step's accelerations; a faulted world's may be NaN.
     for i in range(qacc_warmstart.shape[1]):
         qacc_warmstart[w, i] = 0.0

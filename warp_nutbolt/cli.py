@@ -102,7 +102,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=_setting,
         default=[],
         metavar="KEY=VALUE",
-        help="set an env config field, nested with dots, VALUE in JSON (e.g. reward.im_near_nut_only=true, substeps=6); repeatable",
+        help="set an env config field, nested with dots, VALUE in JSON (e.g. reward.im_near_nut_only=true, substeps=6), "
+        "or a PPO field as ppo.NAME (e.g. ppo.gamma=0.995); repeatable",
+    )
+    train.add_argument(
+        "--pretrain-expert",
+        type=int,
+        default=None,
+        metavar="EPISODES",
+        help="before PPO, clone the scripted expert's behaviour from this many of its episodes (ppo/pretrain.py)",
     )
     train.add_argument(
         "--cuda-graph",
@@ -227,6 +235,7 @@ def _train_config(args):
                 ("--episode-length-range", args.episode_length_range),
                 ("--rollout-steps", args.rollout_steps),
                 ("--set", args.settings or None),
+                ("--pretrain-expert", args.pretrain_expert),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
@@ -269,6 +278,8 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
     if args.cuda_graph is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
+    if args.pretrain_expert is not None:
+        cfg = dataclasses.replace(cfg, pretrain_expert_episodes=args.pretrain_expert)
     if ppo_settings:
         from warp_nutbolt.ppo.config import PPOConfig
 

@@ -180,8 +180,23 @@ class UnscrewEnv:
         rs.min_turns_left = cu.min_turns_left
         self.curriculum_turns = wp.array([cu.stages[0] if cu.stages else -1.0], dtype=float)
         rs.turns_left_max = self.curriculum_turns
+        bank = None
+        if cu.stages and cu.source == "expert":
+            from warp_nutbolt.expert_rollout import expert_start_bank, play_expert
+
+            bank = expert_start_bank(play_expert(sc, tc, cu.expert_episodes), sc.nut_bolt)
+        self.start_bank = bank
+        empty = {"arm": np.zeros((1, 6), np.float32), **{k: np.zeros(1, np.float32) for k in ("finger", "theta", "height")}}
+        b = bank or empty
+        rs.bank_arm = wp.array(b["arm"], dtype=float)
+        rs.bank_finger = wp.array(b["finger"], dtype=float)
+        rs.bank_theta = wp.array(b["theta"], dtype=float)
+        rs.bank_height = wp.array(b["height"], dtype=float)
+        self.bank_count = wp.zeros(1, dtype=wp.int32)
+        rs.bank_count = self.bank_count
         self.reset_spec = rs
         self.curriculum_stage = 0
+        self._set_bank_count()
 
     def _build_buffers(self, n: int) -> None:
         i32 = wp.int32
@@ -453,6 +468,15 @@ class UnscrewEnv:
             raise ValueError(f"curriculum stage {stage} is out of range 0..{len(stages)}")
         self.curriculum_stage = stage
         self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
+        self._set_bank_count()
+
+    def _set_bank_count(self) -> None:
+        """The bank states this stage draws from: those with at most the stage's turns to go."""
+        stages, bank = self.task_cfg.curriculum.stages, self.start_bank
+        count = 0
+        if bank is not None and self.curriculum_stage < len(stages):
+            count = int(np.searchsorted(bank["turns_left"], stages[self.curriculum_stage], side="right"))
+        self.bank_count.assign(np.array([count], dtype=np.int32))
 
     @property
     def graph_captured(self) -> bool:

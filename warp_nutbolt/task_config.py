@@ -110,6 +110,9 @@ class ResetParams:
     """Half-width of the noise on the nut's start position along the thread [turns]."""
 
 
+CURRICULUM_SOURCES = ("nut", "expert")
+
+
 @dataclass(frozen=True)
 class CurriculumParams:
     """Start-state curriculum (beyond the paper): episodes start with the nut fewer turns from
@@ -117,8 +120,16 @@ class CurriculumParams:
     Evaluation always starts from the paper's start state."""
 
     stages: tuple[float, ...] = ()
-    """Most turns to separation at the start of each stage, easiest first; a stage draws each
-    episode's start uniformly from [min_turns_left, stage]. After the last stage: the paper's start."""
+    """Most turns to separation at the start of each stage, easiest first. After the last stage:
+    the paper's start."""
+    source: str = "nut"
+    """'nut': the arm in its start pose, the nut placed uniformly in [min_turns_left, stage] turns
+    from separation. 'expert': the whole start state (arm joints, fingers, nut) drawn from the
+    scripted expert's own episodes before its first success, among its states with at most
+    `stage` turns to go (0: the nut already off the thread, held on its way up to C): the
+    reverse curriculum of learning from demonstration states."""
+    expert_episodes: int = 16
+    """Expert episodes (seeded worlds) whose states make the 'expert' source's bank."""
     min_turns_left: float = 0.05
     advance_success: float = 0.8
     """Move to the next stage when an iteration's finished episodes succeeded at least this often ..."""
@@ -203,8 +214,16 @@ def validate_task(cfg: TaskConfig) -> None:
     if r.nt1_sign not in (-1.0, 1.0):
         raise ConfigError(f"reward.nt1_sign={r.nt1_sign!r} must be -1.0 or 1.0")
     cu = cfg.curriculum
-    if any(t <= cu.min_turns_left for t in cu.stages) or list(cu.stages) != sorted(cu.stages):
-        raise ConfigError(f"curriculum.stages={list(cu.stages)!r} must rise, each above curriculum.min_turns_left={cu.min_turns_left}")
+    lowest = 0.0 if cu.source == "expert" else cu.min_turns_left
+    if any(t < lowest or (cu.source == "nut" and t == lowest) for t in cu.stages) or list(cu.stages) != sorted(cu.stages):
+        raise ConfigError(
+            f"curriculum.stages={list(cu.stages)!r} must rise, each above curriculum.min_turns_left={cu.min_turns_left} "
+            "(source 'nut') or at least 0 (source 'expert': 0 is the expert's states between separation and success)"
+        )
+    if cu.source not in CURRICULUM_SOURCES:
+        raise ConfigError(f"curriculum.source={cu.source!r}; allowed: {', '.join(CURRICULUM_SOURCES)}")
+    if cu.expert_episodes < 1:
+        raise ConfigError("curriculum.expert_episodes must be at least 1")
     if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:
         raise ConfigError("curriculum.advance_success must lie in [0, 1] and curriculum.min_episodes be at least 1")
     c = cfg.controller

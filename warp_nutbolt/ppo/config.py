@@ -63,6 +63,14 @@ class TrainConfig:
     """SimConfig / TaskConfig fields for `make_env`, e.g. {"episode_length": 700}."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     checkpoint_every: int = 1
+    pretrain_expert_episodes: int = 0
+    """Before PPO, clone the scripted expert's behaviour (and fit the critic to its returns)
+    from this many of its episodes (nut task only; 0: PPO from scratch)."""
+    pretrain_action_noise: float = 0.3
+    """Noise on the actions the expert's episodes execute (its labels stay clean; DART)."""
+    pretrain_steps: int = 2000
+    pretrain_lr: float = 1e-3
+    pretrain_batch: int = 4096
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -78,6 +86,10 @@ class TrainConfig:
                 raise ConfigError(f"ppo.{name}={getattr(self.ppo, name)!r} must lie in (0, 1]")
         if self.ppo.learning_rate <= 0 or not self.ppo.min_lr <= self.ppo.learning_rate <= self.ppo.max_lr:
             raise ConfigError("ppo.learning_rate must be positive and within [ppo.min_lr, ppo.max_lr]")
+        if self.pretrain_expert_episodes < 0 or self.pretrain_steps < 1 or self.pretrain_lr <= 0:
+            raise ConfigError("pretrain_expert_episodes must be >= 0, pretrain_steps >= 1 and pretrain_lr > 0")
+        if self.pretrain_expert_episodes and self.task != "nut":
+            raise ConfigError("pretrain_expert_episodes needs task='nut' (the expert plays the nut task)")
         if self.iterations < 1:
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1")
 

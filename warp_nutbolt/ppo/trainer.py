@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -110,8 +111,25 @@ class Trainer:
         self.obs = env.reset()
         if resume:
             self._load(self.out / "checkpoints" / "latest.pt")
-        elif self.rank == 0:
-            write_text_atomic(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+        else:
+            if self.rank == 0:
+                write_text_atomic(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+            if cfg.pretrain_expert_episodes:
+                self._pretrain()
+
+    def _pretrain(self) -> None:
+        """Behaviour cloning from the expert (ppo/pretrain.py); every rank clones the same data."""
+        from warp_nutbolt.expert_rollout import expert_dataset, play_expert
+        from warp_nutbolt.ppo.pretrain import pretrain_from_expert
+
+        cfg, env = self.cfg, self.env
+        start = time.perf_counter()
+        rollout = play_expert(env.sim_cfg, env.task_cfg, cfg.pretrain_expert_episodes, cfg.pretrain_action_noise, cfg.seed)
+        data = expert_dataset(rollout, cfg.ppo.gamma, self.device)
+        stats = pretrain_from_expert(self.agent, data, cfg.pretrain_steps, cfg.pretrain_lr, cfg.pretrain_batch, self.generator)
+        stats["seconds"] = time.perf_counter() - start
+        if self.rank == 0:
+            write_text_atomic(self.out / "pretrain.json", json.dumps(stats, indent=2) + "\n")
 
     # --- one iteration ------------------------------------------------------------------------
 
@@ -207,12 +225,18 @@ class Trainer:
     # --- the run --------------------------------------------------------------------------------
 
     def run(self, progress: bool = True) -> list[dict]:
-        from tensorboardX import SummaryWriter
         from tqdm import tqdm
 
         records = []
         lead = self.rank == 0  # rank 0 alone writes logs and the learner's checkpoints
-        writer = SummaryWriter(logdir=str(self.out / "tb")) if lead else None
+        writer = None
+        if lead:
+            try:
+                from tensorboardX import SummaryWriter
+            except ImportError:  # an offline machine without it still trains; metrics.jsonl has every number
+                print("warp-nutbolt: tensorboardX is not installed; no TensorBoard events (metrics.jsonl has them all)", file=sys.stderr)
+            else:
+                writer = SummaryWriter(logdir=str(self.out / "tb"))
         bar = tqdm(
             total=self.cfg.iterations,
             initial=self.iteration,
@@ -228,7 +252,7 @@ class Trainer:
                     log.write(json.dumps(rec) + "\n")
                     log.flush()
                     for k, v in rec.items():
-                        if lead and isinstance(v, (int, float)) and k != "iteration":
+                        if writer is not None and isinstance(v, (int, float)) and k != "iteration":
                             writer.add_scalar(k, v, self.transitions)
                     ret = rec["episode_return_mean"]
                     if ret is not None and ret > self.best:
@@ -292,7 +316,7 @@ class Trainer:
             arrays[k].assign(np.asarray(v))
         if "curriculum_turns" in state["env"]:
             stages = np.array(list(self.env.task_cfg.curriculum.stages) + [-1.0])
-            self.env.curriculum_stage = int(np.argmin(np.abs(stages - float(np.asarray(state["env"]["curriculum_turns"])[0]))))
+            self.env.set_curriculum_stage(int(np.argmin(np.abs(stages - float(np.asarray(state["env"]["curriculum_turns"])[0])))))
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
         if log.exists() and self.rank == 0:

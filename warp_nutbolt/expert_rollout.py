@@ -1,0 +1,85 @@
+"""The scripted expert's episodes as data: start states for the curriculum, and (observation,
+action, return) samples for pretraining a policy by behaviour cloning.
+
+The expert plays in a separate env of the same configuration (curriculum off, one world per
+seeded episode, the paper's 700-step limit whatever the training episodes' length), so its
+observations are laid out exactly as the policy's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from warp_nutbolt.kernels.observations import obs_columns
+
+
+def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, seed: int = 0) -> dict:
+    """Per-step arrays [T, E, ...] of `episodes` expert episodes from the paper's start: the
+    observation before each action, the expert's action, the reward, and after the step whether
+    the nut is on the thread and its thread angle. With `action_noise` the env executes the
+    expert's action plus Gaussian noise of that standard deviation while the data keep the
+    expert's own action (DART): the closed-loop expert's recoveries teach a cloned policy to
+    come back from its own mistakes, which cloning clean episodes did not."""
+    from warp_nutbolt.env import UnscrewEnv
+    from warp_nutbolt.expert import PushUnscrewExpert
+    from warp_nutbolt.task_config import TaskConfig
+
+    tc = dataclasses.replace(
+        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=()), auto_reset=False,
+        episode_length=TaskConfig().episode_length, episode_length_range=None,
+    )  # fmt: skip
+    env = UnscrewEnv(dataclasses.replace(sim_cfg, worlds=episodes), tc)
+    expert = PushUnscrewExpert(env)
+    obs = env.reset()
+    expert.reset()
+    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "engaged", "theta", "success")}
+    g = torch.Generator(device=env.torch_device).manual_seed(seed)
+    for _ in range(tc.episode_length):
+        action = expert.act(obs)
+        out["obs"].append(obs.detach().cpu().numpy().copy())
+        out["actions"].append(action.detach().cpu().numpy().copy())
+        if action_noise > 0:
+            action = (action + action_noise * torch.randn(action.shape, generator=g, device=action.device)).clamp(-1.0, 1.0)
+        obs, reward, _, _, extras = env.step(action)
+        out["rewards"].append(reward.detach().cpu().numpy().copy())
+        out["success"].append(extras["metrics"]["success"].detach().cpu().numpy() > 0)
+        out["next_obs"].append(obs.detach().cpu().numpy().copy())
+        out["engaged"].append(env.sim.thread.engaged.numpy().astype(bool))
+        out["theta"].append(env.sim.thread.thread_angle.numpy().copy())
+    return {k: np.stack(v) for k, v in out.items()} | {"time_input": tc.time_input}
+
+
+def expert_start_bank(rollout: dict, nut_bolt) -> dict:
+    """Every state after an expert step before its first success, sorted by turns to separation
+    (fewest first; negative once the nut is off the thread and on its way up to C): arm joints,
+    finger opening, the nut's thread angle (its yaw; it stops at release) and height."""
+    col = obs_columns(rollout["time_input"])
+    o = rollout["next_obs"]
+    engaged = ~np.maximum.accumulate(rollout["success"], axis=0)  # before the first success
+    height = o[..., col["nut_position"][0] + 2] - o[..., col["bolt_position"][0] + 2]
+    left = (nut_bolt.separation_height - height) / nut_bolt.pitch
+    order = np.argsort(left[engaged], kind="stable")
+    pick = lambda a: a[engaged][order].astype(np.float32)  # noqa: E731
+    return {
+        "arm": pick(o[..., slice(*col["arm_joints"])]),
+        "finger": pick(o[..., col["finger_opening"][0]]),
+        "theta": pick(rollout["theta"]),
+        "height": pick(height),
+        "turns_left": pick(left),
+    }
+
+
+def expert_dataset(rollout: dict, gamma: float, device) -> dict[str, torch.Tensor]:
+    """Flat (observation, action, discounted return-to-go) samples of the expert's episodes; the
+    return is cut at the episode's end (the expert's episodes run to the time limit)."""
+    r = rollout["rewards"].astype(np.float64)
+    ret = np.zeros_like(r)
+    running = np.zeros(r.shape[1])
+    for t in range(r.shape[0] - 1, -1, -1):
+        running = r[t] + gamma * running
+        ret[t] = running
+    flat = lambda a: torch.as_tensor(a.reshape(-1, *a.shape[2:]), dtype=torch.float32, device=device)  # noqa: E731
+    return {"obs": flat(rollout["obs"]), "actions": flat(rollout["actions"]), "returns": flat(ret)}

@@ -1,0 +1,39 @@
+"""Behaviour cloning from the scripted expert before PPO: the actor's mean fitted to the expert's
+actions and the critic to the expert's discounted returns, on the expert's own observations.
+
+PPO from scratch never closed the fingers on the nut in a CPU run (docs/results.md): the grasp is
+the exploration bottleneck. Started from the expert's behaviour, PPO has a policy that already
+unscrews some nuts and a critic that already knows what that is worth, and improves from there.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, batch: int, generator: torch.Generator) -> dict:
+    """`data` from `expert_rollout.expert_dataset`; returns the first and last losses."""
+    obs, actions, returns = data["obs"], data["actions"], data["returns"]
+    if agent.cfg.normalize_obs:
+        agent.norm.update(obs)
+    if agent.cfg.normalize_value:
+        agent.value_norm.update(returns.reshape(-1, 1))
+    z = agent._normalise(obs)
+    targets = returns
+    if agent.cfg.normalize_value:
+        n = agent.value_norm
+        targets = (returns - n.mean.to(returns.dtype)) / torch.sqrt(n.var.to(returns.dtype) + 1e-8)
+    params = [*agent.actor.parameters(), *agent.critic.parameters()]
+    optimizer = torch.optim.Adam(params, lr=lr)
+    history = []
+    for i in range(steps):
+        idx = torch.randint(0, obs.shape[0], (min(batch, obs.shape[0]),), generator=generator).to(obs.device)
+        bc = ((agent.actor.mean(z[idx]) - actions[idx]) ** 2).mean()
+        value = ((agent.critic(z[idx]) - targets[idx]) ** 2).mean()
+        optimizer.zero_grad(set_to_none=True)
+        (bc + value).backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
+        optimizer.step()
+        if i == 0 or i == steps - 1:
+            history.append({"step": i + 1, "bc_loss": float(bc.detach()), "value_loss": float(value.detach())})
+    return {"samples": int(obs.shape[0]), "steps": steps, "first": history[0], "last": history[-1]}
