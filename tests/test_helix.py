@@ -158,3 +158,29 @@ def test_dropped_mesh_contacts_fail_loudly():
     wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[wp.array([0, 0, 7, 0], dtype=wp.int32)], outputs=[sim.reduction_overflow_seen])
     with pytest.raises(CapacityOverflow, match="triangle_pairs_per_world"):
         sim.check_capacity()
+
+
+def test_a_nut_let_go_at_the_threads_end_is_not_caught_a_pitch_lower():
+    """Just released and left at rest on the axis, the nut's turn puts it at the thread's end,
+    not on it: it stays free and falls under gravity (from rest, one semi-implicit Euler step of
+    1/120 s moves it g dt^2 = 0.68 mm), where catching it a turn lower at once dropped it by a
+    pitch (2 mm)."""
+    spec = CFG.nut_bolt
+    sim = Simulator(CFG.replace(substeps=1))
+    _near_the_top(sim, 2, below=0.1)
+    sim.set_nut_torque([0.0, 0.0, sim.helix.friction_torque + 0.0002, 0.0])
+    for _ in range(60):
+        sim.step()
+        if sim.thread.engaged.numpy()[2] == 0:
+            break
+    assert sim.thread.engaged.numpy()[2] == 0
+    sim.set_nut_torque(0.0)
+    qd = sim.state_0.joint_qd.numpy()
+    qd[sim.indices.nut_dof.numpy()[2] : sim.indices.nut_dof.numpy()[2] + 6] = 0.0
+    sim.state_0.joint_qd.assign(qd)
+    before = sim.nut_pose()[2, 2]
+    sim.step()
+    drop = before - sim.nut_pose()[2, 2]
+    assert sim.thread.engaged.numpy()[2] == 0
+    assert 0.0 < drop < 0.5 * spec.pitch, drop
+    assert drop == pytest.approx(9.81 * sim.cfg.policy_dt**2, rel=0.05)

@@ -91,6 +91,8 @@ class PushUnscrewExpert:
         self.orbit_angle = torch.zeros(n, device=dev)
         self.counter = torch.zeros(n, dtype=torch.long, device=dev)
         self.hold_yaw = torch.zeros(n, device=dev)
+        self._fresh = torch.ones(n, dtype=torch.bool, device=dev)
+        """Worlds whose orbit start and held yaw are taken from the next observation."""
         # Turning the nut off (R_z > 0) runs joint 6 down toward its lower limit.
         self.wrist_stop = sc.robot.joint_lower[5] + tc.reward.wrist_flip_margin
 
@@ -99,7 +101,7 @@ class PushUnscrewExpert:
         m = torch.ones_like(self.phase, dtype=torch.bool) if mask is None else mask.to(torch.bool)
         self.phase[m] = APPROACH
         self.counter[m] = 0
-        self._fresh = m.clone()
+        self._fresh |= m
 
     # --- observation fields -------------------------------------------------------------------
 
@@ -140,11 +142,10 @@ class PushUnscrewExpert:
         tool_yaw = self._tool_yaw(tcp_q)
         axis = bolt[:, :2]
         height = nut[:, 2] - bolt[:, 2]
-        if getattr(self, "_fresh", None) is not None and self._fresh.any():
-            f = self._fresh
-            self.orbit_angle[f] = torch.atan2(tcp[f, 1] - axis[f, 1], tcp[f, 0] - axis[f, 0])
-            self.hold_yaw[f] = tool_yaw[f]
-            self._fresh = None
+        f = self._fresh
+        self.orbit_angle = torch.where(f, torch.atan2(tcp[:, 1] - axis[:, 1], tcp[:, 0] - axis[:, 0]), self.orbit_angle)
+        self.hold_yaw = torch.where(f, tool_yaw, self.hold_yaw)
+        self._fresh = torch.zeros_like(f)
 
         ph = self.phase
         target = tcp.clone()
