@@ -172,8 +172,10 @@ class ResetSpec:
     """One value: draw the start from the first this many states of the bank (0: no bank)."""
     bank_arm: wp.array2d[float]
     """Start states, fewest turns to go first: arm joints [S, 6] [rad] ..."""
-    bank_finger: wp.array[float]
-    """... finger opening [S] [m] ..."""
+    bank_finger: wp.array2d[float]
+    """... each finger's opening [S, 2] [m] (they may differ while the nut shifts in the grip) ..."""
+    bank_command: wp.array2d[float]
+    """... the expert's command then, arm joints and finger opening [S, 7] ..."""
     bank_theta: wp.array[float]
     """... the nut's thread angle [S] [rad] ..."""
     bank_height: wp.array[float]
@@ -227,23 +229,31 @@ def reset_worlds_kernel(
         pick = wp.randi(rng, 0, spec.bank_count[0])
     for j in range(6):
         qj = start_command[w, j] + spec.arm_noise * wp.randf(rng, -1.0, 1.0)
+        cj = qj
         if banked:
+            # The expert's joints where they were, and its command where it was: the PD drives
+            # keep pulling (against gravity, and the fingers squeezing the nut) as they did.
             qj = spec.bank_arm[pick, j]
+            cj = spec.bank_command[pick, j]
         qj = wp.clamp(qj, spec.lower[j], spec.upper[j])
+        cj = wp.clamp(cj, spec.lower[j], spec.upper[j])
         joint_q[arm_coords[w, j]] = qj
         joint_qd[arm_dofs[w, j]] = 0.0
-        joint_target_q[arm_coords[w, j]] = qj
-        command[w, j] = qj
-        command_start[w, j] = qj
-    f = start_command[w, 6]
+        joint_target_q[arm_coords[w, j]] = cj
+        command[w, j] = cj
+        command_start[w, j] = cj
+    fc = start_command[w, 6]
     if banked:
-        f = spec.bank_finger[pick]
-    command[w, 6] = f
-    command_start[w, 6] = f
+        fc = spec.bank_command[pick, 6]
+    command[w, 6] = fc
+    command_start[w, 6] = fc
     for k in range(2):
+        f = start_command[w, 6]
+        if banked:
+            f = spec.bank_finger[pick, k]
         joint_q[finger_coords[w, k]] = f
         joint_qd[finger_dofs[w, k]] = 0.0
-        joint_target_q[finger_coords[w, k]] = f
+        joint_target_q[finger_coords[w, k]] = fc
     for i in range(7):
         applied_action[w, i] = 0.0
 

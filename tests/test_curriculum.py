@@ -54,6 +54,9 @@ def test_expert_source_starts_from_the_experts_states():
     arm = obs[:, 14:20]
     assert all(np.abs(bank["arm"] - a).max(axis=1).min() < 1e-5 for a in arm)
     assert np.all(obs[:, 20] < 0.5 * env.sim_cfg.nut_bolt.nut_across_flats)
+    # ... and the expert's command with it: the finger target inside the nut, so they squeeze
+    # from the first step (a target at the measured opening let the nut slip out).
+    assert np.all(env.command.numpy()[:, 6] < obs[:, 20] - 1e-3)
     env.set_curriculum_stage(1)
     env.reset()
     left = turns_left(env)

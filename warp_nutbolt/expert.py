@@ -52,6 +52,9 @@ class ExpertPlan:
     """While turning with the wrist the tool rises this many times the thread's lead per step."""
     release_margin: float = 0.0002
     """The lift starts this far above the separation point [m]."""
+    lift_action: float = 0.3
+    """Largest position action while lifting the free nut to C (1.5 mm per step): at full speed
+    (5 mm per step) the nut jumped in the pads on its way up."""
     position_gain: float = 0.7
     rotation_gain: float = 0.7
     track_tolerance: float = 0.002
@@ -226,6 +229,8 @@ class PushUnscrewExpert:
 
         actions = torch.zeros(obs.shape[0], 7, device=obs.device)
         actions[:, :3] = (p.position_gain * (target - tcp) / self.position_scale).clamp(-1.0, 1.0)
+        lifting = self.phase == LIFT
+        actions[lifting, :3] = actions[lifting, :3].clamp(-p.lift_action, p.lift_action)
         # Tilt: turn the tool's z axis back onto -z; yaw: to its goal, or the commanded rate.
         z_tool = _quat_apply(tcp_q, torch.tensor([[0.0, 0.0, 1.0]], device=obs.device).expand(obs.shape[0], 3))
         down = torch.tensor([[0.0, 0.0, -1.0]], device=obs.device).expand_as(z_tool)

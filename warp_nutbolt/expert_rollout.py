@@ -19,7 +19,8 @@ from warp_nutbolt.kernels.observations import obs_columns
 def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, seed: int = 0) -> dict:
     """Per-step arrays [T, E, ...] of `episodes` expert episodes from the paper's start: the
     observation before each action, the expert's action, the reward, and after the step whether
-    the nut is on the thread and its thread angle. With `action_noise` the env executes the
+    the nut is on the thread, its thread angle, success, the controller's joint command and each
+    finger's opening. With `action_noise` the env executes the
     expert's action plus Gaussian noise of that standard deviation while the data keep the
     expert's own action (DART): the closed-loop expert's recoveries teach a cloned policy to
     come back from its own mistakes, which cloning clean episodes did not."""
@@ -35,7 +36,8 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
     expert = PushUnscrewExpert(env)
     obs = env.reset()
     expert.reset()
-    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "engaged", "theta", "success")}
+    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "engaged", "theta", "success", "command", "fingers")}
+    finger_coords = env.index["finger_coords"]
     g = torch.Generator(device=env.torch_device).manual_seed(seed)
     for _ in range(tc.episode_length):
         action = expert.act(obs)
@@ -49,13 +51,16 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
         out["next_obs"].append(obs.detach().cpu().numpy().copy())
         out["engaged"].append(env.sim.thread.engaged.numpy().astype(bool))
         out["theta"].append(env.sim.thread.thread_angle.numpy().copy())
+        out["command"].append(env.command.numpy().copy())
+        out["fingers"].append(env.sim.state_0.joint_q.numpy()[finger_coords])
     return {k: np.stack(v) for k, v in out.items()} | {"time_input": tc.time_input}
 
 
 def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     """Every state after an expert step before its first success, sorted by turns to separation
     (fewest first; negative once the nut is off the thread and on its way up to C): arm joints,
-    finger opening, the nut's thread angle (its yaw; it stops at release) and height."""
+    each finger's opening, the controller's command (arm and fingers), the nut's thread angle (its yaw;
+    it stops at release) and height."""
     col = obs_columns(rollout["time_input"])
     o = rollout["next_obs"]
     engaged = ~np.maximum.accumulate(rollout["success"], axis=0)  # before the first success
@@ -65,7 +70,8 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     pick = lambda a: a[engaged][order].astype(np.float32)  # noqa: E731
     return {
         "arm": pick(o[..., slice(*col["arm_joints"])]),
-        "finger": pick(o[..., col["finger_opening"][0]]),
+        "finger": pick(rollout["fingers"]),
+        "command": pick(rollout["command"]),
         "theta": pick(rollout["theta"]),
         "height": pick(height),
         "turns_left": pick(left),
