@@ -55,3 +55,16 @@ def test_bench_command_writes_json(tmp_path, capsys):
     assert written["env_graph_captured"] and written["env_steps_per_s"] > 0
     expected = written["env_seconds"] / written["seconds"] - 1.0
     assert abs(written["env_cost_over_physics"] - expected) < 1e-9
+
+
+def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsys):
+    """The 2026-12-12 policies observe 42 values, before the wrist direction was added: exit 2
+    with the reason, no traceback and nothing written."""
+    from pathlib import Path
+
+    old = Path(__file__).resolve().parents[1] / "docs/results/gpu-h100-2026-12-12/policies/rt-ir.pt"
+    with pytest.raises(SystemExit) as info:
+        main(["eval", "--checkpoint", str(old), "--trials", "1", "--out", str(tmp_path / "ev")])
+    assert info.value.code == 2
+    assert "wrist direction" in capsys.readouterr().err
+    assert not (tmp_path / "ev" / "eval.json").exists()

@@ -498,6 +498,7 @@ def main(argv: list[str] | None = None) -> int:
     _check_device(parser, device)
     from warp_nutbolt.episode_file import EpisodeFileError
     from warp_nutbolt.hardware.check import TrajectoryError
+    from warp_nutbolt.recorder import IncompatibleCheckpoint
     from warp_nutbolt.simulator import CapacityOverflow
     from warp_nutbolt.sysid.log import LogError
 
@@ -542,6 +543,8 @@ def main(argv: list[str] | None = None) -> int:
     except (CapacityOverflow, TrajectoryError, EpisodeFileError, LogError) as err:
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1
+    except IncompatibleCheckpoint as err:
+        parser.error(str(err))
     print(json.dumps(result))
     return 0
 

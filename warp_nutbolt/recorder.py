@@ -13,6 +13,10 @@ from warp_nutbolt.episode_file import DISTANCE_NAMES, write_episode
 from warp_nutbolt.turn_counter import TurnCounter
 
 
+class IncompatibleCheckpoint(ValueError):
+    """A checkpoint this version's env cannot run (its policy observes another layout)."""
+
+
 class FrameRecorder:
     """Copies the chosen worlds' poses and joints to the host once per policy step."""
 
@@ -122,7 +126,7 @@ def record_policy(
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     saved_dim = state["agent"]["norm.mean"].shape[0]
     if saved_dim != env.obs_dim:
-        raise ValueError(
+        raise IncompatibleCheckpoint(
             f"{checkpoint}: the policy observes {saved_dim} values but this version's {cfg.variant} observation has "
             f"{env.obs_dim} (the wrist direction was added); evaluate it with the version that trained it, or retrain"
         )
