@@ -44,7 +44,8 @@ class ExpertPlan:
     clear_height: float = 0.025
     """Tool centre height above the nut centre while moving over it with open fingers [m]."""
     grip: float = -0.5
-    """Gripper action while holding: A_g = -1 squeezes hard enough to fling the nut at separation."""
+    """Gripper action while holding (a finger target 6 mm inside the flats); with A_g = -1 a
+    hand-written controller flung the nut off at separation on one of 8 seeds (issue 17)."""
     close_steps: int = 6
     turn_rate: float = 1.0
     """R_z action while turning the grasped nut with the wrist (0 grips and holds)."""
