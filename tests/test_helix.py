@@ -69,22 +69,30 @@ def _near_the_top(sim, world, below=0.3):
     sim.thread.thread_angle.assign(angles)
 
 
+def _turn_off_the_top(sim, world):
+    """Drive `world`'s nut with a torque just over the thread friction until it leaves the
+    thread (at most 60 steps), then take the torque off."""
+    torque = np.zeros(sim.cfg.worlds)
+    torque[world] = sim.helix.friction_torque + 0.0002
+    sim.set_nut_torque(torque.tolist())
+    for _ in range(60):
+        sim.step()
+        if sim.thread.engaged.numpy()[world] == 0:
+            break
+    sim.set_nut_torque(0.0)
+
+
 def test_separates_at_the_top_then_falls_freely():
     spec = CFG.nut_bolt
     sim = Simulator(CFG.replace(substeps=1))  # watch every physics step
     _near_the_top(sim, 1)
-    sim.set_nut_torque([0.0, sim.helix.friction_torque + 0.0002, 0.0, 0.0])
-    for _ in range(60):
-        sim.step()
-        if sim.thread.engaged.numpy()[1] == 0:
-            break
+    _turn_off_the_top(sim, 1)
     assert sim.thread.engaged.numpy().tolist() == [1, 0, 1, 1]
     assert sim.nut_pose()[1, 2] >= spec.separation_height - 1e-6
     # Once free, the thread friction is off in the solver.
     spin = sim.nut_spin_dof.numpy()
     assert sim.solver.mjw_model.dof_frictionloss.numpy()[1, spin[1]] == 0.0
     # Move it off the axis at rest so it cannot re-thread, then watch the fall: z'' = -g.
-    sim.set_nut_torque(0.0)
     q, qd = sim.state_0.joint_q.numpy(), sim.state_0.joint_qd.numpy()
     q[sim.indices.nut_coord.numpy()[1]] += 0.05
     qd[sim.indices.nut_dof.numpy()[1] : sim.indices.nut_dof.numpy()[1] + 6] = 0.0
@@ -104,14 +112,9 @@ def test_free_nut_rethreads_when_it_comes_down_on_the_axis():
     spec = CFG.nut_bolt
     sim = Simulator(CFG.replace(substeps=1))
     _near_the_top(sim, 0, below=0.1)
-    sim.set_nut_torque([sim.helix.friction_torque + 0.0002, 0.0, 0.0, 0.0])
-    for _ in range(60):
-        sim.step()
-        if sim.thread.engaged.numpy()[0] == 0:
-            break
+    _turn_off_the_top(sim, 0)
     assert sim.thread.engaged.numpy()[0] == 0
     # Lift it 5 mm on the axis, at rest, and let go: it drops onto the top turn and catches.
-    sim.set_nut_torque(0.0)
     q, qd = sim.state_0.joint_q.numpy(), sim.state_0.joint_qd.numpy()
     q[sim.indices.nut_coord.numpy()[0] + 2] += 0.005
     qd[sim.indices.nut_dof.numpy()[0] : sim.indices.nut_dof.numpy()[0] + 6] = 0.0
@@ -168,13 +171,8 @@ def test_a_nut_let_go_at_the_threads_end_is_not_caught_a_pitch_lower():
     spec = CFG.nut_bolt
     sim = Simulator(CFG.replace(substeps=1))
     _near_the_top(sim, 2, below=0.1)
-    sim.set_nut_torque([0.0, 0.0, sim.helix.friction_torque + 0.0002, 0.0])
-    for _ in range(60):
-        sim.step()
-        if sim.thread.engaged.numpy()[2] == 0:
-            break
+    _turn_off_the_top(sim, 2)
     assert sim.thread.engaged.numpy()[2] == 0
-    sim.set_nut_torque(0.0)
     qd = sim.state_0.joint_qd.numpy()
     qd[sim.indices.nut_dof.numpy()[2] : sim.indices.nut_dof.numpy()[2] + 6] = 0.0
     sim.state_0.joint_qd.assign(qd)

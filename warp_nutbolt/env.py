@@ -471,6 +471,12 @@ class UnscrewEnv:
         self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
         self._set_bank_count()
 
+    def restore_curriculum_stage(self) -> None:
+        """After `state_arrays()` were assigned from a checkpoint: the stage is the one whose
+        turns the restored `curriculum_turns` holds (the host copy and the bank follow)."""
+        stages = np.array(list(self.task_cfg.curriculum.stages) + [-1.0])
+        self.set_curriculum_stage(int(np.argmin(np.abs(stages - float(self.curriculum_turns.numpy()[0])))))
+
     def _set_bank_count(self) -> None:
         """The bank states this stage draws from: those with at most the stage's turns to go."""
         stages, bank = self.task_cfg.curriculum.stages, self.start_bank

@@ -18,9 +18,8 @@ from warp_nutbolt.kernels.observations import obs_columns
 
 def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, seed: int = 0) -> dict:
     """Per-step arrays [T, E, ...] of `episodes` expert episodes from the paper's start: the
-    observation before each action, the expert's action, the reward, and after the step whether
-    the nut is on the thread, its thread angle, success, the controller's joint command and each
-    finger's opening. With `action_noise` the env executes the
+    observation before each action, the expert's action, the reward, and after the step the
+    nut's thread angle, success, the controller's joint command and each finger's opening. With `action_noise` the env executes the
     expert's action plus Gaussian noise of that standard deviation while the data keep the
     expert's own action (DART): the closed-loop expert's recoveries teach a cloned policy to
     come back from its own mistakes, which cloning clean episodes did not."""
@@ -36,7 +35,7 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
     expert = PushUnscrewExpert(env)
     obs = env.reset()
     expert.reset()
-    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "engaged", "theta", "success", "command", "fingers")}
+    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "theta", "success", "command", "fingers")}
     finger_coords = env.index["finger_coords"]
     g = torch.Generator(device=env.torch_device).manual_seed(seed)
     for _ in range(tc.episode_length):
@@ -49,7 +48,6 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
         out["rewards"].append(reward.detach().cpu().numpy().copy())
         out["success"].append(extras["metrics"]["success"].detach().cpu().numpy() > 0)
         out["next_obs"].append(obs.detach().cpu().numpy().copy())
-        out["engaged"].append(env.sim.thread.engaged.numpy().astype(bool))
         out["theta"].append(env.sim.thread.thread_angle.numpy().copy())
         out["command"].append(env.command.numpy().copy())
         out["fingers"].append(env.sim.state_0.joint_q.numpy()[finger_coords])
@@ -63,11 +61,11 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     it stops at release) and height."""
     col = obs_columns(rollout["time_input"])
     o = rollout["next_obs"]
-    engaged = ~np.maximum.accumulate(rollout["success"], axis=0)  # before the first success
+    before_success = ~np.maximum.accumulate(rollout["success"], axis=0)
     height = o[..., col["nut_position"][0] + 2] - o[..., col["bolt_position"][0] + 2]
     left = (nut_bolt.separation_height - height) / nut_bolt.pitch
-    order = np.argsort(left[engaged], kind="stable")
-    pick = lambda a: a[engaged][order].astype(np.float32)  # noqa: E731
+    order = np.argsort(left[before_success], kind="stable")
+    pick = lambda a: a[before_success][order].astype(np.float32)  # noqa: E731
     return {
         "arm": pick(o[..., slice(*col["arm_joints"])]),
         "finger": pick(rollout["fingers"]),

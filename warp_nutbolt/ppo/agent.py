@@ -113,10 +113,7 @@ class PPOAgent(nn.Module):
 
     def _denormalise_value(self, v: torch.Tensor) -> torch.Tensor:
         """The critic's output in return units."""
-        if not self.cfg.normalize_value:
-            return v
-        n = self.value_norm
-        return v * torch.sqrt(n.var.to(v.dtype) + 1e-8) + n.mean.to(v.dtype)
+        return self.value_norm.inverse(v) if self.cfg.normalize_value else v
 
     def _average_gradients(self) -> None:
         """All ranks step with the mean gradient (one flat all-reduce)."""
@@ -212,9 +209,8 @@ class PPOAgent(nn.Module):
             # are mapped back in `act` and `value`. Rescaled in place: a captured step reads
             # these buffers.
             self.value_norm.update(returns.reshape(-1, 1), self.reducer)
-            mean, std = self.value_norm.mean.to(returns.dtype), torch.sqrt(self.value_norm.var.to(returns.dtype) + 1e-8)
-            returns.sub_(mean).div_(std)
-            old_v.sub_(mean).div_(std)
+            returns.copy_(self.value_norm(returns.reshape(-1, 1)).reshape(-1))
+            old_v.copy_(self.value_norm(old_v.reshape(-1, 1)).reshape(-1))
 
         step = graphed or (lambda idx: self._minibatch_step(batch, idx))
         sums = torch.zeros(len(STAT_NAMES), device=batch.z.device)

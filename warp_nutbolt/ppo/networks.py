@@ -87,3 +87,7 @@ class RunningNorm(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + 1e-8)
         return torch.clamp(z, -self.clip, self.clip)
+
+    def inverse(self, z: torch.Tensor) -> torch.Tensor:
+        """Back from normalised units (no clip undone: use with clip = inf)."""
+        return z * torch.sqrt(self.var.to(z.dtype) + 1e-8) + self.mean.to(z.dtype)

@@ -19,10 +19,7 @@ def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: f
     if agent.cfg.normalize_value:
         agent.value_norm.update(returns.reshape(-1, 1))
     z = agent._normalise(obs)
-    targets = returns
-    if agent.cfg.normalize_value:
-        n = agent.value_norm
-        targets = (returns - n.mean.to(returns.dtype)) / torch.sqrt(n.var.to(returns.dtype) + 1e-8)
+    targets = agent.value_norm(returns.reshape(-1, 1)).reshape(-1) if agent.cfg.normalize_value else returns
     params = [*agent.actor.parameters(), *agent.critic.parameters()]
     optimizer = torch.optim.Adam(params, lr=lr)
     history = []

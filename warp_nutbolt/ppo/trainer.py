@@ -159,6 +159,13 @@ class Trainer:
         self.obs = obs
         return term_sums, metric_sums
 
+    def _summed_over_ranks(self, sums: dict) -> dict:
+        """Per-iteration device sums as floats, every rank's added (one all-reduce, one copy)."""
+        if not sums:
+            return sums
+        reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in sums.values()]))
+        return dict(zip(sums, reduced.tolist()))
+
     def _advance_curriculum(self, record: dict) -> None:
         """Move the start-state curriculum on when this iteration's episodes succeeded often
         enough (every rank decides alike: the record holds all ranks' totals)."""
@@ -189,12 +196,7 @@ class Trainer:
         self.transitions += batch
         totals = self.reducer.sum_(torch.stack(list(self.tracker.totals.values())))
         t = dict(zip(self.tracker.totals, totals.tolist()))
-        if term_sums:
-            reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in term_sums.values()]))
-            term_sums = dict(zip(term_sums, reduced.tolist()))
-        if metric_sums:
-            reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in metric_sums.values()]))
-            metric_sums = dict(zip(metric_sums, reduced.tolist()))
+        term_sums, metric_sums = self._summed_over_ranks(term_sums), self._summed_over_ranks(metric_sums)
         episodes = int(t["episodes"])
         record = {
             "iteration": self.iteration,
@@ -314,9 +316,8 @@ class Trainer:
         arrays = self.env.state_arrays()
         for k, v in state["env"].items():
             arrays[k].assign(np.asarray(v))
-        if "curriculum_turns" in state["env"]:
-            stages = np.array(list(self.env.task_cfg.curriculum.stages) + [-1.0])
-            self.env.set_curriculum_stage(int(np.argmin(np.abs(stages - float(np.asarray(state["env"]["curriculum_turns"])[0])))))
+        if hasattr(self.env, "restore_curriculum_stage"):
+            self.env.restore_curriculum_stage()
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
         if log.exists() and self.rank == 0:
