@@ -91,8 +91,13 @@ def learnable_cmd(scale: Scale, run: Path, total: int) -> list[str]:
     return CLI + ["train", "--variant", "rt-ir", "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *LEARNABLE]
 
 
+EVAL_SEED = 100_000
+"""Evaluation trials use seeds EVAL_SEED + i: training seeds its worlds 0 .. worlds - 1, so the two
+never meet (the runs up to 2026-12-15 evaluated on seeds 0-99, inside the training worlds' range)."""
+
+
 def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None) -> list[str]:
-    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", "0", "--device", scale.device, "--out", str(out)]
+    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", str(EVAL_SEED), "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
