@@ -77,18 +77,33 @@ def train_cmd(scale: Scale, run: Path, variant: str, extra: list[str]) -> list[s
 
 
 LEARNABLE_ITERATIONS = (700, 1420)
-"""Totals after the first and the second training call (4096 worlds x 32 steps: 92M, 210M transitions)."""
+"""Totals after the first and the second training call of the 2026-12-15 run (4096 worlds x 32
+steps: 92M, 210M transitions)."""
 LEARNABLE = [
     "--set", 'curriculum={"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 256, "advance_success": 0.6, "expert_episodes": 64}',
     "--set", "ppo.init_log_std=-1.0",
 ]  # fmt: skip
+"""The 2026-12-15 run (min_episodes 256 was above the ~190-240 episodes a 700-step iteration ends:
+its curriculum could not advance whatever the success)."""
+
+FINE_ITERATIONS = (150, 330, 510)
+"""Totals asked of the 1/480 s run's three training calls; each call stops at its budget and the
+next one resumes (4096 worlds x 32 steps = 131k transitions per iteration)."""
+FINE = [
+    "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24",
+    "--set", 'curriculum={"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64}',
+    "--set", "ppo.init_log_std=-1.0", "--set", "ppo.init_action_mean=[0, 0, 0, 0, 0, 0, -0.5]",
+]  # fmt: skip
+"""2026-12-16: 1/480 s physics (24 steps per policy step), at which the pads hold the nut under the
+first policy's exploration noise (at 1/120 s it slips out within 10-20 steps: docs/results.md);
+the first policy's gripper closed on the nut (A_g = -0.5); a curriculum that can advance."""
 
 
-def learnable_cmd(scale: Scale, run: Path, total: int) -> list[str]:
-    if (run / "config.json").exists():
+def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE) -> list[str]:
+    if (run / "checkpoints" / "latest.pt").exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)
-    return CLI + ["train", "--variant", "rt-ir", "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *LEARNABLE]
+    return CLI + ["train", "--variant", "rt-ir", "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
 
 
 EVAL_SEED = 100_000
@@ -123,6 +138,11 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     for k, total in enumerate(LEARNABLE_ITERATIONS if scale is not SMOKE else (1, 2)):
         steps.append((f"train-learnable-{k + 1}", lambda total=total: learnable_cmd(scale, learn, total)))
         steps.append((f"eval-learnable-{k + 1}", eval_cmd(scale, learn, evals / f"rt-ir-learnable-{k + 1}")))
+    # 2026-12-16: the same at 1/480 s physics with the gripper starting closed (FINE), three calls.
+    fine = runs / "rt-ir-fine"
+    for k, total in enumerate(FINE_ITERATIONS if scale is not SMOKE else (1, 2, 3)):
+        steps.append((f"train-fine-{k + 1}", lambda total=total: learnable_cmd(scale, fine, total, FINE)))
+        steps.append((f"eval-fine-{k + 1}", eval_cmd(scale, fine, evals / f"rt-ir-fine-{k + 1}")))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):

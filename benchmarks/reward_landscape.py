@@ -99,13 +99,17 @@ def play(name: str, preset: str, worlds: int, seed: int, gamma: float, variant: 
     ret = torch.zeros(worlds, dtype=torch.float64)
     disc = torch.zeros(worlds, dtype=torch.float64)
     success = torch.zeros(worlds, dtype=torch.bool)
+    running = torch.ones(worlds, dtype=torch.bool)
+    """Worlds whose episode has not ended: the env is not reset here, so what a world would earn
+    after a terminal step (`terminate_on_success`) belongs to no episode."""
     turns_to_go_start = None
     for t in range(steps):
-        obs, reward, _, _, extras = env.step(behaviour.act(obs))
-        r = reward.to(torch.float64)
+        obs, reward, terminated, truncated, extras = env.step(behaviour.act(obs))
+        r = torch.where(running, reward.to(torch.float64), 0.0)
         ret += r
         disc += (gamma**t) * r
-        success |= extras["metrics"]["success"] > 0
+        success |= running & (extras["metrics"]["success"] > 0)
+        running &= ~(terminated | truncated).cpu()
         if turns_to_go_start is None:
             turns_to_go_start = extras["metrics"]["turns_to_go"].clone()
     turns = turns_to_go_start - extras["metrics"]["turns_to_go"]

@@ -148,17 +148,34 @@ def test_set_reaches_ppo_fields_and_unknown_ones_exit_2(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["train", "--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress",
             "--set", "ppo.gamma=0.995", "--set", "ppo.value_clip=0", "--set", "ppo.critic_hidden=[16,16]",
-            "--set", "curriculum.stages=[0.5]", "--out", str(out)]  # fmt: skip
+            "--set", "ppo.init_action_mean=[0,0,0,0,0,0,-0.5]", "--set", "curriculum.stages=[0.5]", "--out", str(out)]  # fmt: skip
     assert main(args) == 0
     saved = json.loads((out / "config.json").read_text())
     assert saved["ppo"]["gamma"] == 0.995 and saved["ppo"]["value_clip"] == 0 and saved["ppo"]["critic_hidden"] == [16, 16]
+    assert saved["ppo"]["init_action_mean"] == [0, 0, 0, 0, 0, 0, -0.5]
     assert saved["env_overrides"]["curriculum"] == {"stages": [0.5]}
     record = json.loads((out / "metrics.jsonl").read_text().splitlines()[-1])
     assert record["curriculum_stage"] == 0 and 0.0 <= record["phase/turns_to_go"] <= 0.5 + 1e-3
-    for bad in ("ppo.gama=0.9", "ppo.gamma=1.5"):
+    for bad in ("ppo.gama=0.9", "ppo.gamma=1.5", "ppo.init_action_mean=[2]"):
         with pytest.raises(SystemExit) as info:
             main(["train", "--worlds", "2", "--set", bad, "--out", str(tmp_path / "bad")])
-        assert info.value.code == 2 and "ppo.gam" in capsys.readouterr().err
+        assert info.value.code == 2 and bad.split("=")[0] in capsys.readouterr().err
+
+
+def test_the_first_policy_acts_around_the_configured_mean():
+    """`ppo.init_action_mean` is the untrained actor's mean (its last layer's weights are scaled
+    by 0.01, so the mean varies by a few hundredths over inputs); a mean of the wrong length is
+    refused naming the field."""
+    from warp_nutbolt.config import ConfigError
+    from warp_nutbolt.ppo.agent import PPOAgent
+
+    cfg = PPOConfig(actor_hidden=(32,), critic_hidden=(8,), init_action_mean=(0.0, -0.5))
+    agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
+    obs = torch.randn(64, 3, generator=torch.Generator().manual_seed(0))
+    mean = agent.actor.distribution(obs).mean
+    assert torch.allclose(mean, torch.tensor([0.0, -0.5]).expand_as(mean), atol=0.05)
+    with pytest.raises(ConfigError, match="ppo.init_action_mean has 2 values; the task has 3"):
+        PPOAgent(cfg, obs_dim=3, action_dim=3, device=torch.device("cpu"))
 
 
 def test_value_normalisation_scales_the_targets_and_maps_values_back():

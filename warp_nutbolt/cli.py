@@ -287,9 +287,6 @@ def _train_config(args):
         unknown = sorted(set(ppo_settings) - set(fields))
         if unknown:
             raise ConfigError(f"--set ppo.{unknown[0]}: no such PPO field; allowed: {', '.join('ppo.' + n for n in fields)}")
-        for name in ("actor_hidden", "critic_hidden"):
-            if name in ppo_settings:
-                ppo_settings[name] = tuple(ppo_settings[name])
         cfg = TrainConfig.from_dict(cfg.to_dict() | {"ppo": dataclasses.asdict(cfg.ppo) | ppo_settings})
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs

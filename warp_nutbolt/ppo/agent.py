@@ -52,7 +52,7 @@ class PPOAgent(nn.Module):
     def __init__(self, cfg: PPOConfig, obs_dim: int, action_dim: int, device: torch.device, reducer: Reducer = Reducer()):
         super().__init__()
         self.cfg, self.reducer = cfg, reducer
-        self.actor = Actor(obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std)
+        self.actor = Actor(obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std, cfg.init_action_mean)
         self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation)
         self.norm = RunningNorm(obs_dim)
         self.value_norm = RunningNorm(1, clip=float("inf"))

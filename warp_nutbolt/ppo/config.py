@@ -40,6 +40,10 @@ class PPOConfig:
     critic_hidden: tuple[int, ...] = (256, 128, 64)
     activation: str = "elu"
     init_log_std: float = 0.0
+    init_action_mean: tuple[float, ...] = ()
+    """The first policy's mean action, one value per action (empty: all 0). Zero is no motion
+    for the arm, but a half-open gripper for A_g, which drops a held nut; the learnable setup
+    starts the gripper closed (A_g = -0.5, the expert's grip)."""
     normalize_obs: bool = True
     cuda_graph: bool = True
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
@@ -84,6 +88,8 @@ class TrainConfig:
         for name in ("gamma", "lam"):
             if not 0.0 < getattr(self.ppo, name) <= 1.0:
                 raise ConfigError(f"ppo.{name}={getattr(self.ppo, name)!r} must lie in (0, 1]")
+        if any(not -1.0 <= m <= 1.0 for m in self.ppo.init_action_mean):
+            raise ConfigError(f"ppo.init_action_mean={list(self.ppo.init_action_mean)!r} must lie in [-1, 1] (actions are clipped there)")
         if self.ppo.learning_rate <= 0 or not self.ppo.min_lr <= self.ppo.learning_rate <= self.ppo.max_lr:
             raise ConfigError("ppo.learning_rate must be positive and within [ppo.min_lr, ppo.max_lr]")
         if self.pretrain_expert_episodes < 0 or self.pretrain_steps < 1 or self.pretrain_lr <= 0:
@@ -104,8 +110,9 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> TrainConfig:
         d = dict(d)
         ppo = dict(d.pop("ppo"))
-        for k in ("actor_hidden", "critic_hidden"):
-            ppo[k] = tuple(ppo[k])
+        for k in ("actor_hidden", "critic_hidden", "init_action_mean"):
+            if k in ppo:
+                ppo[k] = tuple(ppo[k])
         # Runs saved before value normalisation existed trained without it.
         ppo.setdefault("normalize_value", False)
         return cls(ppo=PPOConfig(**ppo), **d)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from warp_nutbolt.config import ConfigError
 from warp_nutbolt.ppo.config import ACTIVATION_NAMES
 
 ACTIVATIONS = dict(zip(ACTIVATION_NAMES, (nn.ELU, nn.ReLU, nn.Tanh, nn.SiLU)))
@@ -33,13 +34,15 @@ def batch_invariant_forward(net: nn.Sequential, x: torch.Tensor) -> torch.Tensor
 class Actor(nn.Module):
     """Gaussian policy: an MLP gives the mean, one learned log std per action (state-independent)."""
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, ...], activation: str, init_log_std: float):
+    def __init__(self, obs_dim: int, action_dim: int, hidden: tuple[int, ...], activation: str, init_log_std: float, init_mean=()):
         super().__init__()
+        if init_mean and len(init_mean) != action_dim:
+            raise ConfigError(f"ppo.init_action_mean has {len(init_mean)} values; the task has {action_dim} actions (or leave it empty)")
         self.mean = mlp(obs_dim, hidden, action_dim, activation)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(init_log_std)))
-        with torch.no_grad():  # small initial means: the first policy is the noise around zero
+        with torch.no_grad():  # small initial weights: the first policy is the noise around `init_mean`
             self.mean[-1].weight.mul_(0.01)
-            self.mean[-1].bias.zero_()
+            self.mean[-1].bias.copy_(torch.tensor(init_mean or [0.0] * action_dim))
 
     def distribution(self, obs: torch.Tensor) -> torch.distributions.Normal:
         # No argument validation: each check is a host sync on CUDA (three per rollout step and
