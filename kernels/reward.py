@@ -7,8 +7,11 @@ J_TH (eq. 10) is +1 while the wrist should turn the nut off (JT = -1) and -1 whi
 Which printed details we follow and which we read by their description: docs/reward.md.
 
 Beyond the paper, `progress` pays the nut's progress toward C as a potential difference,
-Phi(z') - Phi(z) with Phi linear in the nut's height (clamped to [floor, C]): it telescopes, so
-no motion that leaves the nut where it was can farm it. Every term is multiplied by its weight
+Phi(A') - Phi(A), with Phi the nut's height (clamped to [floor, C]) less its distance from C's
+vertical axis (capped at `progress_xy_cap`), both in metres, times `progress_per_m`: it
+telescopes, so no motion that leaves the nut where it was can farm it. On the thread the nut
+sits on the axis and Phi is its height; off the thread the axis term keeps the held nut over C,
+where success is judged within a few millimetres. Every term is multiplied by its weight
 in `RewardSpec.weights` (the preset, `RewardParams.preset`); the columns hold weighted values.
 """
 
@@ -41,6 +44,8 @@ class RewardSpec:
     """Reward per metre of nut rise toward C (progress_per_turn / pitch)."""
     progress_floor: float
     """Nut heights below this count as this [m] (a dropped nut loses its progress once, not more)."""
+    progress_xy_cap: float
+    """Distances from C's axis beyond this count as this [m] (a nut that falls aside loses it once)."""
     weights: weights_vec
 
 
@@ -101,6 +106,13 @@ def r_tl(spec: RewardSpec, d_z_ac: float, step: int, length: int) -> float:
     return below(d_z_ac, spec.tl_band, spec.tl_bonus * scale, 0.0)
 
 
+@wp.func
+def progress_potential(spec: RewardSpec, nut: wp.vec3, target: wp.vec3) -> float:
+    """Phi / progress_per_m [m]: the clamped height less the capped distance from C's axis."""
+    off = wp.sqrt((target[0] - nut[0]) * (target[0] - nut[0]) + (target[1] - nut[1]) * (target[1] - nut[1]))
+    return wp.clamp(nut[2], spec.progress_floor, target[2]) - wp.min(off, spec.progress_xy_cap)
+
+
 @wp.kernel
 def reward_kernel(
     spec: RewardSpec,
@@ -113,13 +125,13 @@ def reward_kernel(
     step: wp.array[wp.int32],
     episode_len: wp.array[wp.int32],
     # outputs
-    progress_height: wp.array[float],
+    progress_potential_last: wp.array[float],
     terms: wp.array2d[float],
     reward: wp.array[float],
 ):
     """All positions in one frame per world [m]; `step` is CT, the steps taken this episode, and
-    `episode_len` EL, this episode's length. `progress_height` holds the nut's clamped height of
-    the previous step on entry (set at reset) and this step's on exit."""
+    `episode_len` EL, this episode's length. `progress_potential_last` holds the progress
+    potential of the previous step on entry (set at reset) and this step's on exit [m]."""
     w = wp.tid()
     a = nut_pos[w]
     ab = tcp_pos[w] - a
@@ -155,9 +167,9 @@ def reward_kernel(
     b = below(d_z_ac, spec.separation_band, 9.0, 0.0)
     s = r_s(spec, d_z_ac, rot_z, grip)
     tl = r_tl(spec, d_z_ac, step[w], episode_len[w])
-    h = wp.clamp(a[2], spec.progress_floor, target[2])
-    progress = spec.progress_per_m * (h - progress_height[w])
-    progress_height[w] = h
+    phi = progress_potential(spec, a, target)
+    progress = spec.progress_per_m * (phi - progress_potential_last[w])
+    progress_potential_last[w] = phi
     values = weights_vec(bb1, bb2, im, nt1, nt2, b, s, tl, progress)
     total = float(0.0)
     for k in range(TERM_COUNT):
@@ -168,8 +180,10 @@ def reward_kernel(
 
 
 @wp.kernel
-def latch_progress_kernel(reset: wp.array[wp.int32], spec: RewardSpec, nut_pos: wp.array[wp.vec3], target: wp.vec3, progress_height: wp.array[float]):
-    """A world just reset starts its progress potential from its new nut height."""
+def latch_progress_kernel(
+    reset: wp.array[wp.int32], spec: RewardSpec, nut_pos: wp.array[wp.vec3], target: wp.vec3, progress_potential_last: wp.array[float]
+):
+    """A world just reset starts its progress potential from its new nut position."""
     w = wp.tid()
     if reset[w] != 0:
-        progress_height[w] = wp.clamp(nut_pos[w][2], spec.progress_floor, target[2])
+        progress_potential_last[w] = progress_potential(spec, nut_pos[w], target)

@@ -51,12 +51,17 @@ CASES = [
 ]
 
 
-def run_kernel(p: RewardParams, time_reward: bool, previous_height=None):
-    """`previous_height`: each world's nut height at the last step (default: where it is now)."""
+def run_kernel(p: RewardParams, time_reward: bool, previous_height=None, off_axis=None, previous_potential=None):
+    """`previous_height`: each world's nut height at the last step (default: where it is now),
+    on C's axis; `off_axis`: each nut's x offset from that axis now [m] (default 0);
+    `previous_potential`: the last step's potential outright [m] (overrides previous_height)."""
     spec = reward_spec(p, time_reward, pitch=0.002, progress_floor=FLOOR)
     n = len(CASES)
-    nut = np.array([[TARGET[0], TARGET[1], c[0]] for c in CASES])
+    dx = np.zeros(n) if off_axis is None else np.asarray(off_axis)
+    nut = np.array([[TARGET[0] + dx[k], TARGET[1], c[0]] for k, c in enumerate(CASES)])
     prev = np.clip(nut[:, 2] if previous_height is None else np.asarray(previous_height), FLOOR, TARGET[2])
+    if previous_potential is not None:
+        prev = np.asarray(previous_potential)
     tcp = nut + np.array([c[1] for c in CASES])
     actions = np.array([c[2] for c in CASES], dtype=np.float32)
     terms = wp.zeros((n, len(TERM_NAMES)), dtype=float, device="cpu")
@@ -157,3 +162,21 @@ def test_progress_preset_weights_the_paper_terms_and_pays_the_potential_differen
     # ground costs only the part between C and the floor.
     assert terms[0, k] == pytest.approx(5.0, rel=1e-3)
     assert terms[7, k] == pytest.approx(-20.0 / 0.002 * (TARGET[2] - FLOOR), rel=1e-3)
+
+
+def test_progress_pays_the_approach_to_c_axis_too():
+    """The potential is the clamped height less the distance from C's axis capped at 13 mm
+    (NumPy reference): 1 mm toward the axis at the same height pays 10 (20 per pitch), and
+    distances beyond the cap count as the cap."""
+    nut_z = np.array([c[0] for c in CASES])
+    now = np.array([0.001, 0.0, 0.002, 0.02, 0.0, 0.0005, 0.0, 0.05])  # off the axis now [m]
+    before = np.array([0.002, 0.001, 0.002, 0.03, 0.0, 0.0, 0.0, 0.0])  # ... and at the last step
+    h = np.clip(nut_z, FLOOR, TARGET[2])
+    prev = h - np.minimum(before, 0.013)
+    _, _, _, terms, _ = run_kernel(RewardParams(), False, off_axis=now, previous_potential=prev)
+    k = TERM_NAMES.index("progress")
+    expected = 20.0 / 0.002 * (np.minimum(before, 0.013) - np.minimum(now, 0.013))
+    np.testing.assert_allclose(terms[:, k], expected, rtol=1e-4, atol=1e-3)
+    assert terms[0, k] == pytest.approx(10.0, rel=1e-3) and terms[1, k] == pytest.approx(10.0, rel=1e-3)
+    assert terms[3, k] == pytest.approx(0.0, abs=1e-3)  # 30 mm to 20 mm away: both beyond the cap
+    assert terms[5, k] == pytest.approx(-5.0, rel=1e-3)

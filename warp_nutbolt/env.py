@@ -46,6 +46,7 @@ def reward_spec(params: RewardParams, time_reward: bool, pitch: float = 0.002, p
     r.weights = weights_vec(*[REWARD_PRESETS[params.preset][name] for name in TERM_NAMES])
     r.progress_per_m = params.progress_per_turn / pitch
     r.progress_floor = progress_floor
+    r.progress_xy_cap = params.progress_xy_cap
     r.separation_band = params.separation_band
     r.bb_xy_scale = params.bb_xy_scale
     r.bb_z_scale = params.bb_z_scale
@@ -217,7 +218,7 @@ class UnscrewEnv:
         self.obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.final_obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.reward = wp.zeros(n, dtype=float)
-        self.progress_height = wp.zeros(n, dtype=float)
+        self.progress_potential_last = wp.zeros(n, dtype=float)
         self.terms = wp.zeros((n, len(TERM_NAMES)), dtype=float)
         self.metrics = wp.zeros((n, len(METRIC_NAMES)), dtype=float)
         self.terminated = wp.zeros(n, dtype=wp.bool)
@@ -322,7 +323,7 @@ class UnscrewEnv:
             latch_progress_kernel,
             dim=self.num_worlds,
             inputs=[self.done, self.reward_spec, self.nut_pos, self.episode_spec.target],
-            outputs=[self.progress_height],
+            outputs=[self.progress_potential_last],
         )
 
     def _blend(self, k: int) -> None:
@@ -382,7 +383,7 @@ class UnscrewEnv:
                 self.step_count,
                 self.episode_len,
             ],
-            outputs=[self.progress_height, self.terms, self.reward],
+            outputs=[self.progress_potential_last, self.terms, self.reward],
         )
         wp.launch(
             finish_step_kernel,
@@ -512,7 +513,7 @@ class UnscrewEnv:
             "dof_damping": solver.mjw_model.dof_damping,
             "qacc_warmstart": solver.mjw_data.qacc_warmstart,
         }
-        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_height", "curriculum_turns"):
+        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns"):
             arrays[name] = getattr(self, name)
         return arrays
 

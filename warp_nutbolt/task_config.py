@@ -66,7 +66,10 @@ class RewardParams:
     """Which terms are summed, with what weight (REWARD_PRESETS): 'progress' (ours, the default
     for training) or 'paper' (eq. 1 exactly as before, with the readings below)."""
     progress_per_turn: float = 20.0
-    """The progress term's pay per turn's worth of nut rise toward C (one pitch) [-]."""
+    """The progress term's pay per turn's worth of nut rise toward C (one pitch) [-], and as much
+    per pitch of approach to C's vertical axis."""
+    progress_xy_cap: float = 0.013
+    """Distances of the nut from C's axis count up to this in the progress potential [m]."""
 
     separation_band: float = 0.013
     """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
@@ -209,6 +212,8 @@ def validate_task(cfg: TaskConfig) -> None:
             raise ConfigError(f"reward.{name}={getattr(r, name)!r} is not a gate; allowed: {', '.join(GATES)}")
     if r.preset not in REWARD_PRESETS:
         raise ConfigError(f"reward.preset={r.preset!r} is not a preset; allowed: {', '.join(REWARD_PRESETS)}")
+    if r.progress_xy_cap < 0:
+        raise ConfigError(f"reward.progress_xy_cap={r.progress_xy_cap!r} must be >= 0 [m]")
     if r.progress_per_turn < 0:
         raise ConfigError(f"reward.progress_per_turn={r.progress_per_turn!r} must be >= 0")
     if r.nt1_sign not in (-1.0, 1.0):

@@ -1,0 +1,83 @@
+"""Does a held nut stay in the pads while the tool turns at random? Per physics step size.
+
+Starts every world from the expert's states just after separation (the curriculum's stage 0: the
+nut off the thread, gripped at A_g = -0.5), lifts it 15 mm clear of the bolt, then for `--steps`
+policy steps holds the grip and adds Gaussian noise of standard deviation `--noise` to the three
+rotation actions only, as a first policy's exploration does. Reports, per world, the steps with
+both fingers pressing on the nut and the largest distance of the nut's centre from the tool
+centre point. A nut that stays gripped moves a millimetre or two; one that slips out falls away.
+
+    python benchmarks/grip_hold.py --physics-dt 1/120 1/240 1/480 --noise 0.1 0.37 --out benchmarks/results/grip_hold.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from fractions import Fraction
+from pathlib import Path
+
+import torch
+
+from warp_nutbolt.env import make_env
+from warp_nutbolt.kernels.observations import obs_columns
+
+POLICY_DT = 0.05
+"""20 Hz policy steps; the number of physics steps per policy step follows from the step size."""
+
+
+def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int) -> dict:
+    substeps = round(POLICY_DT / physics_dt)
+    env = make_env(
+        device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=steps + 20, physics_dt=physics_dt, substeps=substeps,
+        curriculum={"stages": [0], "source": "expert", "expert_episodes": 8},
+    )  # fmt: skip
+    cols = obs_columns(env.task_cfg.time_input)
+    obs = env.reset()
+    hold_action = torch.zeros(worlds, 7)
+    hold_action[:, 6] = -0.5
+    lift = hold_action.clone()
+    lift[:, 2] = 0.3  # 1.5 mm per step, the expert's lift
+    for _ in range(10):
+        obs, *_ = env.step(lift)
+    g = torch.Generator().manual_seed(seed)
+    grasped = torch.zeros(worlds)
+    farthest = torch.zeros(worlds)
+    for _ in range(steps):
+        a = hold_action.clone()
+        a[:, 3:6] += noise * torch.randn(worlds, 3, generator=g)
+        obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0))
+        offset = obs[:, slice(*cols["nut_position"])] - obs[:, slice(*cols["tcp_position"])]
+        farthest = torch.maximum(farthest, offset.norm(dim=1))
+        grasped += extras["metrics"]["grasped"].cpu()
+    return {
+        "physics_dt": physics_dt,
+        "substeps": substeps,
+        "noise": noise,
+        "grasped_steps": grasped.tolist(),
+        "max_offset_mm": [round(1000.0 * x, 2) for x in farthest.tolist()],
+        "worlds_lost": int((farthest > 0.01).sum()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--physics-dt", nargs="+", type=lambda s: float(Fraction(s)), default=[1 / 120, 1 / 480], help="physics steps [s], e.g. 1/480")
+    ap.add_argument("--noise", nargs="+", type=float, default=[0.1, 0.37], help="std of the rotation actions' noise")
+    ap.add_argument("--worlds", type=int, default=8)
+    ap.add_argument("--steps", type=int, default=25)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/grip_hold.json"))
+    args = ap.parse_args()
+    from warp_nutbolt.atomic_write import write_json_atomic
+
+    rows = [hold(dt, sigma, args.worlds, args.steps, args.seed) for dt in args.physics_dt for sigma in args.noise]
+    result = {"worlds": args.worlds, "steps": args.steps, "seed": args.seed, "lost_means": "nut centre over 10 mm from the TCP", "rows": rows}
+    write_json_atomic(args.out, result)
+    for r in rows:
+        print(f"dt 1/{round(1 / r['physics_dt'])} s, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds}, max offset mm {r['max_offset_mm']}")
+    print(json.dumps({"written_to": str(args.out)}))
+
+
+if __name__ == "__main__":
+    main()
