@@ -89,14 +89,11 @@ its curriculum could not advance whatever the success)."""
 FINE_ITERATIONS = (150, 330, 510)
 """Totals asked of the 1/480 s run's three training calls; each call stops at its budget and the
 next one resumes (4096 worlds x 32 steps = 131k transitions per iteration)."""
-FINE = [
-    "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24",
-    "--set", 'curriculum={"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64}',
-    "--set", "ppo.init_log_std=-1.0", "--set", "ppo.init_action_mean=[0, 0, 0, 0, 0, 0, -0.5]",
-]  # fmt: skip
-"""2026-12-16: 1/480 s physics (24 steps per policy step), at which the pads hold the nut under the
-first policy's exploration noise (at 1/120 s it slips out within 10-20 steps: docs/results.md);
-the first policy's gripper closed on the nut (A_g = -0.5); a curriculum that can advance."""
+FINE = ["--preset", "learnable-gpu"]
+"""2026-12-16 (ppo/config.py PRESETS): 1/480 s physics (24 steps per policy step), at which the
+pads hold the nut under the first policy's exploration noise (at 1/120 s it slips out within
+10-20 steps: benchmarks/grip_hold.py); the first policy's gripper closed on the nut (A_g = -0.5);
+a curriculum that can advance."""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE) -> list[str]:

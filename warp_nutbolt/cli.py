@@ -7,6 +7,7 @@ fix; a physics failure (buffer overflow) exits with status 1.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 from pathlib import Path
@@ -251,7 +252,7 @@ def _train_config(args):
         raise ConfigError(
             f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out"
         )
-    base = dict(TRAIN_PRESETS[args.preset]) if args.preset else {}
+    base = copy.deepcopy(TRAIN_PRESETS[args.preset]) if args.preset else {}
     base.update({k: v for k, v in flags.items() if v is not None})
     env = dict(base.pop("env_overrides", {}))
     if args.episode_length is not None:
