@@ -68,3 +68,18 @@ def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsy
     assert info.value.code == 2
     assert "wrist direction" in capsys.readouterr().err
     assert not (tmp_path / "ev" / "eval.json").exists()
+
+
+def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
+    """`--preset learnable-gpu` gives its 1/480 s physics and curriculum; a `--set` inside the
+    preset's nested curriculum changes this run's config, not the preset itself."""
+    from warp_nutbolt.cli import _train_config, build_parser
+    from warp_nutbolt.ppo.config import PRESETS
+
+    argv = ["train", "--preset", "learnable-gpu", "--worlds", "2", "--out", str(tmp_path / "run"), "--set", "curriculum.min_episodes=8"]
+    cfg = _train_config(build_parser().parse_args(argv))
+    env = cfg.env_overrides
+    assert env["physics_dt"] * env["substeps"] == pytest.approx(0.05)  # still 20 Hz
+    assert env["curriculum"]["min_episodes"] == 8 and cfg.worlds == 2
+    assert cfg.ppo.init_action_mean[6] == -0.5
+    assert PRESETS["learnable-gpu"]["env_overrides"]["curriculum"]["min_episodes"] == 128
