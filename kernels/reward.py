@@ -7,11 +7,12 @@ J_TH (eq. 10) is +1 while the wrist should turn the nut off (JT = -1) and -1 whi
 Which printed details we follow and which we read by their description: docs/reward.md.
 
 Beyond the paper, `progress` pays the nut's progress toward C as a potential difference,
-Phi(A') - Phi(A), with Phi the nut's height (clamped to [floor, C]) less its distance from C's
-vertical axis (capped at `progress_xy_cap`), both in metres, times `progress_per_m`: it
-telescopes, so no motion that leaves the nut where it was can farm it. On the thread the nut
-sits on the axis and Phi is its height; off the thread the axis term keeps the held nut over C,
-where success is judged within a few millimetres. Every term is multiplied by its weight
+Phi(A') - Phi(A), with Phi minus the nut's distance from C in height (at most C's height above
+the floor) and minus its distance from C's vertical axis (capped at `progress_xy_cap`), in
+metres, times `progress_per_m`: it telescopes, so no motion that leaves the nut where it was can
+farm it. On the thread the nut sits on the axis and Phi rises with it; off the thread the two
+distances keep the held nut at C, where success is judged within a few millimetres, and a nut
+carried past C pays back what it overshoots. Every term is multiplied by its weight
 in `RewardSpec.weights` (the preset, `RewardParams.preset`); the columns hold weighted values.
 """
 
@@ -108,9 +109,10 @@ def r_tl(spec: RewardSpec, d_z_ac: float, step: int, length: int) -> float:
 
 @wp.func
 def progress_potential(spec: RewardSpec, nut: wp.vec3, target: wp.vec3) -> float:
-    """Phi / progress_per_m [m]: the clamped height less the capped distance from C's axis."""
+    """Phi / progress_per_m [m]: minus the nut's capped distances from C in height and across."""
     off = wp.sqrt((target[0] - nut[0]) * (target[0] - nut[0]) + (target[1] - nut[1]) * (target[1] - nut[1]))
-    return wp.clamp(nut[2], spec.progress_floor, target[2]) - wp.min(off, spec.progress_xy_cap)
+    dz = wp.min(wp.abs(target[2] - nut[2]), target[2] - spec.progress_floor)
+    return -dz - wp.min(off, spec.progress_xy_cap)
 
 
 @wp.kernel

@@ -51,6 +51,12 @@ CASES = [
 ]
 
 
+def potential(z, off_axis):
+    """The progress potential / (20 per pitch) [m]: minus the distances from C in height (at
+    most C's height above the floor) and across (at most 13 mm)."""
+    return -np.minimum(np.abs(TARGET[2] - np.asarray(z)), TARGET[2] - FLOOR) - np.minimum(off_axis, 0.013)
+
+
 def run_kernel(p: RewardParams, time_reward: bool, previous_height=None, off_axis=None, previous_potential=None):
     """`previous_height`: each world's nut height at the last step (default: where it is now),
     on C's axis; `off_axis`: each nut's x offset from that axis now [m] (default 0);
@@ -59,7 +65,7 @@ def run_kernel(p: RewardParams, time_reward: bool, previous_height=None, off_axi
     n = len(CASES)
     dx = np.zeros(n) if off_axis is None else np.asarray(off_axis)
     nut = np.array([[TARGET[0] + dx[k], TARGET[1], c[0]] for k, c in enumerate(CASES)])
-    prev = np.clip(nut[:, 2] if previous_height is None else np.asarray(previous_height), FLOOR, TARGET[2])
+    prev = potential(nut[:, 2] if previous_height is None else np.asarray(previous_height), 0.0)
     if previous_potential is not None:
         prev = np.asarray(previous_potential)
     tcp = nut + np.array([c[1] for c in CASES])
@@ -154,25 +160,30 @@ def test_progress_preset_weights_the_paper_terms_and_pays_the_potential_differen
     _, _, _, paper_terms, _ = run_kernel(PAPER, time_reward)
     w = np.array([REWARD_PRESETS["progress"][n] for n in TERM_NAMES])
     k = TERM_NAMES.index("progress")
-    expected_progress = 20.0 / 0.002 * (np.clip(nut_z, FLOOR, TARGET[2]) - np.clip(previous, FLOOR, TARGET[2]))
+    expected_progress = 20.0 / 0.002 * (potential(nut_z, 0.0) - potential(previous, 0.0))
     np.testing.assert_allclose(terms[:, k], expected_progress, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(np.delete(terms, k, axis=1), np.delete(paper_terms * w, k, axis=1), rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(reward, terms.sum(axis=1), rtol=1e-6, atol=1e-4)
-    # Hand-checked: half a millimetre up is a quarter turn, 5 reward; a drop from above C to the
-    # ground costs only the part between C and the floor.
+    # Hand-checked: half a millimetre up is a quarter turn, 5 reward; a drop from 0.5 mm above C
+    # to the ground costs the 0.5 mm back to C and the rest only as far as the floor.
     assert terms[0, k] == pytest.approx(5.0, rel=1e-3)
-    assert terms[7, k] == pytest.approx(-20.0 / 0.002 * (TARGET[2] - FLOOR), rel=1e-3)
+    assert terms[7, k] == pytest.approx(-20.0 / 0.002 * (TARGET[2] - FLOOR - 0.0005), rel=1e-3)
+    # Case 6 sits at C: from 1 mm below it pays 10, from 1 mm above it too (overshoot pays back).
+    for before in (0.0535, 0.0555):
+        heights = [c[0] for c in CASES]
+        heights[6] = before
+        _, _, _, arrived, _ = run_kernel(p, time_reward, previous_height=heights)
+        assert arrived[6, k] == pytest.approx(10.0, rel=1e-3)
 
 
 def test_progress_pays_the_approach_to_c_axis_too():
-    """The potential is the clamped height less the distance from C's axis capped at 13 mm
-    (NumPy reference): 1 mm toward the axis at the same height pays 10 (20 per pitch), and
+    """The potential's axis part, minus the distance from C's axis capped at 13 mm (NumPy
+    reference): 1 mm toward the axis at the same height pays 10 (20 per pitch), and
     distances beyond the cap count as the cap."""
     nut_z = np.array([c[0] for c in CASES])
     now = np.array([0.001, 0.0, 0.002, 0.02, 0.0, 0.0005, 0.0, 0.05])  # off the axis now [m]
     before = np.array([0.002, 0.001, 0.002, 0.03, 0.0, 0.0, 0.0, 0.0])  # ... and at the last step
-    h = np.clip(nut_z, FLOOR, TARGET[2])
-    prev = h - np.minimum(before, 0.013)
+    prev = potential(nut_z, before)
     _, _, _, terms, _ = run_kernel(RewardParams(), False, off_axis=now, previous_potential=prev)
     k = TERM_NAMES.index("progress")
     expected = 20.0 / 0.002 * (np.minimum(before, 0.013) - np.minimum(now, 0.013))
