@@ -47,6 +47,8 @@ class RewardSpec:
     """Nut heights below this count as this [m] (a dropped nut loses its progress once, not more)."""
     progress_xy_cap: float
     """Distances from C's axis beyond this count as this [m] (a nut that falls aside loses it once)."""
+    held_over_c_radius: float
+    """> 0: r_NT2, r_B, r_S and r_TL pay only with the nut this close to C's axis [m]."""
     weights: weights_vec
 
 
@@ -169,6 +171,14 @@ def reward_kernel(
     b = below(d_z_ac, spec.separation_band, 9.0, 0.0)
     s = r_s(spec, d_z_ac, rot_z, grip)
     tl = r_tl(spec, d_z_ac, step[w], episode_len[w])
+    if spec.held_over_c_radius > 0.0:
+        # Eqs. (6)-(9) judge the nut by its height alone; beyond the paper, pay them only over C.
+        off = wp.sqrt((target[0] - a[0]) * (target[0] - a[0]) + (target[1] - a[1]) * (target[1] - a[1]))
+        if off >= spec.held_over_c_radius:
+            nt2 = 0.0
+            b = 0.0
+            s = 0.0
+            tl = 0.0
     phi = progress_potential(spec, a, target)
     progress = spec.progress_per_m * (phi - progress_potential_last[w])
     progress_potential_last[w] = phi

@@ -191,3 +191,19 @@ def test_progress_pays_the_approach_to_c_axis_too():
     assert terms[0, k] == pytest.approx(10.0, rel=1e-3) and terms[1, k] == pytest.approx(10.0, rel=1e-3)
     assert terms[3, k] == pytest.approx(0.0, abs=1e-3)  # 30 mm to 20 mm away: both beyond the cap
     assert terms[5, k] == pytest.approx(-5.0, rel=1e-3)
+
+
+def test_post_separation_terms_can_be_held_to_c_axis():
+    """With held_over_c_radius = 5 mm, r_NT2, r_B, r_S and r_TL pay as before for a nut 2 mm off
+    C's axis and nothing for one 6 mm off (cases 4 and 5: separated, within r_TL's band); the
+    terms before separation (case 1) are untouched. The paper's reading (0) pays both."""
+    off = np.zeros(len(CASES))
+    off[1], off[4], off[5] = 0.006, 0.002, 0.006
+    p = RewardParams(preset="paper", held_over_c_radius=0.005)
+    _, _, _, gated, _ = run_kernel(p, False, off_axis=off, previous_potential=potential([c[0] for c in CASES], off))
+    _, _, _, paper, _ = run_kernel(PAPER, False, off_axis=off, previous_potential=potential([c[0] for c in CASES], off))
+    post = [TERM_NAMES.index(n) for n in ("nt2", "b", "s", "tl")]
+    assert paper[5, post].sum() > 0.0 and np.all(gated[5, post] == 0.0)
+    np.testing.assert_allclose(gated[4], paper[4], atol=1e-5)
+    np.testing.assert_allclose(gated[1], paper[1], atol=1e-5)
+    assert gated[4, TERM_NAMES.index("b")] == 9.0

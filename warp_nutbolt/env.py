@@ -47,6 +47,7 @@ def reward_spec(params: RewardParams, time_reward: bool, pitch: float = 0.002, p
     r.progress_per_m = params.progress_per_turn / pitch
     r.progress_floor = progress_floor
     r.progress_xy_cap = params.progress_xy_cap
+    r.held_over_c_radius = params.held_over_c_radius
     r.separation_band = params.separation_band
     r.bb_xy_scale = params.bb_xy_scale
     r.bb_z_scale = params.bb_z_scale
