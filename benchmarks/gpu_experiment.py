@@ -23,6 +23,10 @@ warp_nutbolt (`ln -sfn $PWD/kernels warp_nutbolt/kernels`, the same for assets a
 /tmp/site and the checkout on PYTHONPATH (../shared/gpu/README.md). That machine has no
 tensorboardX: training then writes metrics.jsonl alone.
 
+Each call: `source benchmarks/gpu_call_setup.sh`, this script, `source benchmarks/gpu_call_save.sh`
+(the run and done.json come back in $OUT/resume; carried back as .gpu-carry/resume, the setup
+restores them onto a fresh machine, so a training continues with --resume wherever it runs).
+
 On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
 builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
