@@ -207,3 +207,7 @@ def test_post_separation_terms_can_be_held_to_c_axis():
     np.testing.assert_allclose(gated[4], paper[4], atol=1e-5)
     np.testing.assert_allclose(gated[1], paper[1], atol=1e-5)
     assert gated[4, TERM_NAMES.index("b")] == 9.0
+    # Unset, the radius is the preset's: 5 mm for ours (the default), 0 for the paper's.
+    assert RewardParams().over_c_radius == 0.005 and PAPER.over_c_radius == 0.0
+    _, _, _, default, _ = run_kernel(RewardParams(), False, off_axis=off, previous_potential=potential([c[0] for c in CASES], off))
+    assert np.all(default[5, post] == 0.0)

@@ -45,6 +45,10 @@ REWARD_PRESETS = {
     "progress": {"bb1": 1.0, "bb2": 0.0, "im": 0.0, "nt1": 0.0, "nt2": 1.0, "b": 1.0, "s": 1.0, "tl": 1.0, "progress": 1.0},
 }
 
+HELD_OVER_C_RADIUS = {"paper": 0.0, "progress": 0.005}
+"""Each preset's `RewardParams.held_over_c_radius` [m]: the paper pays its post-separation terms
+anywhere across; ours only within 5 mm of C's axis (success is judged within 2.5 mm)."""
+
 
 @dataclass(frozen=True)
 class ControllerParams:
@@ -70,11 +74,16 @@ class RewardParams:
     per pitch of approach to C's vertical axis."""
     progress_xy_cap: float = 0.013
     """Distances of the nut from C's axis count up to this in the progress potential [m]."""
-    held_over_c_radius: float = 0.0
+    held_over_c_radius: float | None = None
     """Beyond the paper: > 0 pays the post-separation terms (r_NT2, r_B, r_S, r_TL), which judge
     the nut by its height alone, only while it is this close to C's vertical axis [m]; 0 pays
-    them anywhere (the paper). A CPU policy held the nut at C's height and carried it 130 mm
-    aside, paid all the way (docs/results.md); `train --preset learnable-gpu` sets 5 mm."""
+    them anywhere (the paper). None: the preset's own (HELD_OVER_C_RADIUS). A CPU policy held
+    the nut at C's height and carried it 130 mm aside, paid all the way (docs/results.md)."""
+
+    @property
+    def over_c_radius(self) -> float:
+        """`held_over_c_radius`, or the preset's when it is None [m]."""
+        return HELD_OVER_C_RADIUS[self.preset] if self.held_over_c_radius is None else self.held_over_c_radius
 
     separation_band: float = 0.013
     """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
@@ -217,7 +226,7 @@ def validate_task(cfg: TaskConfig) -> None:
             raise ConfigError(f"reward.{name}={getattr(r, name)!r} is not a gate; allowed: {', '.join(GATES)}")
     if r.preset not in REWARD_PRESETS:
         raise ConfigError(f"reward.preset={r.preset!r} is not a preset; allowed: {', '.join(REWARD_PRESETS)}")
-    if r.progress_xy_cap < 0 or r.held_over_c_radius < 0:
+    if r.progress_xy_cap < 0 or r.over_c_radius < 0:
         raise ConfigError(f"reward.progress_xy_cap={r.progress_xy_cap!r} and reward.held_over_c_radius={r.held_over_c_radius!r} must be >= 0 [m]")
     if r.progress_per_turn < 0:
         raise ConfigError(f"reward.progress_per_turn={r.progress_per_turn!r} must be >= 0")

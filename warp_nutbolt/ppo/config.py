@@ -125,8 +125,7 @@ PRESETS = {
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
     # The learnable setup on one GPU (docs/results.md, 2026-12-16): 1/480 s physics, at which the
     # pads hold the nut under exploration (benchmarks/grip_hold.py), the expert-state curriculum,
-    # a first policy that keeps the gripper closed on the nut it starts with, and the
-    # post-separation terms paid only with the nut over C.
+    # and a first policy that keeps the gripper closed on the nut it starts with.
     "learnable-gpu": dict(
         worlds=4096,
         iterations=500,
@@ -134,7 +133,6 @@ PRESETS = {
             "physics_dt": 1.0 / 480.0,
             "substeps": 24,
             "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64},
-            "reward": {"held_over_c_radius": 0.005},
         },
         ppo=PPOConfig(init_log_std=-1.0, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
     ),
