@@ -19,11 +19,12 @@ from pathlib import Path
 
 import torch
 
+from warp_nutbolt.config import SimConfig
 from warp_nutbolt.env import make_env
 from warp_nutbolt.kernels.observations import obs_columns
 
-POLICY_DT = 0.05
-"""20 Hz policy steps; the number of physics steps per policy step follows from the step size."""
+POLICY_DT = SimConfig().policy_dt
+"""The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
 
 
 def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int) -> dict:

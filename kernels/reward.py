@@ -110,11 +110,16 @@ def r_tl(spec: RewardSpec, d_z_ac: float, step: int, length: int) -> float:
 
 
 @wp.func
+def off_axis(nut: wp.vec3, target: wp.vec3) -> float:
+    """The nut centre's distance from C's vertical axis [m]."""
+    return wp.sqrt((target[0] - nut[0]) * (target[0] - nut[0]) + (target[1] - nut[1]) * (target[1] - nut[1]))
+
+
+@wp.func
 def progress_potential(spec: RewardSpec, nut: wp.vec3, target: wp.vec3) -> float:
     """Phi / progress_per_m [m]: minus the nut's capped distances from C in height and across."""
-    off = wp.sqrt((target[0] - nut[0]) * (target[0] - nut[0]) + (target[1] - nut[1]) * (target[1] - nut[1]))
     dz = wp.min(wp.abs(target[2] - nut[2]), target[2] - spec.progress_floor)
-    return -dz - wp.min(off, spec.progress_xy_cap)
+    return -dz - wp.min(off_axis(nut, target), spec.progress_xy_cap)
 
 
 @wp.kernel
@@ -173,8 +178,7 @@ def reward_kernel(
     tl = r_tl(spec, d_z_ac, step[w], episode_len[w])
     if spec.held_over_c_radius > 0.0:
         # Eqs. (6)-(9) judge the nut by its height alone; beyond the paper, pay them only over C.
-        off = wp.sqrt((target[0] - a[0]) * (target[0] - a[0]) + (target[1] - a[1]) * (target[1] - a[1]))
-        if off >= spec.held_over_c_radius:
+        if off_axis(a, target) >= spec.held_over_c_radius:
             nt2 = 0.0
             b = 0.0
             s = 0.0

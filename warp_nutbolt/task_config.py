@@ -80,11 +80,6 @@ class RewardParams:
     them anywhere (the paper). None: the preset's own (HELD_OVER_C_RADIUS). A CPU policy held
     the nut at C's height and carried it 130 mm aside, paid all the way (docs/results.md)."""
 
-    @property
-    def over_c_radius(self) -> float:
-        """`held_over_c_radius`, or the preset's when it is None [m]."""
-        return HELD_OVER_C_RADIUS[self.preset] if self.held_over_c_radius is None else self.held_over_c_radius
-
     separation_band: float = 0.013
     """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
     success_z: float = 0.00075
@@ -115,6 +110,11 @@ class RewardParams:
     tl_bonus: float = 50.0
     wrist_flip_margin: float = 0.1
     """J_TH flips when the wrist joint comes within this of a joint limit [rad]."""
+
+    @property
+    def over_c_radius(self) -> float:
+        """`held_over_c_radius`, or the preset's when it is None [m]."""
+        return HELD_OVER_C_RADIUS[self.preset] if self.held_over_c_radius is None else self.held_over_c_radius
 
 
 @dataclass(frozen=True)
