@@ -105,3 +105,12 @@ def test_policy_trained_on_a_range_of_limits_is_evaluated_at_one(tmp_path):
     assert result["episode_length"] == 8 and result["time_limit_s"] == pytest.approx(0.4)
     ep = read_episode(tmp_path / "e" / "episodes.npz")
     assert ep.metadata["task_config"]["episode_length_range"] is None and ep.frames == 9
+
+
+def test_table_columns_of_same_named_directories_differ():
+    from pathlib import Path
+
+    from warp_nutbolt.eval_report import distinct_names
+
+    assert distinct_names([Path("runs/a/eval"), Path("runs/b/eval"), Path("runs/ppo")]) == ["a/eval", "b/eval", "ppo"]
+    assert distinct_names([Path("x/y/eval"), Path("z/y/eval")]) == ["x/y/eval", "z/y/eval"]

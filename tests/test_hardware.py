@@ -70,7 +70,9 @@ def test_bad_files_are_rejected_with_the_right_message(tmp_path, capsys):
     write_csv(tmp_path / "good.csv", good)
     assert main(["check-trajectory", str(tmp_path / "good.csv")]) == 0
     (tmp_path / "header.csv").write_text("t,a,b\n0,1,2\n")
-    assert main(["check-trajectory", str(tmp_path / "header.csv")]) == 1
+    with pytest.raises(SystemExit) as info:
+        main(["check-trajectory", str(tmp_path / "header.csv")])
+    assert info.value.code == 2
     assert "header" in capsys.readouterr().err
 
 
@@ -96,7 +98,9 @@ def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
     from warp_nutbolt.episode_file import read_episode, write_episode
 
     out = tmp_path / "x.csv"
-    assert main(["export-trajectory", str(demo_episode), str(out), "--trial", "3"]) == 1
+    with pytest.raises(SystemExit) as info:
+        main(["export-trajectory", str(demo_episode), str(out), "--trial", "3"])
+    assert info.value.code == 2
     assert "--trial 3 is not in" in capsys.readouterr().err
     # A hand-made episode whose elbow targets run past the elbow's +-pi range.
     ep = read_episode(demo_episode)

@@ -80,7 +80,9 @@ def test_bad_logs_are_refused_naming_the_row(tmp_path, capsys):
         write(tmp_path / f"{name}.csv", data)
         with pytest.raises(LogError, match=message):
             read_log(tmp_path / f"{name}.csv")
-        assert main(["sysid", "--data", str(tmp_path / f"{name}.csv"), "--params", "stiffness", "--out", str(tmp_path / "o")]) == 1
+        with pytest.raises(SystemExit) as info:
+            main(["sysid", "--data", str(tmp_path / f"{name}.csv"), "--params", "stiffness", "--out", str(tmp_path / "o")])
+        assert info.value.code == 2
         assert message in capsys.readouterr().err
     (tmp_path / "cols.csv").write_text("time,q1\n0,1\n")
     with pytest.raises(LogError, match="header"):

@@ -95,6 +95,15 @@ def test_viewer_in_a_real_browser(episode, tmp_path):
             page.wait_for_timeout(4000)
             before = canvas_pixels(page)
             assert before.std() > 10, "the 3D canvas is blank"
+            # Only this app's controls: Newton's live-simulation panel is gone, the framing is ours.
+            assert page.get_by_role("button", name="Step").count() == 0 and page.get_by_text("Show Cloth").count() == 0
+            assert page.get_by_role("button", name="Whole arm").count() == 1
+            # It opens aimed at the nut, from 0.22 m.
+            ep = read_episode(episode)
+            nut = ep["body_q"][0, 0, ep.metadata["nut_body"], :3] + viewer.scene.origin
+            (client,) = viewer.server.get_clients().values()
+            np.testing.assert_allclose(client.camera.look_at, nut, atol=1e-3)
+            assert np.linalg.norm(np.asarray(client.camera.position) - nut) == pytest.approx(0.2154, abs=1e-3)
             timeline = page.get_by_role("slider").nth(1)  # speed, then the frame timeline
             assert timeline.get_attribute("aria-valuemax") == str(read_episode(episode).frames - 1)
             timeline.focus()
@@ -106,6 +115,12 @@ def test_viewer_in_a_real_browser(episode, tmp_path):
             page.wait_for_timeout(2500)
             after = canvas_pixels(page)
             page.screenshot(path=str(tmp_path / "viewer.png"))
+            # Play at the last frame starts the episode again.
+            page.get_by_role("button", name="Play / pause").click()
+            deadline = time.monotonic() + 10
+            while not (viewer.playing and viewer.frame < ep.frames - 1) and time.monotonic() < deadline:
+                page.wait_for_timeout(100)
+            assert viewer.playing and viewer.frame < ep.frames - 1
             browser.close()
         changed = (np.abs(after - before) > 10).mean()
         assert changed > 0.01, f"only {changed:.4f} of the canvas changed after moving the timeline"

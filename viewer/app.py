@@ -2,7 +2,10 @@
 
 Newton's ViewerViser draws the rebuilt scene (UR5e, Hand-E, nut, bolt) at each recorded frame
 and keeps its live plots of the reward terms and distances; the playback controls (play, pause,
-speed, timeline, trial) and the markers for target C and the separation height are viser's own.
+speed, timeline, trial, camera framing), the threaded nut and bolt meshes and the markers for
+target C and the separation height are viser's own. Newton's own panel (Pause / Step / Reset,
+cloth, particle and spring toggles) drives a live simulation, which a replay does not have, so
+the GUI is cleared before ours is built.
 """
 
 from __future__ import annotations
@@ -17,6 +20,30 @@ from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.viewer.scene_from_episode import EpisodeScene
 
 
+FRAMINGS = ("Nut and gripper", "Whole arm")
+NUT_VIEW_OFFSET = np.array([0.16, -0.12, 0.08])
+"""Camera from the nut [m]: close enough that the M16 nut fills a good part of the view."""
+ARM_VIEW_OFFSET = np.array([0.9, -0.7, 0.55])
+"""Camera from the bolt's base [m] for the whole UR5e."""
+
+
+THREADED_SHAPES = ("nut", "bolt_shank", "bolt_head")
+"""Contact shapes the threaded meshes stand for: drawn both, they z-fight."""
+
+
+def hide_contact_shapes(model, labels) -> None:
+    """Clear the drawing flags of the shapes named `labels` in this display-only model (nothing
+    simulates it: the viewer poses it from the episode's recorded body poses)."""
+    import newton
+
+    drawn = int(newton.ShapeFlags.VISIBLE) | int(newton.ShapeFlags.COLLIDE_SHAPES)
+    flags = model.shape_flags.numpy()
+    for i, label in enumerate(model.shape_label):
+        if label in labels:
+            flags[i] &= ~drawn
+    model.shape_flags.assign(flags)
+
+
 class EpisodeViewer:
     def __init__(self, episode_path: Path, host: str = "127.0.0.1", port: int = 8080, verbose: bool = True):
         from newton.viewer import ViewerViser
@@ -24,14 +51,17 @@ class EpisodeViewer:
         self.episode = ep = read_episode(episode_path)
         self.scene = EpisodeScene(ep)
         self.viewer = ViewerViser(host=host, port=port, label=f"warp_nutbolt: {Path(episode_path).name}", verbose=verbose)
+        hide_contact_shapes(self.scene.model, THREADED_SHAPES)
         self.viewer.set_model(self.scene.model)
         self.server = self.viewer.server
+        self.server.gui.reset()
         self.dt = ep.metadata["policy_dt"]
         self.trial, self.frame, self.playing, self.speed = 0, 0, False, 1.0
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._build_gui()
         self._add_markers()
+        self._add_threaded_meshes()
         self._frame_camera()
         self.show(0)
 
@@ -45,11 +75,19 @@ class EpisodeViewer:
         self.speed_slider = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
         self.timeline = gui.add_slider("Frame", min=0, max=ep.frames - 1, step=1, initial_value=0)
         self.trial_select = gui.add_dropdown("Trial", options=[str(k) for k in range(ep.trials)], initial_value="0")
+        self.framing = gui.add_button_group("Frame", options=FRAMINGS)
         self.readout = gui.add_markdown("")
 
         @self.play_button.on_click
         def _(_event) -> None:
+            if not self.playing and self.frame >= ep.frames - 1:
+                self.show(0)  # Play at the end starts the episode again
             self.playing = not self.playing
+
+        @self.framing.on_click
+        def _(event) -> None:
+            for client in self.server.get_clients().values():
+                self._aim(client, event.target.value)
 
         @self.speed_slider.on_update
         def _(_event) -> None:
@@ -79,17 +117,36 @@ class EpisodeViewer:
             position=(bolt[0], bolt[1], bolt[2] + meta["separation_height"]),
         )
 
-    def _frame_camera(self) -> None:
-        """Start every browser looking at the gripper and the bolt from the front, 1.2 m away."""
+    def _add_threaded_meshes(self) -> None:
+        """The real threaded bolt (static) and nut (posed every frame), not just their contact shapes."""
+        meshes = self.scene.scene.nut_meshes
         bolt = np.asarray(self.scene.cfg.scene.bolt_position) + self.scene.origin
-        look_at = tuple(bolt + [0.0, 0.0, 0.15])
-        position = tuple(bolt + [0.9, -0.7, 0.55])
+        for name, color in (("bolt", (150, 150, 160)), ("nut", (200, 170, 60))):
+            mesh = meshes[name]
+            handle = self.server.scene.add_mesh_simple(
+                f"/threaded/{name}", vertices=mesh.vertices.astype(np.float32), faces=mesh.triangles.reshape(-1, 3).astype(np.int32),
+                color=color, position=tuple(bolt) if name == "bolt" else (0.0, 0.0, 0.0),
+            )  # fmt: skip
+            if name == "nut":
+                self.nut_mesh = handle
+
+    def _frame_camera(self) -> None:
+        """Every browser starts on the gripper and the nut; the Frame buttons switch views."""
 
         @self.server.on_client_connect
         def _(client) -> None:
-            client.camera.position = position
-            client.camera.look_at = look_at
-            client.camera.up_direction = (0.0, 0.0, 1.0)
+            self._aim(client, FRAMINGS[0])
+
+    def _aim(self, client, framing: str) -> None:
+        nut = self.scene.world_poses(self.trial, self.frame)[self.episode.metadata["nut_body"], :3]
+        bolt = np.asarray(self.scene.cfg.scene.bolt_position) + self.scene.origin
+        if framing == FRAMINGS[0]:
+            look_at, position = nut, nut + NUT_VIEW_OFFSET
+        else:
+            look_at, position = bolt + [0.0, 0.0, 0.15], bolt + ARM_VIEW_OFFSET
+        client.camera.position = tuple(float(x) for x in position)
+        client.camera.look_at = tuple(float(x) for x in look_at)
+        client.camera.up_direction = (0.0, 0.0, 1.0)
 
     def show(self, frame: int) -> None:
         """Draw (trial, frame), update the readout, the timeline and the plots."""
@@ -100,6 +157,9 @@ class EpisodeViewer:
             t = float(ep["time"][frame])
             v.begin_frame(t)
             v.log_state(self.scene.pose(self.trial, frame))
+            nut = self.scene.world_poses(self.trial, frame)[ep.metadata["nut_body"]]
+            self.nut_mesh.position = tuple(float(x) for x in nut[:3])
+            self.nut_mesh.wxyz = (float(nut[6]), float(nut[3]), float(nut[4]), float(nut[5]))  # Warp stores xyzw
             d = ep["distances"][self.trial, frame]
             for name, value in zip(ep.metadata["distance_names"], d):
                 v.log_scalar(f"distance/{name}", float(value))

@@ -216,6 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument(
         "--resume", type=Path, metavar="DIR", help="continue the run in DIR exactly (only --iterations may change)"
     )
+    for command in sub.choices.values():
+        command.add_argument("--verbose", action="store_true", help="show Warp's own messages (its banner and every kernel module load)")
     return parser
 
 
@@ -248,7 +250,7 @@ def _train_config(args):
             raise ConfigError(f"--resume {args.resume}: no config.json there; start a run with --out DIR first")
         cfg = TrainConfig.from_dict(json.loads(path.read_text()))
         return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
-    if args.out.exists() and any(args.out.iterdir()):
+    if _holds_run_files(args.out):
         raise ConfigError(
             f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out"
         )
@@ -357,15 +359,58 @@ def relaunch_with_torchrun(gpus: int, argv: list[str]) -> int:
     return subprocess.call(cmd, env=dict(os.environ))
 
 
+class TrainingInterrupted(Exception):
+    """Ctrl-C stopped `train` after an iteration; the message says where and how to go on."""
+
+
 def cmd_train(args, cfg) -> dict:
+    import contextlib
+    import os
+    import shutil
+
+    from warp_nutbolt.ppo.run_summary import read_metrics, summarize
     from warp_nutbolt.ppo.trainer import Trainer
+    from warp_nutbolt.run_lock import run_lock
 
     out = args.resume if args.resume is not None else args.out
-    trainer = Trainer(cfg, out, resume=args.resume is not None)
-    records = trainer.run(progress=not args.no_progress)
-    last = records[-1] if records else {}
-    keys = ("iteration", "transitions", "transitions_per_s", "episode_return_mean", "success_rate", "reward_mean")
-    return {"out": str(out), **{k: last.get(k) for k in keys}}
+    # Under torchrun every rank writes into one directory; rank 0 holds it for all of them.
+    lock = run_lock(out) if int(os.environ.get("RANK", "0")) == 0 else contextlib.nullcontext()
+    with lock:
+        resume = args.resume is not None
+        if resume and not _has_checkpoint(out):
+            # Killed before its first checkpoint: nothing to continue, so begin the saved config again.
+            print(f"warp-nutbolt: {out} has no checkpoint yet; restarting its saved config from iteration 0", file=sys.stderr)
+            for name in ("metrics.jsonl", "pretrain.json"):
+                (out / name).unlink(missing_ok=True)
+            shutil.rmtree(out / "tb", ignore_errors=True)
+            resume = False
+        elif not resume and _holds_run_files(out):  # another run began here since the check
+            raise ConfigError(f"--out {out} already holds files; pass --resume {out} to continue that run or choose a new --out")
+        if not args.no_progress and not resume:
+            print("warp-nutbolt: building the env (the first run on a machine compiles kernels: a few minutes)", file=sys.stderr)
+        trainer = Trainer(cfg, out, resume=resume)
+        if trainer.iteration >= cfg.iterations:
+            print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)
+        trainer.run(progress=not args.no_progress)
+    summary = {"out": str(out), **summarize(read_metrics(out / "metrics.jsonl"))}
+    if trainer.interrupted:
+        raise TrainingInterrupted(
+            f"interrupted after iteration {trainer.iteration}; checkpoint {out / 'checkpoints' / 'latest.pt'}; continue with --resume {out}"
+        )
+    return summary
+
+
+def _has_checkpoint(run: Path) -> bool:
+    from warp_nutbolt.checkpoint import previous_path
+
+    latest = run / "checkpoints" / "latest.pt"
+    return latest.is_file() or previous_path(latest).is_file()
+
+
+def _holds_run_files(run: Path) -> bool:
+    from warp_nutbolt.run_lock import LOCK_NAME
+
+    return run.exists() and any(p.name != LOCK_NAME for p in run.iterdir())
 
 
 def cmd_record(args) -> dict:
@@ -434,6 +479,10 @@ def cmd_export_usd(args) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    import warp as wp
+
+    # Warp logs a banner and ~70 module-load lines at INFO; warnings and errors still show.
+    wp.config.log_level = wp.LOG_INFO if args.verbose else wp.LOG_WARNING
     try:
         if args.command == "train":
             cfg = _train_config(args)
@@ -484,6 +533,15 @@ def main(argv: list[str] | None = None) -> int:
                 args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0
             ):
                 raise ConfigError("--rate, --velocity, --acceleration, --jerk and --clip-per-step must be positive")
+            if args.command == "export-trajectory":
+                from warp_nutbolt.hardware.limits import UR5E
+
+                for flag in ("velocity", "acceleration", "jerk", "clip_per_step"):
+                    if getattr(args, flag) > getattr(UR5E, flag):
+                        raise ConfigError(
+                            f"--{flag.replace('_', '-')} {getattr(args, flag):g} exceeds the UR5e's own {getattr(UR5E, flag):.4g} "
+                            "(hardware/limits.py UR5E); give at most that"
+                        )
         elif args.command == "record":
             device = args.device
             if args.checkpoint is not None and not args.checkpoint.is_file():
@@ -492,11 +550,13 @@ def main(argv: list[str] | None = None) -> int:
             _config(args)  # validate before anything heavy
             device = args.device
     except ConfigError as err:
-        parser.error(str(err))
+        _misuse(err)
     _check_device(parser, device)
+    from warp_nutbolt.checkpoint import CheckpointError
     from warp_nutbolt.episode_file import EpisodeFileError
-    from warp_nutbolt.hardware.check import TrajectoryError
+    from warp_nutbolt.hardware.check import TrajectoryError, TrajectoryFileError
     from warp_nutbolt.recorder import IncompatibleCheckpoint
+    from warp_nutbolt.run_lock import RunLocked
     from warp_nutbolt.simulator import CapacityOverflow
     from warp_nutbolt.sysid.log import LogError
 
@@ -538,13 +598,40 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_export_usd(args)
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
-    except (CapacityOverflow, TrajectoryError, EpisodeFileError, LogError) as err:
+    except (ConfigError, IncompatibleCheckpoint, CheckpointError, RunLocked, TrajectoryFileError, EpisodeFileError, LogError) as err:
+        _misuse(err)  # bad input, exit 2
+    except (CapacityOverflow, TrajectoryError) as err:  # the input was read and fails its check
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1
-    except IncompatibleCheckpoint as err:
-        parser.error(str(err))
-    print(json.dumps(result))
+        _misuse(err)
+    except TrainingInterrupted as err:
+        print(f"warp-nutbolt: {err}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("warp-nutbolt: interrupted", file=sys.stderr)
+        return 130
+    print(json.dumps(_finite(result), allow_nan=False))
     return 0
+
+
+def _finite(value):
+    """`value` with every NaN or infinity as null: the printed line must be valid JSON."""
+    import math
+
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
+def _misuse(err: Exception) -> None:
+    """Bad input: one line naming the problem and its fix, then exit status 2, as argparse's own
+    errors do (SystemExit, so main() behaves alike for both)."""
+    print(f"warp-nutbolt: error: {err}", file=sys.stderr)
+    raise SystemExit(2) from None
 
 
 def run() -> None:

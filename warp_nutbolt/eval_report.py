@@ -125,14 +125,29 @@ def plot_distances(ep, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+def distinct_names(dirs: list[Path]) -> list[str]:
+    """Column names for `dirs`: each one's last path parts, as many as tell it from the others
+    (runs/a/eval and runs/b/eval become a/eval and b/eval)."""
+    parts = [Path(d).resolve().parts for d in dirs]
+    depth = [1] * len(dirs)
+    while True:
+        names = [str(Path(*p[-k:])) for p, k in zip(parts, depth)]
+        clash = {n for n in names if names.count(n) > 1}
+        grow = [i for i, n in enumerate(names) if n in clash and depth[i] < len(parts[i])]
+        if not grow:
+            return names
+        for i in grow:
+            depth[i] += 1
+
+
 def table(dirs: list[Path], out: Path) -> str:
-    results, names = [], []
+    results = []
     for d in dirs:
         f = Path(d) / "eval.json"
         if not f.is_file():
             raise FileNotFoundError(f"{f}: no eval.json there (run `warp-nutbolt eval --out {d}` first)")
         results.append(json.loads(f.read_text()))
-        names.append(Path(d).name)
+    names = distinct_names([Path(d) for d in dirs])
     text = markdown_table(results, names)
     write_text_atomic(Path(out), text)
     return text

@@ -113,13 +113,12 @@ def record_policy(
     than the one trained for (the remaining-time input and r_TL then use it). Every trial has
     the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
     by default the config's (the range's upper end when `train` set it)."""
-    import torch
-
+    from warp_nutbolt.checkpoint import load_checkpoint
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.ppo.config import TrainConfig
 
-    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state = load_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(state["config"])
     overrides = evaluation_overrides(cfg.env_overrides, episode_length)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)

@@ -14,8 +14,16 @@ bounds exactly can exceed them by rounding."""
 COLUMNS = ("time", "q1", "q2", "q3", "q4", "q5", "q6", "gripper")
 
 
+MIN_SAMPLES = 4
+"""Jerk is a third difference: fewer samples leave it unchecked."""
+
+
 class TrajectoryError(ValueError):
-    """A trajectory file that cannot be read or fails its check."""
+    """A trajectory that fails its check (or cannot be planned)."""
+
+
+class TrajectoryFileError(TrajectoryError):
+    """A file that is not a trajectory at all (header, shape, too short): bad input, exit 2."""
 
 
 @dataclass
@@ -42,8 +50,8 @@ def check_trajectory(data: np.ndarray, rate: float, limits: MotionLimits) -> Che
         row, col = np.argwhere(bad)[0]
         v.append(f"non-finite value in row {row}, column {COLUMNS[col]}")
         return res
-    if len(data) < 4:
-        v.append(f"only {len(data)} samples; need at least 4")
+    if len(data) < MIN_SAMPLES:
+        v.append(f"only {len(data)} samples; need at least {MIN_SAMPLES}")
         return res
     t, q, g = data[:, 0], data[:, 1:7], data[:, 7]
     dt = 1.0 / rate
@@ -78,14 +86,24 @@ def check_trajectory(data: np.ndarray, rate: float, limits: MotionLimits) -> Che
 
 
 def read_trajectory_csv(path) -> np.ndarray:
+    """The samples [S, 8] of a trajectory CSV; TrajectoryFileError naming what is wrong with it."""
+    import warnings
+
     try:
         with open(path) as f:
             header = f.readline().strip().split(",")
         if tuple(header) != COLUMNS:
-            raise TrajectoryError(f"{path}: header is {','.join(header)!r}; expected {','.join(COLUMNS)!r}")
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            raise TrajectoryFileError(f"{path}: header is {','.join(header)!r}; expected {','.join(COLUMNS)!r}")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body: reported below, not as a NumPy warning
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except (OSError, ValueError) as err:
         if isinstance(err, TrajectoryError):
             raise
-        raise TrajectoryError(f"{path}: cannot read a trajectory ({err})") from None
+        raise TrajectoryFileError(f"{path}: cannot read a trajectory ({err})") from None
+    if len(data) < MIN_SAMPLES or data.shape[1] != len(COLUMNS):
+        raise TrajectoryFileError(
+            f"{path}: {len(data)} rows of {data.shape[1]} values; a trajectory has at least {MIN_SAMPLES} rows of {len(COLUMNS)} "
+            "(export one with `warp-nutbolt export-trajectory`)"
+        )
     return data

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.config import ConfigError
 from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 
@@ -78,7 +79,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
 
     ep = read_episode(episode_path)
     if not 0 <= trial < ep.trials:
-        raise TrajectoryError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
+        raise ConfigError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
     targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
     arm, clip_stats = clip_targets(targets[:, :6], limits.clip_per_step)
     gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers

@@ -5,11 +5,19 @@ Sources: the UR5e data sheet gives 180 deg/s (3.14 rad/s) for every joint; URScr
 controller rate (500 Hz e-Series). Our defaults: 1.0 rad/s (under a third of the data-sheet
 speed, and exactly the paper's kind of clipping at 0.05 rad per 20 Hz step), 4 rad/s^2 and
 40 rad/s^3; the gripper column (total Hand-E opening, 0-50 mm, 0.15 m/s per finger) is limited
-to 0.3 m/s, 2 m/s^2 and 20 m/s^3. Every field can be overridden on the command line.
+to 0.3 m/s, 2 m/s^2 and 20 m/s^3.
+
+`UR5E` is the hard ceiling: what the arm itself allows. Speed and ranges are the data sheet's;
+UR publish no joint acceleration or jerk bound (only torques), so ours are the 10 rad/s^2 UR's
+own MoveIt configuration uses and the jerk at which that acceleration is reached within one
+20 Hz step (200 rad/s^3). The command line may loosen our defaults up to `UR5E`, and a
+trajectory's JSON sidecar may only tighten them: `bounded` applies the ceiling to whatever a
+file says, so an edited sidecar cannot let a trajectory through that the arm should not run.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -39,3 +47,41 @@ class MotionLimits:
             [self.acceleration] * 6 + [self.gripper_acceleration],
             [self.jerk] * 6 + [self.gripper_jerk],
         )
+
+
+UR5E = MotionLimits(
+    velocity=math.pi,
+    acceleration=10.0,
+    jerk=200.0,
+    clip_per_step=math.pi * 0.05,  # the data-sheet speed for one 20 Hz step
+    gripper_velocity=0.3,  # Hand-E: 0.15 m/s per finger
+    gripper_acceleration=4.0,
+    gripper_jerk=40.0,
+)
+"""The UR5e with a Hand-E at its own limits (module docstring): nothing exported, checked or
+played may exceed these."""
+
+UPPER_BOUNDS = tuple(f.name for f in dataclasses.fields(MotionLimits) if f.name != "joint_lower")
+
+
+def over_ceiling(limits: MotionLimits, ceiling: MotionLimits = UR5E) -> list[str]:
+    """The fields of `limits` looser than `ceiling`, as `name value > bound` strings."""
+    over = []
+    for name in UPPER_BOUNDS:
+        value, bound = getattr(limits, name), getattr(ceiling, name)
+        if isinstance(value, tuple):
+            over += [f"{name}[{j}] {v:g} > {b:g}" for j, (v, b) in enumerate(zip(value, bound)) if v > b]
+        elif value > bound:
+            over.append(f"{name} {value:g} > {bound:g}")
+    over += [f"joint_lower[{j}] {v:g} < {b:g}" for j, (v, b) in enumerate(zip(limits.joint_lower, ceiling.joint_lower)) if v < b]
+    return over
+
+
+def bounded(limits: MotionLimits, ceiling: MotionLimits = UR5E) -> MotionLimits:
+    """`limits` with every field held within `ceiling` (a looser value becomes the ceiling's)."""
+    fields = {}
+    for name in UPPER_BOUNDS:
+        value, bound = getattr(limits, name), getattr(ceiling, name)
+        fields[name] = tuple(map(min, value, bound)) if isinstance(value, tuple) else min(value, bound)
+    fields["joint_lower"] = tuple(map(max, limits.joint_lower, ceiling.joint_lower))
+    return MotionLimits(**fields)

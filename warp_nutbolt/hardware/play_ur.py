@@ -11,11 +11,12 @@ this code by its authors; it is tested against a stand-in for `RTDEControlInterf
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
-from warp_nutbolt.hardware.check import TrajectoryError, check_trajectory, read_trajectory_csv
+from warp_nutbolt.hardware.check import TrajectoryError, TrajectoryFileError, check_trajectory, read_trajectory_csv
 from warp_nutbolt.hardware.export import sidecar_path
-from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.hardware.limits import MotionLimits, bounded
 
 APPROACH_SPEED = 0.2
 """moveJ speed to the first point [rad/s]: slow, so a person can stop it."""
@@ -26,11 +27,19 @@ GAIN = 300
 
 
 def load_checked(path: Path) -> tuple:
+    """(samples, rate, limits) of a trajectory that passes its check, else TrajectoryError. The
+    limits are the sidecar's, held within the UR5e's own (hardware.limits.bounded)."""
     data = read_trajectory_csv(path)
     meta_path = sidecar_path(path)
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    rate = float(meta.get("rate_hz", round(1.0 / (data[1, 0] - data[0, 0]))))
-    limits = MotionLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["limits"].items()}) if "limits" in meta else MotionLimits()
+    try:
+        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+        rate = float(meta.get("rate_hz", round(1.0 / (data[1, 0] - data[0, 0]))))
+        limits = MotionLimits(**{k: tuple(v) if isinstance(v, list) else v for k, v in meta["limits"].items()}) if "limits" in meta else MotionLimits()
+    except (ValueError, TypeError, ZeroDivisionError) as err:
+        raise TrajectoryFileError(f"{meta_path}: not a trajectory sidecar ({err}); export the trajectory again") from None
+    if not (rate > 0 and math.isfinite(rate)):
+        raise TrajectoryFileError(f"{meta_path}: rate_hz {rate} is not a positive rate; export the trajectory again")
+    limits = bounded(limits)
     result = check_trajectory(data, rate, limits)
     if not result.ok:
         raise TrajectoryError(f"{path} fails its check: {result.violations[0]}")

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.hardware.check import read_trajectory_csv
 from warp_nutbolt.hardware.export import sidecar_path
+from warp_nutbolt.hardware.play_ur import load_checked
 
 
 def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") -> dict:
@@ -26,7 +26,8 @@ def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") ->
     from warp_nutbolt.task_config import RewardParams
     from warp_nutbolt.turn_counter import TurnCounter
 
-    data = read_trajectory_csv(path)
+    # The same check a real arm's run gets: a file with NaN or a jump is refused before it runs.
+    data, _, _ = load_checked(path)
     meta_path = sidecar_path(path)
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     sim = Simulator(SimConfig(worlds=1, device=device, thread=thread))

@@ -109,6 +109,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
         d = dict(d)
+        d.pop("resolved", None)  # the env config these settings resolved to: a record, derived from them
         ppo = dict(d.pop("ppo"))
         for k in ("actor_hidden", "critic_hidden", "init_action_mean"):
             if k in ppo:

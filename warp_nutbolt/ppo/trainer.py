@@ -16,12 +16,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
-from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
+from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.checkpoint import load_resumable, save_checkpoint
 from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.config import TrainConfig
+from warp_nutbolt.ppo.run_summary import read_metrics
+from warp_nutbolt.ppo.stop_request import StopRequest
 from warp_nutbolt.ppo.storage import RolloutStorage
 
 PHASE_METRICS = ("in_box", "grasped", "lifted", "turns_to_go")
@@ -113,9 +115,19 @@ class Trainer:
             self._load(self.out / "checkpoints" / "latest.pt")
         else:
             if self.rank == 0:
-                write_text_atomic(self.out / "config.json", json.dumps(cfg.to_dict(), indent=2) + "\n")
+                write_text_atomic(self.out / "config.json", json.dumps(self._config_record(), indent=2) + "\n")
             if cfg.pretrain_expert_episodes:
                 self._pretrain()
+
+    def _config_record(self) -> dict:
+        """config.json: the settings as given (what --resume rebuilds from) and, under
+        "resolved", every field of the env's config they resolved to, defaults included."""
+        import dataclasses
+
+        record = self.cfg.to_dict()
+        if hasattr(self.env, "sim_cfg"):
+            record["resolved"] = {"sim": dataclasses.asdict(self.env.sim_cfg), "task": dataclasses.asdict(self.env.task_cfg)}
+        return record
 
     def _pretrain(self) -> None:
         """Behaviour cloning from the expert (ppo/pretrain.py); every rank clones the same data."""
@@ -246,8 +258,9 @@ class Trainer:
             unit="it",
             desc=f"train {self.cfg.variant}",
         )
+        self.interrupted = False
         try:
-            with open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
+            with StopRequest() as stop, open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
                 while self.iteration < self.cfg.iterations:
                     rec = self.iterate()
                     records.append(rec)
@@ -260,7 +273,11 @@ class Trainer:
                     if ret is not None and ret > self.best:
                         self.best = ret
                         self._save(self.out / "checkpoints" / "best.pt")
-                    if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration == self.cfg.iterations:
+                    # Every rank must stop after the same iteration (the update all-reduces).
+                    self.interrupted = stop.requested
+                    if self.reducer.world_size > 1:
+                        self.interrupted = bool(self.reducer.sum_(torch.tensor([float(stop.requested)], device=self.device)).item())
+                    if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration == self.cfg.iterations or self.interrupted:
                         self._save(self.out / "checkpoints" / "latest.pt")
                     bar.update(1)
                     bar.set_postfix(
@@ -268,6 +285,8 @@ class Trainer:
                         sr=rec["success_rate"],
                         tps=f"{rec['transitions_per_s']:.0f}",
                     )
+                    if self.interrupted:
+                        break
         finally:
             bar.close()
             if writer is not None:
@@ -292,19 +311,16 @@ class Trainer:
             "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
             "generator": self.generator.get_state(),
             "tracker": {k: v.clone() for k, v in self.tracker.state().items()},
-            "env": {k: a.numpy().copy() for k, a in self.env.state_arrays().items()},
+            "env": {k: torch.from_numpy(a.numpy().copy()) for k, a in self.env.state_arrays().items()},
         }
-        with atomic_file(path, "wb") as f:
-            torch.save(state, f)
+        save_checkpoint(path, state, keep_previous=path.name == "latest.pt")
 
     def _load(self, path: Path) -> None:
-        if not path.exists():
-            raise FileNotFoundError(f"{path} does not exist: nothing to resume (start a run with --out instead)")
         if self.rank != 0:
             path = path.with_name(f"{path.stem}.rank{self.rank}{path.suffix}")
         # Read to host: the RNG states must stay CPU ByteTensors (mapping them to CUDA breaks
         # set_rng_state); load_state_dict and copy_ move the rest onto the learner's device.
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        state = load_resumable(path)
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
         self.agent.load_state_dict(state["agent"])
         self.agent.load_optimizer(state["optimizer"], state["lr"])
@@ -315,11 +331,11 @@ class Trainer:
         self.tracker.load(state["tracker"])
         arrays = self.env.state_arrays()
         for k, v in state["env"].items():
-            arrays[k].assign(np.asarray(v))
+            arrays[k].assign(v.numpy())
         if hasattr(self.env, "restore_curriculum_stage"):
             self.env.restore_curriculum_stage()
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
         if log.exists() and self.rank == 0:
-            lines = [ln for ln in log.read_text().splitlines() if ln and json.loads(ln)["iteration"] <= self.iteration]
-            write_text_atomic(log, "".join(ln + "\n" for ln in lines))
+            kept = [rec for rec in read_metrics(log) if rec["iteration"] <= self.iteration]
+            write_text_atomic(log, "".join(json.dumps(rec) + "\n" for rec in kept))

@@ -1,0 +1,84 @@
+"""Checkpoint files: written atomically, read without running any code they carry.
+
+A `.pt` file is a pickle, and an ordinary `torch.load` runs whatever a crafted one asks. Ours are
+read with `weights_only=True`, which rebuilds only tensors and plain containers (dict, list,
+tuple, str, int, float, bool, None), so everything a checkpoint holds is kept to those types:
+the config as plain data, the env's state as tensors. A file that needs more is refused, not run.
+
+Saving keeps the previous good file beside the new one (`latest.prev.pt` next to `latest.pt`):
+a checkpoint damaged after it was written (a copy cut short, a full disk elsewhere) then costs
+one save interval, not the run.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+
+from warp_nutbolt.atomic_write import atomic_file
+
+
+class CheckpointError(ValueError):
+    """The file is not a checkpoint this version can read; the message names the file and a fix."""
+
+
+REQUIRED_KEYS = ("config", "agent")
+
+
+def previous_path(path: Path) -> Path:
+    """Where the checkpoint `path` replaced is kept: latest.pt -> latest.prev.pt."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.prev{path.suffix}")
+
+
+def save_checkpoint(path: Path, state: dict, keep_previous: bool = True) -> None:
+    """Write `state` to `path` atomically; the file it replaces becomes previous_path(path)."""
+    path = Path(path)
+    with atomic_file(path, "wb") as f:
+        torch.save(state, f)
+        f.flush()
+        os.fsync(f.fileno())
+        # The old file moves aside only once the new one is complete on disk.
+        if keep_previous and path.exists():
+            os.replace(path, previous_path(path))
+
+
+def load_checkpoint(path: Path) -> dict:
+    """The checkpoint at `path` as a dict of tensors and plain data, or CheckpointError."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint; pass DIR/checkpoints/latest.pt (or best.pt) of a training run")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError, ... by cause
+        text = str(err)
+        if "Unsupported global" in text:  # a pickled object, not damage
+            raise CheckpointError(
+                f"{path}: refused to load: it holds Python objects beyond tensors and plain data, which could run code "
+                "(a foreign or unsafe file); use a checkpoint written by `warp-nutbolt train`"
+            ) from None
+        detail = text.split("WeightsUnpickler error:")[-1].strip()
+        reason = detail.splitlines()[0] if detail else type(err).__name__
+        raise CheckpointError(f"{path}: not a readable checkpoint (damaged or truncated: {reason}); use another checkpoint") from None
+    if not isinstance(state, dict) or any(k not in state for k in REQUIRED_KEYS):
+        raise CheckpointError(f"{path}: not a warp-nutbolt checkpoint (it has no config and agent); use one written by `warp-nutbolt train`")
+    return state
+
+
+def load_resumable(path: Path) -> dict:
+    """The checkpoint at `path`, or, if that one is missing or unreadable, the one it replaced
+    (saying so on stderr); CheckpointError naming both when neither loads."""
+    import sys
+
+    path = Path(path)
+    try:
+        return load_checkpoint(path)
+    except CheckpointError as err:
+        previous = previous_path(path)
+        if not previous.is_file():
+            raise
+        state = load_checkpoint(previous)
+        print(f"warp-nutbolt: {err}; resuming from the previous checkpoint {previous} (iteration {state.get('iteration')})", file=sys.stderr)
+        return state
