@@ -66,6 +66,13 @@ def test_damaged_or_foreign_checkpoints_get_one_line(tmp_path, capsys, content, 
     assert not (tmp_path / "ep.npz").exists()
 
 
+def test_a_checkpoint_of_the_numpy_era_is_named_as_such(tmp_path):
+    path = tmp_path / "old.pt"
+    torch.save({"config": {}, "agent": {}, "env": {"q": np.zeros(3)}}, path)  # as saved before 2026-12-16
+    with pytest.raises(CheckpointError, match="before 2026-12-16 .it holds NumPy arrays"):
+        load_checkpoint(path)
+
+
 def test_resume_falls_back_to_the_previous_checkpoint(tmp_path, capsys):
     latest = tmp_path / "latest.pt"
     save_checkpoint(latest, {"config": {}, "agent": {}, "iteration": 1})

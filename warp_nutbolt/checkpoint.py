@@ -54,6 +54,11 @@ def load_checkpoint(path: Path) -> dict:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError, ... by cause
         text = str(err)
+        if "GLOBAL numpy" in text:  # our own format before checkpoints held tensors only
+            raise CheckpointError(
+                f"{path}: written by a warp-nutbolt before 2026-12-16 (it holds NumPy arrays, which a weights-only load "
+                "refuses); resume or evaluate it with that version, or retrain"
+            ) from None
         if "Unsupported global" in text:  # a pickled object, not damage
             raise CheckpointError(
                 f"{path}: refused to load: it holds Python objects beyond tensors and plain data, which could run code "
