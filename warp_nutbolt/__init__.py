@@ -11,3 +11,15 @@ def make_env(*args, **kwargs):
     from warp_nutbolt.env import make_env as _make_env
 
     return _make_env(*args, **kwargs)
+
+
+def _register_gymnasium_ids() -> None:
+    """`import warp_nutbolt` makes `gymnasium.make_vec("WarpNutbolt/...")` work (gym_registration.py)."""
+    try:
+        from warp_nutbolt.gym_registration import register_all
+    except ImportError:  # gymnasium missing: everything but the Gymnasium ids still works
+        return
+    register_all()
+
+
+_register_gymnasium_ids()

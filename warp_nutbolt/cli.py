@@ -84,6 +84,13 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seed", type=int, default=None, help="seed of the env, the networks and the sampling (default 0)")
     train.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default=None, help="a named starting config; flags override it")
     train.add_argument("--task", choices=("nut", "point-mass"), default=None, help="nut (default) or the point-mass toy task")
+    train.add_argument(
+        "--learner", choices=("ours", "skrl"), default=None, help="ours (default) or skrl's PPO, the paper's learner (pip install -e '.[skrl]')"
+    )
+    train.add_argument(
+        "--skrl-time-limits", choices=("ours", "skrl"), default="ours",
+        help="with --learner skrl: end episodes at the limit as the variant says (ours, default) or pass the env's signals as they come (skrl)",
+    )  # fmt: skip
     train.add_argument("--episode-length", type=_positive_int, default=None, help="policy steps per episode (default 700)")
     train.add_argument(
         "--episode-length-range",
@@ -227,7 +234,7 @@ def _train_config(args):
 
     from warp_nutbolt.ppo.config import TrainConfig
 
-    flags = {k: getattr(args, k) for k in ("variant", "device", "worlds", "thread", "iterations", "seed", "task")}
+    flags = {k: getattr(args, k) for k in ("variant", "device", "worlds", "thread", "iterations", "seed", "task", "learner")}
     if args.resume is not None:
         given = [f"--{k.replace('_', '-')}" for k, v in flags.items() if v is not None and k != "iterations"]
         given += [
@@ -249,6 +256,8 @@ def _train_config(args):
         if not path.exists():
             raise ConfigError(f"--resume {args.resume}: no config.json there; start a run with --out DIR first")
         cfg = TrainConfig.from_dict(json.loads(path.read_text()))
+        if cfg.learner == "skrl":
+            raise ConfigError(f"--resume {args.resume}: a run of skrl's PPO cannot be resumed; start a new one with --out")
         return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
     if _holds_run_files(args.out):
         raise ConfigError(
@@ -291,6 +300,13 @@ def _train_config(args):
         if unknown:
             raise ConfigError(f"--set ppo.{unknown[0]}: no such PPO field; allowed: {', '.join('ppo.' + n for n in fields)}")
         cfg = TrainConfig.from_dict(cfg.to_dict() | {"ppo": dataclasses.asdict(cfg.ppo) | ppo_settings})
+    if cfg.learner == "skrl":
+        import importlib.util
+
+        if importlib.util.find_spec("skrl") is None:
+            raise ConfigError("--learner skrl needs skrl: pip install -e '.[skrl]'")
+        if args.gpus is not None or cfg.pretrain_expert_episodes:
+            raise ConfigError("--learner skrl runs one process without expert pre-training; drop --gpus / --pretrain-expert")
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs
 
@@ -388,6 +404,11 @@ def cmd_train(args, cfg) -> dict:
             raise ConfigError(f"--out {out} already holds files; pass --resume {out} to continue that run or choose a new --out")
         if not args.no_progress and not resume:
             print("warp-nutbolt: building the env (the first run on a machine compiles kernels: a few minutes)", file=sys.stderr)
+        if cfg.learner == "skrl":
+            from warp_nutbolt.skrl_learner import train_skrl
+
+            train_skrl(cfg, out, progress=not args.no_progress, time_limits=args.skrl_time_limits)
+            return {"out": str(out), "learner": "skrl", **summarize(read_metrics(out / "metrics.jsonl"))}
         trainer = Trainer(cfg, out, resume=resume)
         if trainer.iteration >= cfg.iterations:
             print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)

@@ -22,6 +22,14 @@ def evaluate(
     from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
+    if not expert:
+        from warp_nutbolt.checkpoint import load_checkpoint
+
+        state = load_checkpoint(checkpoint)
+        if state["config"].get("task") == "point-mass":
+            from warp_nutbolt.point_mass_eval import evaluate_point_mass
+
+            return evaluate_point_mass(state, checkpoint, out, trials, seed, device, episode_length)
     if expert:
         episode_path = record_expert(out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
     else:

@@ -63,6 +63,8 @@ class TrainConfig:
     iterations: int = 10
     task: str = "nut"
     """'nut' (the paper's task) or 'point-mass' (our toy task for checking the learner)."""
+    learner: str = "ours"
+    """'ours' (ppo/) or 'skrl' (skrl's PPO, the paper's learner: skrl_learner.py)."""
     env_overrides: dict = field(default_factory=dict)
     """SimConfig / TaskConfig fields for `make_env`, e.g. {"episode_length": 700}."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
@@ -81,6 +83,8 @@ class TrainConfig:
             raise ConfigError(f"variant={self.variant!r} is not a variant; allowed: {', '.join(VARIANTS)}")
         if self.task not in ("nut", "point-mass"):
             raise ConfigError(f"task={self.task!r} is not a task; allowed: nut, point-mass")
+        if self.learner not in ("ours", "skrl"):
+            raise ConfigError(f"learner={self.learner!r} is not a learner; allowed: ours, skrl")
         if self.ppo.activation not in ACTIVATION_NAMES:
             raise ConfigError(f"ppo.activation={self.ppo.activation!r}; allowed: {', '.join(ACTIVATION_NAMES)}")
         if self.ppo.minibatches < 1 or self.ppo.rollout_steps < 1 or self.ppo.epochs < 1:
@@ -110,6 +114,7 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> TrainConfig:
         d = dict(d)
         d.pop("resolved", None)  # the env config these settings resolved to: a record, derived from them
+        d.pop("skrl", None)  # which skrl and how it bootstrapped (skrl_learner.py): a record
         ppo = dict(d.pop("ppo"))
         for k in ("actor_hidden", "critic_hidden", "init_action_mean"):
             if k in ppo:

@@ -95,6 +95,18 @@ class EpisodeTracker:
             getattr(self, k).copy_(v)
 
 
+def advance_curriculum(env, record: dict) -> None:
+    """Move the start-state curriculum on when this iteration's episodes succeeded often enough
+    (every rank decides alike: the record holds all ranks' totals); note the stage in `record`."""
+    stages = getattr(env, "curriculum_stages", 1)
+    if stages > 1:
+        cu = env.task_cfg.curriculum
+        stage = env.curriculum_stage
+        if stage < stages - 1 and record["episodes"] >= cu.min_episodes and record["success_rate"] >= cu.advance_success:
+            env.set_curriculum_stage(stage + 1)
+        record["curriculum_stage"] = env.curriculum_stage
+
+
 class Trainer:
     def __init__(self, cfg: TrainConfig, out: Path, resume: bool = False):
         from warp_nutbolt.ppo.distributed import from_environment
@@ -178,18 +190,6 @@ class Trainer:
         reduced = self.reducer.sum_(torch.stack([v.to(torch.float64) for v in sums.values()]))
         return dict(zip(sums, reduced.tolist()))
 
-    def _advance_curriculum(self, record: dict) -> None:
-        """Move the start-state curriculum on when this iteration's episodes succeeded often
-        enough (every rank decides alike: the record holds all ranks' totals)."""
-        env = self.env
-        stages = getattr(env, "curriculum_stages", 1)
-        if stages > 1:
-            cu = env.task_cfg.curriculum
-            stage = env.curriculum_stage
-            if stage < stages - 1 and record["episodes"] >= cu.min_episodes and record["success_rate"] >= cu.advance_success:
-                env.set_curriculum_stage(stage + 1)
-            record["curriculum_stage"] = env.curriculum_stage
-
     def iterate(self) -> dict:
         cfg, st = self.cfg, self.storage
         self.tracker.clear_totals()
@@ -229,7 +229,7 @@ class Trainer:
         for name, total in metric_sums.items():
             record[f"phase/{name}"] = float(total) / batch
         record["separated_rate"] = t["separated"] / episodes if episodes else None
-        self._advance_curriculum(record)
+        advance_curriculum(self.env, record)
         counters = self.env.extras.get("log", {})
         if counters:  # one device-to-host copy for all of them
             for name, count in zip(counters, torch.stack(list(counters.values())).tolist()):
