@@ -34,6 +34,9 @@ nut just off the thread, in the hand): 48k transitions each."""
 CASES = {
     "point-mass": (POINT_MASS, [("ours", []), ("skrl", ["--learner", "skrl"]), ("skrl-native-time-limits", ["--learner", "skrl", "--skrl-time-limits", "skrl"])], 100),
     "stage0": (STAGE0, [("ours", []), ("skrl", ["--learner", "skrl"])], 20),
+    # Value clipping off: the two learners' losses then coincide (skrl clips the value prediction
+    # alone; ours takes the larger of the clipped and unclipped errors).
+    "point-mass-no-value-clip": (POINT_MASS + ["--set", "ppo.value_clip=0"], [("ours", []), ("skrl", ["--learner", "skrl"])], 100),
 }
 
 

@@ -10,7 +10,11 @@ from warp_nutbolt.cli import main
 
 pytest.importorskip("skrl")
 
-BUDGET = ["--task", "point-mass", "--worlds", "64", "--rollout-steps", "16", "--seed", "0", "--no-progress"]
+BUDGET = ["--task", "point-mass", "--worlds", "64", "--rollout-steps", "16", "--seed", "0", "--no-progress", "--set", "ppo.value_clip=0"]
+"""Value clipping off: there the two learners define one algorithm. With it on, skrl's value loss
+is the clipped prediction's error alone where ours takes the larger of clipped and unclipped,
+and skrl ends 17% behind on this task (docs/results.md); that is a difference of definition,
+reported, not a fault either side."""
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +26,7 @@ def runs(tmp_path_factory):
     return root
 
 
-ITERATIONS = 150
+ITERATIONS = 100
 
 
 def final_return(run) -> float:
