@@ -35,7 +35,9 @@ def test_the_nut_task_through_make_vec():
     assert env.single_action_space.shape == (7,)
     for space, kind in ((env.single_observation_space, "observation"), (env.single_action_space, "action")):
         check_space(space, kind, lambda s: None)  # Gymnasium's space checks (they warn on oddities)
-        check_space_limit(space, kind)
+    check_space_limit(env.single_action_space, "action")
+    with pytest.warns(UserWarning, match="infinity"):  # observations are unbounded, and it says so
+        check_space_limit(env.single_observation_space, "observation")
     for _ in range(5):
         obs, reward, terminated, truncated, infos = env.step(env.action_space.sample())
     assert reward.shape == (2,) and terminated.dtype == torch.bool
