@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         type=Path,
         default=None,
-        help="JSON file to write (default benchmarks/results/bench-<device>-<thread>-<worlds>.json)",
+        help="JSON file to write (default runs/bench-<device>-<thread>-<worlds>.json; committed records live in benchmarks/results/)",
     )
 
     train = sub.add_parser("train", help="train PPO on the task; writes config.json, metrics.jsonl, tb/ and checkpoints/")
@@ -339,7 +339,8 @@ def cmd_bench(args) -> dict:
     from warp_nutbolt.bench import run_bench
 
     result = run_bench(_config(args), steps=args.steps, warmup=args.warmup, env=not args.physics_only)
-    out = args.out or Path("benchmarks/results") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"
+    # runs/, not benchmarks/results/: a plain `bench` must not overwrite the committed records.
+    out = args.out or Path("runs") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"
     write_json_atomic(out, result)
     result["written_to"] = str(out)
     return result
