@@ -80,7 +80,7 @@ def test_the_exported_policy_acts_as_skrl_does(tmp_path):
         for p in [*agent.policy.parameters(), *agent.value.parameters()]:
             p.add_(0.1 * torch.randn_like(p))
     ours = PPOAgent(cfg.ppo, 7, 2, torch.device("cpu"))
-    ours.load_state_dict(export_policy(cfg, agent, 7, 2))
+    ours.load_state_dict(export_policy(agent, PPOAgent(cfg.ppo, 7, 2, torch.device("cpu"))))
     inputs = {"observations": agent._observation_preprocessor(obs)}
     with torch.no_grad():
         _, outputs = agent.policy.act(inputs, role="policy")

@@ -259,10 +259,7 @@ def _train_config(args):
         if cfg.learner == "skrl":
             raise ConfigError(f"--resume {args.resume}: a run of skrl's PPO cannot be resumed; start a new one with --out")
         return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
-    if _holds_run_files(args.out):
-        raise ConfigError(
-            f"--out {args.out} already holds files; pass --resume {args.out} to continue that run or choose a new --out"
-        )
+    _refuse_used_out(args.out)
     base = copy.deepcopy(TRAIN_PRESETS[args.preset]) if args.preset else {}
     base.update({k: v for k, v in flags.items() if v is not None})
     env = dict(base.pop("env_overrides", {}))
@@ -401,21 +398,23 @@ def cmd_train(args, cfg) -> dict:
                 (out / name).unlink(missing_ok=True)
             shutil.rmtree(out / "tb", ignore_errors=True)
             resume = False
-        elif not resume and _holds_run_files(out):  # another run began here since the check
-            raise ConfigError(f"--out {out} already holds files; pass --resume {out} to continue that run or choose a new --out")
+        elif not resume:
+            _refuse_used_out(out)  # another run may have begun here since the first check
         if not args.no_progress and not resume:
             print("warp-nutbolt: building the env (the first run on a machine compiles kernels: a few minutes)", file=sys.stderr)
         if cfg.learner == "skrl":
             from warp_nutbolt.skrl_learner import train_skrl
 
             train_skrl(cfg, out, progress=not args.no_progress, time_limits=args.skrl_time_limits)
-            return {"out": str(out), "learner": "skrl", **summarize(read_metrics(out / "metrics.jsonl"))}
-        trainer = Trainer(cfg, out, resume=resume)
-        if trainer.iteration >= cfg.iterations:
-            print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)
-        trainer.run(progress=not args.no_progress)
-    summary = {"out": str(out), **summarize(read_metrics(out / "metrics.jsonl"))}
-    if trainer.interrupted:
+            trainer = None
+        else:
+            trainer = Trainer(cfg, out, resume=resume)
+            if trainer.iteration >= cfg.iterations:
+                print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)
+            trainer.run(progress=not args.no_progress)
+    learner = {"learner": "skrl"} if trainer is None else {}
+    summary = {"out": str(out), **learner, **summarize(read_metrics(out / "metrics.jsonl"))}
+    if trainer is not None and trainer.interrupted:
         raise TrainingInterrupted(
             f"interrupted after iteration {trainer.iteration}; checkpoint {out / 'checkpoints' / 'latest.pt'}; continue with --resume {out}"
         )
@@ -429,10 +428,12 @@ def _has_checkpoint(run: Path) -> bool:
     return latest.is_file() or previous_path(latest).is_file()
 
 
-def _holds_run_files(run: Path) -> bool:
+def _refuse_used_out(run: Path) -> None:
+    """ConfigError if `run` already holds a run's files (its lock file alone does not count)."""
     from warp_nutbolt.run_lock import LOCK_NAME
 
-    return run.exists() and any(p.name != LOCK_NAME for p in run.iterdir())
+    if run.exists() and any(p.name != LOCK_NAME for p in run.iterdir()):
+        raise ConfigError(f"--out {run} already holds files; pass --resume {run} to continue that run or choose a new --out")
 
 
 def cmd_record(args) -> dict:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
+import typing
 from dataclasses import dataclass, field
 
 THREAD_MODELS = ("helix", "sdf")
@@ -281,8 +283,6 @@ def config_from_dict(cls, data: dict, strict: bool = False, where: str = ""):
     `sim_config` of an episode file; JSON lists become the tuples the fields declare. Missing
     fields keep their defaults, so a partial dict is an override. `strict` refuses names the
     dataclass does not have (user input) instead of skipping them (files of older versions)."""
-    import typing
-
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if strict and unknown:
@@ -309,9 +309,6 @@ def config_from_dict(cls, data: dict, strict: bool = False, where: str = ""):
 def _has_type(value, hint) -> bool:
     """Whether `value` fits the field type `hint` (the few kinds our configs use; bool is not a
     number here, an int is a float)."""
-    import types
-    import typing
-
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
         return any(_has_type(value, a) for a in args)
@@ -338,9 +335,6 @@ _PLURAL = {float: "numbers", int: "integers", str: "strings", bool: "booleans"}
 
 
 def _type_name(hint) -> str:
-    import types
-    import typing
-
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
         return " or ".join(_type_name(a) for a in args)
@@ -352,9 +346,6 @@ def _type_name(hint) -> str:
 
 
 def _example(hint) -> str:
-    import types
-    import typing
-
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (typing.Union, types.UnionType):
         return _example(next(a for a in args if a is not type(None)))

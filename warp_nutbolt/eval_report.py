@@ -22,7 +22,9 @@ def evaluate(
     from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
-    if not expert:
+    if expert:
+        episode_path = record_expert(out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
+    else:
         from warp_nutbolt.checkpoint import load_checkpoint
 
         state = load_checkpoint(checkpoint)
@@ -30,10 +32,9 @@ def evaluate(
             from warp_nutbolt.point_mass_eval import evaluate_point_mass
 
             return evaluate_point_mass(state, checkpoint, out, trials, seed, device, episode_length)
-    if expert:
-        episode_path = record_expert(out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
-    else:
-        episode_path = record_policy(checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
+        episode_path = record_policy(
+            checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, state=state
+        )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
     source = {"controller": "expert"} if expert else {"checkpoint": str(checkpoint)}

@@ -106,19 +106,21 @@ def evaluation_overrides(env_overrides: dict, episode_length: int | None) -> dic
 
 
 def record_policy(
-    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None
+    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
+    state: dict | None = None,
 ) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
     starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
     than the one trained for (the remaining-time input and r_TL then use it). Every trial has
     the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
-    by default the config's (the range's upper end when `train` set it)."""
+    by default the config's (the range's upper end when `train` set it). `state`: the
+    checkpoint already loaded (eval has read it to tell the task)."""
     from warp_nutbolt.checkpoint import load_checkpoint
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.ppo.config import TrainConfig
 
-    state = load_checkpoint(checkpoint)
+    state = state if state is not None else load_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(state["config"])
     overrides = evaluation_overrides(cfg.env_overrides, episode_length)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)

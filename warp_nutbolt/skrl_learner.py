@@ -106,11 +106,9 @@ def _agent(cfg: TrainConfig, env, out: Path):
     return agent
 
 
-def export_policy(cfg: TrainConfig, agent, obs_dim: int, action_dim: int) -> dict:
-    """skrl's policy, critic and scalers as our PPOAgent state dict (eval reads it as its own)."""
-    from warp_nutbolt.ppo.agent import PPOAgent
-
-    ours = PPOAgent(cfg.ppo, obs_dim, action_dim, torch.device("cpu"))
+def export_policy(agent, ours) -> dict:
+    """skrl's policy, critic and scalers copied into `ours` (a CPU PPOAgent of the run's config);
+    its state dict, which eval reads as its own."""
     ours.actor.load_state_dict(agent.policy.actor.state_dict())
     ours.critic.load_state_dict(agent.value.critic.state_dict())
     for norm, scaler in ((ours.norm, agent._observation_preprocessor), (ours.value_norm, agent._value_preprocessor)):
@@ -131,18 +129,20 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
     from tqdm import tqdm
 
     from warp_nutbolt.gym_vector_env import WarpNutboltVectorEnv
-    from warp_nutbolt.ppo.trainer import EpisodeTracker, advance_curriculum
+    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.ppo.trainer import EpisodeTracker, advance_curriculum, iteration_record, open_tensorboard, write_scalars
 
+    if time_limits not in TIME_LIMITS:
+        raise ValueError(f"time_limits={time_limits!r}; allowed: {', '.join(TIME_LIMITS)}")
     out = Path(out)
     torch.manual_seed(cfg.seed)
     vec = WarpNutboltVectorEnv(num_envs=cfg.worlds, device=cfg.device, task=cfg.task, variant=cfg.variant, thread=cfg.thread, seed=cfg.seed, **cfg.env_overrides)
     env = wrap_env(vec, wrapper="gymnasium", verbose=False)
     agent = _agent(cfg, env, out)
-    if time_limits not in TIME_LIMITS:
-        raise ValueError(f"time_limits={time_limits!r}; allowed: {', '.join(TIME_LIMITS)}")
+    exported = PPOAgent(cfg.ppo, vec.env.obs_dim, vec.env.action_dim, torch.device("cpu"))
     record = {**cfg.to_dict(), "skrl": {"version": SKRL_VERSION, "time_limits": time_limits}}
     write_text_atomic(out / "config.json", json.dumps(record, indent=2) + "\n")
-    writer = _tensorboard(out)
+    writer = open_tensorboard(out)
     tracker = EpisodeTracker(cfg.worlds, vec.device)
     steps, total = cfg.ppo.rollout_steps, cfg.iterations * cfg.ppo.rollout_steps
     obs, _ = env.reset()
@@ -154,7 +154,7 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
         for iteration in range(1, cfg.iterations + 1):
             start = time.perf_counter()
             tracker.clear_totals()
-            reward_sum = 0.0
+            reward_sum = torch.zeros((), device=vec.device)  # summed on device: no host sync per step
             for t in range(steps):
                 timestep = (iteration - 1) * steps + t
                 with torch.no_grad():
@@ -172,24 +172,27 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
                     )  # fmt: skip
                 metrics = infos.get("metrics", {})
                 tracker.record(rewards.view(-1), done, metrics.get("success"), metrics.get("separated"))
-                reward_sum += float(rewards.sum())
+                reward_sum += rewards.sum()
                 if t == steps - 1:
                     rollout_s = time.perf_counter() - start
                 agent.post_interaction(timestep=timestep, timesteps=total)  # the update, after the last step
                 obs = next_obs
             wall = time.perf_counter() - start
-            transitions += steps * cfg.worlds
-            rec = _record(iteration, transitions, wall, rollout_s, tracker, reward_sum / (steps * cfg.worlds), agent, vec.env.policy_dt)
+            batch = steps * cfg.worlds
+            transitions += batch
+            totals = {k: float(v) for k, v in tracker.totals.items()}
+            rec = {
+                **iteration_record(iteration, transitions, batch, wall, rollout_s, totals, vec.env.policy_dt),
+                "reward_mean": float(reward_sum) / batch,
+                **_losses(agent),
+            }
             advance_curriculum(vec.env, rec)
             records.append(rec)
             log.write(json.dumps(rec) + "\n")
             log.flush()
-            if writer is not None:
-                for k, v in rec.items():
-                    if isinstance(v, (int, float)) and k != "iteration":
-                        writer.add_scalar(k, v, transitions)
+            write_scalars(writer, rec, transitions)
             state = {"config": cfg.to_dict(), "iteration": iteration, "transitions": transitions,
-                     "agent": export_policy(cfg, agent, vec.env.obs_dim, vec.env.action_dim), "skrl": _skrl_state(agent)}  # fmt: skip
+                     "agent": export_policy(agent, exported), "skrl": _skrl_state(agent)}  # fmt: skip
             if rec["episode_return_mean"] is not None and rec["episode_return_mean"] > best:
                 best = rec["episode_return_mean"]
                 save_checkpoint(out / "checkpoints" / "best.pt", state, keep_previous=False)
@@ -201,29 +204,12 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
     return records
 
 
-def _record(iteration, transitions, wall, rollout_s, tracker, reward_mean, agent, policy_dt) -> dict:
-    t = {k: float(v) for k, v in tracker.totals.items()}
-    episodes = int(t["episodes"])
+def _losses(agent) -> dict:
+    """The update's numbers skrl tracked in this iteration (then cleared), under our names."""
     tracked = {k: (sum(v) / len(v) if v else None) for k, v in agent.tracking_data.items()}
     agent.tracking_data.clear()
-    return {
-        "iteration": iteration,
-        "transitions": transitions,
-        "transitions_per_s": transitions / iteration / wall if wall > 0 else None,
-        "rollout_s": rollout_s,
-        "update_s": wall - rollout_s,
-        "update_fraction": (wall - rollout_s) / wall,
-        "episodes": episodes,
-        "episode_return_mean": t["return"] / episodes if episodes else None,
-        "success_rate": t["successes"] / episodes if episodes else None,
-        "separation_time_mean": t["separation_steps"] * policy_dt / t["separated"] if t["separated"] else None,
-        "separated_rate": t["separated"] / episodes if episodes else None,
-        "reward_mean": reward_mean,
-        "lr": tracked.get("Learning / Learning rate"),
-        "value_loss": tracked.get("Loss / Value loss"),
-        "policy_loss": tracked.get("Loss / Policy loss"),
-        "entropy": tracked.get("Loss / Entropy loss"),
-    }
+    names = {"lr": "Learning / Learning rate", "value_loss": "Loss / Value loss", "policy_loss": "Loss / Policy loss", "entropy": "Loss / Entropy loss"}
+    return {ours: tracked.get(theirs) for ours, theirs in names.items()}
 
 
 def _skrl_state(agent) -> dict:
@@ -233,11 +219,3 @@ def _skrl_state(agent) -> dict:
         if hasattr(module, "state_dict"):
             state[name] = module.state_dict()
     return state
-
-
-def _tensorboard(out: Path):
-    try:
-        from tensorboardX import SummaryWriter
-    except ImportError:
-        return None
-    return SummaryWriter(logdir=str(out / "tb"))

@@ -95,6 +95,44 @@ class EpisodeTracker:
             getattr(self, k).copy_(v)
 
 
+def iteration_record(iteration: int, transitions: int, batch: int, wall: float, rollout_s: float, totals: dict, policy_dt: float) -> dict:
+    """The fields of metrics.jsonl that every learner writes alike: counts, timing, and the
+    episodes that ended in the iteration (`totals`: EpisodeTracker's, as floats)."""
+    episodes = int(totals["episodes"])
+    return {
+        "iteration": iteration,
+        "transitions": transitions,
+        "transitions_per_s": batch / wall,
+        "rollout_s": rollout_s,
+        "update_s": wall - rollout_s,
+        "update_fraction": (wall - rollout_s) / wall,
+        "episodes": episodes,
+        "episode_return_mean": totals["return"] / episodes if episodes else None,
+        "success_rate": totals["successes"] / episodes if episodes else None,
+        "separation_time_mean": totals["separation_steps"] * policy_dt / totals["separated"] if totals["separated"] else None,
+        "separated_rate": totals["separated"] / episodes if episodes else None,
+    }
+
+
+def open_tensorboard(out: Path):
+    """A tensorboardX writer into out/tb, or None (saying so) where tensorboardX is missing: an
+    offline machine without it still trains; metrics.jsonl has every number."""
+    try:
+        from tensorboardX import SummaryWriter
+    except ImportError:
+        print("warp-nutbolt: tensorboardX is not installed; no TensorBoard events (metrics.jsonl has them all)", file=sys.stderr)
+        return None
+    return SummaryWriter(logdir=str(Path(out) / "tb"))
+
+
+def write_scalars(writer, record: dict, step: int) -> None:
+    """Every number of an iteration's record as a TensorBoard scalar at `step` transitions."""
+    if writer is not None:
+        for k, v in record.items():
+            if isinstance(v, (int, float)) and k != "iteration":
+                writer.add_scalar(k, v, step)
+
+
 def advance_curriculum(env, record: dict) -> None:
     """Move the start-state curriculum on when this iteration's episodes succeeded often enough
     (every rank decides alike: the record holds all ranks' totals); note the stage in `record`."""
@@ -209,18 +247,8 @@ class Trainer:
         totals = self.reducer.sum_(torch.stack(list(self.tracker.totals.values())))
         t = dict(zip(self.tracker.totals, totals.tolist()))
         term_sums, metric_sums = self._summed_over_ranks(term_sums), self._summed_over_ranks(metric_sums)
-        episodes = int(t["episodes"])
         record = {
-            "iteration": self.iteration,
-            "transitions": self.transitions,
-            "transitions_per_s": batch / wall,
-            "rollout_s": rollout_s,
-            "update_s": wall - rollout_s,
-            "update_fraction": (wall - rollout_s) / wall,
-            "episodes": episodes,
-            "episode_return_mean": t["return"] / episodes if episodes else None,
-            "success_rate": t["successes"] / episodes if episodes else None,
-            "separation_time_mean": t["separation_steps"] * self.env.policy_dt / t["separated"] if t["separated"] else None,
+            **iteration_record(self.iteration, self.transitions, batch, wall, rollout_s, t, self.env.policy_dt),
             "reward_mean": float(self.reducer.mean_(st.rewards.mean().clone())),
             **stats,
         }
@@ -228,7 +256,6 @@ class Trainer:
             record[f"reward_term_mean/{name}"] = float(total) / batch
         for name, total in metric_sums.items():
             record[f"phase/{name}"] = float(total) / batch
-        record["separated_rate"] = t["separated"] / episodes if episodes else None
         advance_curriculum(self.env, record)
         counters = self.env.extras.get("log", {})
         if counters:  # one device-to-host copy for all of them
@@ -243,14 +270,7 @@ class Trainer:
 
         records = []
         lead = self.rank == 0  # rank 0 alone writes logs and the learner's checkpoints
-        writer = None
-        if lead:
-            try:
-                from tensorboardX import SummaryWriter
-            except ImportError:  # an offline machine without it still trains; metrics.jsonl has every number
-                print("warp-nutbolt: tensorboardX is not installed; no TensorBoard events (metrics.jsonl has them all)", file=sys.stderr)
-            else:
-                writer = SummaryWriter(logdir=str(self.out / "tb"))
+        writer = open_tensorboard(self.out) if lead else None
         bar = tqdm(
             total=self.cfg.iterations,
             initial=self.iteration,
@@ -266,9 +286,7 @@ class Trainer:
                     records.append(rec)
                     log.write(json.dumps(rec) + "\n")
                     log.flush()
-                    for k, v in rec.items():
-                        if writer is not None and isinstance(v, (int, float)) and k != "iteration":
-                            writer.add_scalar(k, v, self.transitions)
+                    write_scalars(writer, rec, self.transitions)
                     ret = rec["episode_return_mean"]
                     if ret is not None and ret > self.best:
                         self.best = ret
