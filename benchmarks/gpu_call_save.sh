@@ -1,5 +1,4 @@
 # Source at the end of each device call: what the next call (on a fresh machine too) needs to
-# resume, in $OUT/resume; copy it to .gpu-carry/resume here and carry that.
-mkdir -p $OUT/resume/runs
-for r in /tmp/exp/runs/*; do [ -d "$r" ] || continue; n=$(basename $r); mkdir -p $OUT/resume/runs/$n/checkpoints; cp $r/config.json $r/metrics.jsonl $OUT/resume/runs/$n/ 2>/dev/null; cp $r/checkpoints/latest.pt $OUT/resume/runs/$n/checkpoints/ 2>/dev/null; done
-cp /tmp/exp/done.json $OUT/resume/ 2>/dev/null; true
+# resume, as one archive $OUT/resume.tar (files come back from at most two folders below $OUT);
+# copy it to .gpu-carry/resume.tar here and carry that.
+(cd /tmp/exp 2>/dev/null && tar cf $OUT/resume.tar --ignore-failed-read done.json $(ls -d runs/*/config.json runs/*/metrics.jsonl runs/*/checkpoints/latest.pt 2>/dev/null)); true

@@ -24,8 +24,8 @@ warp_nutbolt (`ln -sfn $PWD/kernels warp_nutbolt/kernels`, the same for assets a
 tensorboardX: training then writes metrics.jsonl alone.
 
 Each call: `source benchmarks/gpu_call_setup.sh`, this script, `source benchmarks/gpu_call_save.sh`
-(the run and done.json come back in $OUT/resume; carried back as .gpu-carry/resume, the setup
-restores them onto a fresh machine, so a training continues with --resume wherever it runs).
+(the run and done.json come back in $OUT/resume.tar; carried back as .gpu-carry/resume.tar, the
+setup restores them onto a fresh machine, so a training continues with --resume wherever it runs).
 
 On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
 builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
