@@ -67,11 +67,11 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) 
 
 
 def train_throughput(worlds: int, device: str, iterations: int = 4) -> dict:
-    from warp_nutbolt.ppo.config import TrainConfig
-    from warp_nutbolt.ppo.trainer import Trainer
+    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", device=device, worlds=worlds, iterations=iterations, env_overrides={"episode_length": 700})
-    records = Trainer(cfg, Path(f"/tmp/gpu_train_{worlds}")).run(progress=False)
+    records = make_trainer(cfg, Path(f"/tmp/gpu_train_{worlds}")).run(progress=False)
     steady = records[1:]  # the first iteration compiles and captures
     return {
         "worlds": worlds,

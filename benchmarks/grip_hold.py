@@ -50,7 +50,7 @@ def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int) ->
         obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0))
         offset = obs[:, slice(*cols["nut_position"])] - obs[:, slice(*cols["tcp_position"])]
         farthest = torch.maximum(farthest, offset.norm(dim=1))
-        grasped += extras["metrics"]["grasped"].cpu()
+        grasped += extras.metrics["grasped"].cpu()
     return {
         "physics_dt": physics_dt,
         "substeps": substeps,

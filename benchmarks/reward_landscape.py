@@ -107,11 +107,11 @@ def play(name: str, preset: str, worlds: int, seed: int, gamma: float, variant: 
         r = torch.where(running, reward.to(torch.float64), 0.0)
         ret += r
         disc += (gamma**t) * r
-        success |= running & (extras["metrics"]["success"] > 0)
+        success |= running & (extras.metrics["success"] > 0)
         running &= ~(terminated | truncated).cpu()
         if turns_to_go_start is None:
-            turns_to_go_start = extras["metrics"]["turns_to_go"].clone()
-    turns = turns_to_go_start - extras["metrics"]["turns_to_go"]
+            turns_to_go_start = extras.metrics["turns_to_go"].clone()
+    turns = turns_to_go_start - extras.metrics["turns_to_go"]
     return {
         "return": float(ret.mean()),
         "discounted_return": float(disc.mean()),

@@ -22,8 +22,9 @@ from pathlib import Path
 import torch
 
 from warp_nutbolt.atomic_write import write_json_atomic
-from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
-from warp_nutbolt.ppo.trainer import Trainer
+from warp_nutbolt.ppo.config import PPOConfig
+from warp_nutbolt.train_config import TrainConfig
+from warp_nutbolt.training import make_trainer
 
 
 def synthetic_updates(worlds: int, device: str, repeats: int, obs_dim: int, action_dim: int) -> dict:
@@ -101,7 +102,7 @@ def main() -> None:
         env_overrides={"episode_length": 700},
         ppo=ppo,
     )
-    trainer = Trainer(cfg, Path(tempfile.mkdtemp()))
+    trainer = make_trainer(cfg, Path(tempfile.mkdtemp()))
     records = [trainer.iterate() for _ in range(args.warm_iterations)]
     trainer._rollout()
     last_values = trainer.agent.value(trainer.obs)

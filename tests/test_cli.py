@@ -74,7 +74,7 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     """`--preset learnable-gpu` gives its 1/480 s physics and curriculum; a `--set` inside the
     preset's nested curriculum changes this run's config, not the preset itself."""
     from warp_nutbolt.cli import _train_config, build_parser
-    from warp_nutbolt.ppo.config import PRESETS
+    from warp_nutbolt.train_config import PRESETS
 
     argv = ["train", "--preset", "learnable-gpu", "--worlds", "2", "--out", str(tmp_path / "run"), "--set", "curriculum.min_episodes=8"]
     cfg = _train_config(build_parser().parse_args(argv))

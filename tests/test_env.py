@@ -8,6 +8,7 @@ import torch
 
 from warp_nutbolt import ConfigError, make_env
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM
+from warp_nutbolt.ppo.vec_env import VecEnv
 from warp_nutbolt.task_config import ResetParams
 
 WORLDS = 3
@@ -132,24 +133,25 @@ def test_truncation_final_obs_and_terms():
     """truncated rises exactly at EL; final_obs is the observation the step produced before the reset."""
     env = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=3, episode_length=EL)
     longer = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=3, episode_length=EL + 5)
+    assert isinstance(env, VecEnv)  # the learner's contract (ppo/vec_env.py)
     env.reset()
     longer.reset()
     a = torch.tensor([[0.2, -0.1, 0.3, 0.0, 0.1, 0.4, -0.2]]).repeat(WORLDS, 1)
     for k in range(1, EL + 1):
         obs, reward, terminated, truncated, extras = env.step(a)
         ref_obs, *_ = longer.step(a)
-        terms = torch.stack(list(extras["reward_terms"].values()), dim=1)
+        terms = torch.stack(list(extras.reward_terms.values()), dim=1)
         torch.testing.assert_close(terms.sum(dim=1), reward, rtol=1e-6, atol=1e-5)
         assert not terminated.any()
         assert bool(truncated.all()) == (k == EL), f"step {k}"
-    final = extras["final_obs"]
+    final = extras.final_obs
     # Same seed, same actions, same physics: everything but the time input agrees bit for bit.
     assert torch.equal(final[:, :-1], ref_obs[:, :-1])
     assert torch.all(final[:, -1] == 0.0)  # (EL - CT) / EL at the limit
     assert torch.all(obs[:, -1] == 1.0)  # the new episode starts with all its time
     assert not torch.equal(obs[:, :-1], final[:, :-1])
-    assert int(extras["log"]["episodes"]) >= WORLDS
-    assert torch.all(extras["episode_step"] == 0)
+    assert int(extras.counters["episodes"]) >= WORLDS
+    assert torch.all(extras.episode_step == 0)
 
 
 def pair(seed=5):
@@ -178,18 +180,18 @@ def test_masked_reset_and_fault_guard_leave_other_worlds_bit_identical():
     qd = b.sim.state_0.joint_qd.numpy()
     qd[b.index["arm_dofs"][2]] = np.nan
     b.sim.state_0.joint_qd.assign(qd)
-    before = int(b.extras["log"]["faults"])
+    before = int(b.extras.counters["faults"])
     obs_a, reward_a, *_ = a.step(act)
     obs_b, reward_b, term_b, trunc_b, extras_b = b.step(act)
-    assert extras_b["fault"].tolist() == [False, False, True]
-    assert int(extras_b["log"]["faults"]) == before + 1
+    assert extras_b.fault.tolist() == [False, False, True]
+    assert int(extras_b.counters["faults"]) == before + 1
     assert bool(trunc_b[2]) and not bool(term_b[2]) and reward_b[2] == 0.0
-    assert torch.isfinite(obs_b).all() and torch.isfinite(extras_b["final_obs"]).all()
+    assert torch.isfinite(obs_b).all() and torch.isfinite(extras_b.final_obs).all()
     # World 0 has seen neither the masked reset of world 1 nor the fault of world 2.
     assert torch.equal(obs_a[0], obs_b[0]) and reward_a[0] == reward_b[0]
     # The faulted world runs on like any other.
     drive(b, 3, act)
-    assert torch.isfinite(b.obs_t).all() and not b.extras["fault"].any()
+    assert torch.isfinite(b.obs_t).all() and not b.extras.fault.any()
 
 
 def test_reset_is_seeded_and_randomised():
@@ -224,7 +226,7 @@ def test_actions_are_checked(env):
         env.step(torch.zeros(2, 7))
     obs, *_ = env.step(torch.full((WORLDS, 7), float("nan")))
     assert torch.isfinite(obs).all()
-    assert int(env.extras["log"]["nonfinite_actions"]) >= WORLDS * 7
+    assert int(env.extras.counters["nonfinite_actions"]) >= WORLDS * 7
 
 
 def test_grasp_contact_forces_balance_the_finger_drives():
@@ -252,12 +254,12 @@ def test_episode_length_drawn_per_episode():
     remaining-time input follow each world's own limit."""
     env = make_env(worlds=4, variant="rt-ir", seed=2, episode_length_range=(3, 7))
     env.reset()
-    limits = env.extras["episode_length"].clone()
+    limits = env.extras.episode_length.clone()
     assert torch.all((limits >= 3) & (limits <= 7)) and len(set(limits.tolist())) > 1
     ended_at = torch.zeros(4, dtype=torch.long)
     for k in range(1, 8):
         obs, _, _, truncated, _ = env.step(torch.zeros(4, 7))
-        final = env.extras["final_obs"]
+        final = env.extras.final_obs
         for w in range(4):
             if k < limits[w]:
                 assert obs[w, -1] == pytest.approx(float(limits[w] - k) / float(limits[w]))

@@ -87,11 +87,12 @@ def test_record_scripted_episode(tmp_path, capsys):
 
 
 def test_record_policy_episode(tmp_path):
-    from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
-    from warp_nutbolt.ppo.trainer import Trainer
+    from warp_nutbolt.ppo.config import PPOConfig
+    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides={"episode_length": 6}, ppo=PPOConfig(rollout_steps=3, actor_hidden=(16,), critic_hidden=(16,)))
-    Trainer(cfg, tmp_path / "run").run(progress=False)
+    make_trainer(cfg, tmp_path / "run").run(progress=False)
     out = tmp_path / "policy.npz"
     assert main(["record", "--checkpoint", str(tmp_path / "run/checkpoints/latest.pt"), "--trials", "2", "--out", str(out)]) == 0
     ep = read_episode(out)

@@ -58,11 +58,12 @@ def test_wilson_interval_known_values():
 
 
 def test_eval_is_deterministic_and_tables(tmp_path, capsys):
-    from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
-    from warp_nutbolt.ppo.trainer import Trainer
+    from warp_nutbolt.ppo.config import PPOConfig
+    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides={"episode_length": 8}, ppo=PPOConfig(rollout_steps=4, actor_hidden=(16,), critic_hidden=(16,)))
-    Trainer(cfg, tmp_path / "run").run(progress=False)
+    make_trainer(cfg, tmp_path / "run").run(progress=False)
     ckpt = str(tmp_path / "run" / "checkpoints" / "latest.pt")
     for name in ("a", "b"):
         assert main(["eval", "--checkpoint", ckpt, "--trials", "3", "--seed", "7", "--out", str(tmp_path / name)]) == 0
@@ -94,12 +95,13 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
 
 
 def test_policy_trained_on_a_range_of_limits_is_evaluated_at_one(tmp_path):
-    from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
-    from warp_nutbolt.ppo.trainer import Trainer
+    from warp_nutbolt.ppo.config import PPOConfig
+    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.training import make_trainer
 
     env = {"episode_length": 8, "episode_length_range": (4, 8)}
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides=env, ppo=PPOConfig(rollout_steps=4, actor_hidden=(16,), critic_hidden=(16,)))
-    Trainer(cfg, tmp_path / "run").run(progress=False)
+    make_trainer(cfg, tmp_path / "run").run(progress=False)
     assert main(["eval", "--checkpoint", str(tmp_path / "run" / "checkpoints" / "latest.pt"), "--trials", "3", "--out", str(tmp_path / "e")]) == 0
     result = json.loads((tmp_path / "e" / "eval.json").read_text())
     assert result["episode_length"] == 8 and result["time_limit_s"] == pytest.approx(0.4)

@@ -27,3 +27,17 @@ def test_assets_do_not_import_upper_layers():
     for path in (ROOT / "assets").glob("*.py"):
         upper = {n for n in _imports(path) if n.startswith("warp_nutbolt") and not n.startswith("warp_nutbolt.assets")}
         assert not upper, (path, upper)
+
+
+GENERIC = {"warp_nutbolt.atomic_write", "warp_nutbolt.checkpoint", "warp_nutbolt.config_error"}
+"""Our modules that know nothing of a task: atomic files, checkpoint files, the config error."""
+
+
+def test_learner_imports_no_task_module():
+    """ppo/ trains any VecEnv it is handed (ppo/vec_env.py): it imports none of the task's modules
+    (env, configs, simulator, kernels, expert), nor Warp, only its own and the generic ones."""
+    for path in (ROOT / "warp_nutbolt" / "ppo").glob("*.py"):
+        ours = {n for n in _imports(path) if n.startswith("warp_nutbolt")}
+        task = {n for n in ours if not n.startswith("warp_nutbolt.ppo") and n not in GENERIC}
+        assert not task, (path.name, task)
+        assert "warp" not in _imports(path), path.name

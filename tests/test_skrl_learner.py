@@ -67,8 +67,9 @@ def test_the_exported_policy_acts_as_skrl_does(tmp_path):
 
     from warp_nutbolt.gym_vector_env import WarpNutboltVectorEnv
     from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
+    from warp_nutbolt.ppo.config import PPOConfig
     from warp_nutbolt.skrl_learner import _agent, export_policy
+    from warp_nutbolt.train_config import TrainConfig
 
     cfg = TrainConfig(task="point-mass", worlds=8, learner="skrl", ppo=PPOConfig(rollout_steps=4, actor_hidden=(16, 16), critic_hidden=(16, 16)))
     env = wrap_env(WarpNutboltVectorEnv(num_envs=8, task="point-mass"), wrapper="gymnasium", verbose=False)

@@ -7,8 +7,10 @@ import torch
 
 from warp_nutbolt.cli import main
 from warp_nutbolt.episode_file import read_episode
-from warp_nutbolt.ppo.config import PPOConfig, TrainConfig
-from warp_nutbolt.ppo.trainer import TIMING_FIELDS, Trainer
+from warp_nutbolt.ppo.config import PPOConfig
+from warp_nutbolt.ppo.trainer import TIMING_FIELDS
+from warp_nutbolt.train_config import TrainConfig
+from warp_nutbolt.training import make_trainer
 
 SMALL = PPOConfig(rollout_steps=6, epochs=2, minibatches=2, actor_hidden=(32,), critic_hidden=(32,))
 
@@ -33,7 +35,7 @@ def test_ppo_learns_the_point_mass_task(tmp_path):
         iterations=60,
         ppo=PPOConfig(rollout_steps=25, actor_hidden=(64, 64), critic_hidden=(64, 64)),
     )
-    records = Trainer(cfg, tmp_path).run(progress=False)
+    records = make_trainer(cfg, tmp_path).run(progress=False)
     finished = [r["episode_return_mean"] for r in records if r["episode_return_mean"] is not None]
     assert finished[0] < -40
     assert max(finished[-3:]) > -12, finished[-5:]
@@ -41,21 +43,21 @@ def test_ppo_learns_the_point_mass_task(tmp_path):
 
 
 def test_same_seed_same_metrics(tmp_path):
-    a = Trainer(nut_config(), tmp_path / "a").run(progress=False)
-    b = Trainer(nut_config(), tmp_path / "b").run(progress=False)
+    a = make_trainer(nut_config(), tmp_path / "a").run(progress=False)
+    b = make_trainer(nut_config(), tmp_path / "b").run(progress=False)
     assert strip(a) == strip(b)
-    c = Trainer(nut_config(seed=5), tmp_path / "c").run(progress=False)
+    c = make_trainer(nut_config(seed=5), tmp_path / "c").run(progress=False)
     assert strip(a) != strip(c)
 
 
 def test_resume_continues_exactly(tmp_path):
-    straight = Trainer(nut_config(iterations=3), tmp_path / "straight").run(progress=False)
-    first = Trainer(nut_config(iterations=2), tmp_path / "split")
+    straight = make_trainer(nut_config(iterations=3), tmp_path / "straight").run(progress=False)
+    first = make_trainer(nut_config(iterations=2), tmp_path / "split")
     first.run(progress=False)
     cfg = TrainConfig.from_dict(json.loads((tmp_path / "split" / "config.json").read_text()))
     import dataclasses
 
-    resumed = Trainer(dataclasses.replace(cfg, iterations=3), tmp_path / "split", resume=True)
+    resumed = make_trainer(dataclasses.replace(cfg, iterations=3), tmp_path / "split", resume=True)
     assert resumed.iteration == 2
     rest = resumed.run(progress=False)
     assert strip(rest) == strip(straight[2:])
@@ -65,13 +67,13 @@ def test_resume_continues_exactly(tmp_path):
 
 def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
     cfg = TrainConfig(task="point-mass", variant="peb", worlds=4, iterations=1, env_overrides={"episode_length": 3}, ppo=SMALL)
-    trainer = Trainer(cfg, tmp_path)
+    trainer = make_trainer(cfg, tmp_path)
     seen = []
     step = trainer.env.step
 
     def spy(actions):  # values as the trainer sees them: before the next step moves the normaliser
         out = step(actions)
-        seen.append((trainer.agent.value(out[0]), trainer.agent.value(out[4]["final_obs"])))
+        seen.append((trainer.agent.value(out[0]), trainer.agent.value(out[4].final_obs)))
         return out
 
     trainer.env.step = spy

@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig
-from warp_nutbolt.ppo.config import PRESETS as TRAIN_PRESETS
 from warp_nutbolt.sysid.commands import SYSID_COMMANDS, add_sysid_parsers, check_sysid_args
 from warp_nutbolt.task_config import VARIANTS
+from warp_nutbolt.train_config import PRESETS as TRAIN_PRESETS
 
 VARIANT_NAMES = tuple(VARIANTS)
 
@@ -219,7 +219,7 @@ def _train_config(args):
     """The run's TrainConfig: preset, then explicit flags; or the saved one when resuming."""
     import dataclasses
 
-    from warp_nutbolt.ppo.config import TrainConfig
+    from warp_nutbolt.train_config import TrainConfig
 
     flags = {k: getattr(args, k) for k in ("variant", "device", "worlds", "thread", "iterations", "seed", "task", "learner")}
     if args.resume is not None:
@@ -370,8 +370,8 @@ def cmd_train(args, cfg) -> dict:
     import shutil
 
     from warp_nutbolt.ppo.run_summary import read_metrics, summarize
-    from warp_nutbolt.ppo.trainer import Trainer
     from warp_nutbolt.run_lock import run_lock
+    from warp_nutbolt.training import make_trainer
 
     out = args.resume if args.resume is not None else args.out
     # Under torchrun every rank writes into one directory; rank 0 holds it for all of them.
@@ -395,7 +395,7 @@ def cmd_train(args, cfg) -> dict:
             train_skrl(cfg, out, progress=not args.no_progress, time_limits=args.skrl_time_limits)
             trainer = None
         else:
-            trainer = Trainer(cfg, out, resume=resume)
+            trainer = make_trainer(cfg, out, resume=resume)
             if trainer.iteration >= cfg.iterations:
                 print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)
             trainer.run(progress=not args.no_progress)

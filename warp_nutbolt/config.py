@@ -14,12 +14,10 @@ import types
 import typing
 from dataclasses import dataclass, field
 
+from warp_nutbolt.config_error import ConfigError
+
 THREAD_MODELS = ("helix", "sdf")
 DEVICES = ("cpu", "cuda")
-
-
-class ConfigError(ValueError):
-    """A configuration field holds a value outside its allowed set or range."""
 
 
 @dataclass(frozen=True)

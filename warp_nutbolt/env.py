@@ -35,6 +35,7 @@ from warp_nutbolt.kernels.episode import (
 )
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
 from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, latch_progress_kernel, reward_kernel, weights_vec
+from warp_nutbolt.ppo.vec_env import StepExtras
 from warp_nutbolt.simulator import Simulator
 from warp_nutbolt.struct_fill import fill_struct
 from warp_nutbolt.task_config import REWARD_PRESETS, RewardParams, TaskConfig, target_point
@@ -234,15 +235,15 @@ class UnscrewEnv:
         self.obs_t, self.final_obs_t = t(self.obs), t(self.final_obs)
         self.reward_t, self.terminated_t, self.truncated_t = t(self.reward), t(self.terminated), t(self.truncated)
         terms, metrics, log = t(self.terms), t(self.metrics), t(self.log)
-        self.extras = {
-            "final_obs": self.final_obs_t,
-            "reward_terms": {name: terms[:, k] for k, name in enumerate(TERM_NAMES)},
-            "metrics": {name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)},
-            "fault": t(self.fault),
-            "log": {name: log[k] for k, name in enumerate(LOG_NAMES)},
-            "episode_step": t(self.step_count),
-            "episode_length": t(self.episode_len),
-        }
+        self.extras = StepExtras(
+            final_obs=self.final_obs_t,
+            reward_terms={name: terms[:, k] for k, name in enumerate(TERM_NAMES)},
+            metrics={name: metrics[:, k] for k, name in enumerate(METRIC_NAMES)},
+            counters={name: log[k] for k, name in enumerate(LOG_NAMES)},
+            fault=t(self.fault),
+            episode_step=t(self.step_count),
+            episode_length=t(self.episode_len),
+        )
 
     # --- the step chain ---------------------------------------------------------------------
 
@@ -427,7 +428,8 @@ class UnscrewEnv:
         return self.obs_t
 
     def step(self, actions: torch.Tensor):
-        """Advance every world one policy step; return (obs, reward, terminated, truncated, extras)."""
+        """Advance every world one policy step; return (obs, reward, terminated, truncated, extras:
+        a StepExtras, ppo/vec_env.py)."""
         if not isinstance(actions, torch.Tensor) or tuple(actions.shape) != (self.num_worlds, self.action_dim):
             got = tuple(actions.shape) if hasattr(actions, "shape") else type(actions).__name__
             raise ValueError(f"actions must be a torch tensor of shape ({self.num_worlds}, {self.action_dim}); got {got}")
@@ -466,9 +468,22 @@ class UnscrewEnv:
         self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
         self._set_bank_count()
 
-    def restore_curriculum_stage(self) -> None:
-        """After `state_arrays()` were assigned from a checkpoint: the stage is the one whose
-        turns the restored `curriculum_turns` holds (the host copy and the bank follow)."""
+    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
+        """Move the start-state curriculum on when a training iteration's ended episodes (all
+        ranks': every rank decides alike) succeeded often enough; the stage goes into the log."""
+        if self.curriculum_stages == 1:
+            return {}
+        cu, stage = self.task_cfg.curriculum, self.curriculum_stage
+        if stage < self.curriculum_stages - 1 and episodes >= cu.min_episodes and success_rate >= cu.advance_success:
+            self.set_curriculum_stage(stage + 1)
+        return {"curriculum_stage": self.curriculum_stage}
+
+    def load_state(self, arrays: dict) -> None:
+        """Restore `state_arrays()` from a checkpoint. The curriculum stage is the one whose turns
+        the restored `curriculum_turns` holds (the host copy and the bank follow)."""
+        mine = self.state_arrays()
+        for k, v in arrays.items():
+            mine[k].assign(v.numpy())
         stages = np.array(list(self.task_cfg.curriculum.stages) + [-1.0])
         self.set_curriculum_stage(int(np.argmin(np.abs(stages - float(self.curriculum_turns.numpy()[0])))))
 

@@ -46,7 +46,7 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
             action = (action + action_noise * torch.randn(action.shape, generator=g, device=action.device)).clamp(-1.0, 1.0)
         obs, reward, _, _, extras = env.step(action)
         out["rewards"].append(reward.detach().cpu().numpy().copy())
-        out["success"].append(extras["metrics"]["success"].detach().cpu().numpy() > 0)
+        out["success"].append(extras.metrics["success"].detach().cpu().numpy() > 0)
         out["next_obs"].append(obs.detach().cpu().numpy().copy())
         out["theta"].append(env.sim.thread.thread_angle.numpy().copy())
         out["command"].append(env.command.numpy().copy())

@@ -70,8 +70,8 @@ class WarpNutboltVectorEnv(VectorEnv):
         obs, reward, terminated, truncated, extras = self.env.step(actions)
         done = terminated | truncated
         infos = {
-            "final_obs": extras["final_obs"].clone(),
+            "final_obs": extras.final_obs.clone(),
             "_final_obs": done.clone(),
-            "metrics": {k: v.clone() for k, v in extras.get("metrics", {}).items()},
+            "metrics": {k: v.clone() for k, v in extras.metrics.items()},
         }
         return obs.clone(), reward.clone(), terminated.clone(), truncated.clone(), infos

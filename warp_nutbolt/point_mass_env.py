@@ -1,4 +1,4 @@
-"""The point-mass toy task behind the same interface as the nut task (`UnscrewEnv`)."""
+"""The point-mass toy task behind the same interface as the nut task (`UnscrewEnv`): ppo/vec_env.py's VecEnv."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import torch
 import warp as wp
 
 from warp_nutbolt.kernels.point_mass import PointMassSpec, point_mass_reset_kernel, point_mass_step_kernel
+from warp_nutbolt.ppo.vec_env import StepExtras
 
 
 class PointMassEnv:
@@ -33,12 +34,7 @@ class PointMassEnv:
         t = wp.to_torch
         self.actions_t, self.obs_t, self.reward_t, self.truncated_t = t(self.actions), t(self.obs), t(self.reward), t(self.truncated)
         self.terminated_t = torch.zeros(worlds, dtype=torch.bool, device=self.torch_device)
-        self.extras = {
-            "final_obs": t(self.final_obs),
-            "reward_terms": {"distance": self.reward_t},
-            "metrics": {"success": t(self.success)},
-            "log": {},
-        }
+        self.extras = StepExtras(final_obs=t(self.final_obs), reward_terms={"distance": self.reward_t}, metrics={"success": t(self.success)})
 
     def reset(self) -> torch.Tensor:
         wp.launch(point_mass_reset_kernel, dim=self.num_worlds, inputs=[self.spec, self.episode, self.pos, self.goal, self.step_count, self.obs], device=self.device)
@@ -57,3 +53,11 @@ class PointMassEnv:
 
     def state_arrays(self) -> dict:
         return {"episode": self.episode, "pos": self.pos, "goal": self.goal, "step": self.step_count, "obs": self.obs}
+
+    def load_state(self, arrays: dict) -> None:
+        mine = self.state_arrays()
+        for k, v in arrays.items():
+            mine[k].assign(v.numpy())
+
+    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
+        return {}  # no curriculum

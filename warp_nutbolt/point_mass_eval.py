@@ -21,8 +21,8 @@ from warp_nutbolt.evaluation import wilson_interval
 def evaluate_point_mass(state: dict, checkpoint: Path, out: Path, trials: int, seed: int, device: str = "cpu", episode_length: int | None = None) -> dict:
     from warp_nutbolt.point_mass_env import PointMassEnv
     from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.config import TrainConfig
     from warp_nutbolt.task_config import VARIANTS
+    from warp_nutbolt.train_config import TrainConfig
 
     cfg = TrainConfig.from_dict(state["config"])
     overrides = dict(cfg.env_overrides) | ({"episode_length": episode_length} if episode_length else {})
@@ -38,7 +38,7 @@ def evaluate_point_mass(state: dict, checkpoint: Path, out: Path, trials: int, s
             actions = agent.act_deterministic(obs, batch_invariant=True)
         obs, reward, _, _, extras = env.step(actions)
         returns += reward
-        succeeded |= extras["metrics"]["success"] > 0
+        succeeded |= extras.metrics["success"] > 0
     successes = int(succeeded.sum())
     lo, hi = wilson_interval(successes, trials)
     result = {

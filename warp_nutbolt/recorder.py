@@ -118,7 +118,7 @@ def record_policy(
     from warp_nutbolt.checkpoint import load_checkpoint
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.config import TrainConfig
+    from warp_nutbolt.train_config import TrainConfig
 
     state = state if state is not None else load_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(state["config"])

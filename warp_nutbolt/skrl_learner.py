@@ -39,8 +39,8 @@ import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import save_checkpoint
-from warp_nutbolt.ppo.config import TrainConfig
 from warp_nutbolt.ppo.networks import Actor, Critic
+from warp_nutbolt.train_config import TrainConfig
 
 SKRL_VERSION = "2.1.1"
 
@@ -130,7 +130,7 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
 
     from warp_nutbolt.gym_vector_env import WarpNutboltVectorEnv
     from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.trainer import EpisodeTracker, advance_curriculum, iteration_record, open_tensorboard, write_scalars
+    from warp_nutbolt.ppo.trainer import EpisodeTracker, iteration_record, open_tensorboard, write_scalars
 
     if time_limits not in TIME_LIMITS:
         raise ValueError(f"time_limits={time_limits!r}; allowed: {', '.join(TIME_LIMITS)}")
@@ -186,7 +186,7 @@ def train_skrl(cfg: TrainConfig, out: Path, progress: bool = True, time_limits: 
                 "reward_mean": float(reward_sum) / batch,
                 **_losses(agent),
             }
-            advance_curriculum(vec.env, rec)
+            rec.update(vec.env.end_iteration(rec["episodes"], rec["success_rate"]))
             records.append(rec)
             log.write(json.dumps(rec) + "\n")
             log.flush()

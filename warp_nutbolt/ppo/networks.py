@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from warp_nutbolt.config import ConfigError
+from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.ppo.config import ACTIVATION_NAMES
 
 ACTIVATIONS = dict(zip(ACTIVATION_NAMES, (nn.ELU, nn.ReLU, nn.Tanh, nn.SiLU)))

@@ -21,32 +21,18 @@ import torch
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import load_resumable, save_checkpoint
 from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import TrainConfig
+from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
+from warp_nutbolt.ppo.distributed import Reducer
 from warp_nutbolt.ppo.run_summary import read_metrics
 from warp_nutbolt.ppo.stop_request import StopRequest
 from warp_nutbolt.ppo.storage import RolloutStorage
+from warp_nutbolt.ppo.vec_env import VecEnv
 
 PHASE_METRICS = ("in_box", "grasped", "lifted", "turns_to_go")
 """Per-step env metrics averaged over each iteration's transitions (metrics.jsonl: phase/NAME)."""
 
 TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction")
 """Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
-
-
-def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
-    """Rank r's worlds are seeded seed + r x worlds + w: the worlds of a single process with all
-    ranks' worlds, and never another rank's."""
-    device, seed = device or cfg.device, cfg.seed + rank * cfg.worlds
-    if cfg.task == "point-mass":
-        from warp_nutbolt.point_mass_env import PointMassEnv
-        from warp_nutbolt.task_config import VARIANTS
-
-        return PointMassEnv(
-            device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides
-        )
-    from warp_nutbolt.env import make_env
-
-    return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
 
 
 class EpisodeTracker:
@@ -133,70 +119,32 @@ def write_scalars(writer, record: dict, step: int) -> None:
                 writer.add_scalar(k, v, step)
 
 
-def advance_curriculum(env, record: dict) -> None:
-    """Move the start-state curriculum on when this iteration's episodes succeeded often enough
-    (every rank decides alike: the record holds all ranks' totals); note the stage in `record`."""
-    stages = getattr(env, "curriculum_stages", 1)
-    if stages > 1:
-        cu = env.task_cfg.curriculum
-        stage = env.curriculum_stage
-        if stage < stages - 1 and record["episodes"] >= cu.min_episodes and record["success_rate"] >= cu.advance_success:
-            env.set_curriculum_stage(stage + 1)
-        record["curriculum_stage"] = env.curriculum_stage
-
-
 class Trainer:
-    def __init__(self, cfg: TrainConfig, out: Path, resume: bool = False):
-        from warp_nutbolt.ppo.distributed import from_environment
+    """PPO on an env it is handed (any `VecEnv`, ppo/vec_env.py); training.py composes the two.
 
-        self.cfg, self.out = cfg, Path(out)
-        self.reducer, device = from_environment(cfg.device)
+    `run_record` is what the checkpoints carry as "config" (the run's whole configuration, opaque
+    here) so that an evaluation or a resume can rebuild the env."""
+
+    def __init__(self, env: VecEnv, ppo: PPOConfig, loop: LoopConfig, out: Path, run_record: dict, reducer=None, resume: bool = False):
+        self.env, self.ppo, self.loop, self.out, self.run_record = env, ppo, loop, Path(out), run_record
+        self.reducer = reducer or Reducer()
         self.rank = self.reducer.rank
-        torch.manual_seed(cfg.seed + self.rank)
-        self.env = env = build_env(cfg, device, self.rank)
+        torch.manual_seed(loop.seed + self.rank)
         self.device = env.torch_device
-        self.agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, self.device, self.reducer)
-        self.storage = RolloutStorage(cfg.ppo.rollout_steps, env.num_worlds, env.obs_dim, env.action_dim, self.device)
-        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.agent = PPOAgent(ppo, env.obs_dim, env.action_dim, self.device, self.reducer)
+        self.storage = RolloutStorage(ppo.rollout_steps, env.num_worlds, env.obs_dim, env.action_dim, self.device)
+        self.generator = torch.Generator().manual_seed(loop.seed)
         self.tracker = EpisodeTracker(env.num_worlds, self.device)
         self.iteration, self.transitions, self.best = 0, 0, -math.inf
+        self.counters: dict = {}
         self.obs = env.reset()
         if resume:
             self._load(self.out / "checkpoints" / "latest.pt")
-        else:
-            if self.rank == 0:
-                write_text_atomic(self.out / "config.json", json.dumps(self._config_record(), indent=2) + "\n")
-            if cfg.pretrain_expert_episodes:
-                self._pretrain()
-
-    def _config_record(self) -> dict:
-        """config.json: the settings as given (what --resume rebuilds from) and, under
-        "resolved", every field of the env's config they resolved to, defaults included."""
-        import dataclasses
-
-        record = self.cfg.to_dict()
-        if hasattr(self.env, "sim_cfg"):
-            record["resolved"] = {"sim": dataclasses.asdict(self.env.sim_cfg), "task": dataclasses.asdict(self.env.task_cfg)}
-        return record
-
-    def _pretrain(self) -> None:
-        """Behaviour cloning from the expert (ppo/pretrain.py); every rank clones the same data."""
-        from warp_nutbolt.expert_rollout import expert_dataset, play_expert
-        from warp_nutbolt.ppo.pretrain import pretrain_from_expert
-
-        cfg, env = self.cfg, self.env
-        start = time.perf_counter()
-        rollout = play_expert(env.sim_cfg, env.task_cfg, cfg.pretrain_expert_episodes, cfg.pretrain_action_noise, cfg.seed)
-        data = expert_dataset(rollout, cfg.ppo.gamma, self.device)
-        stats = pretrain_from_expert(self.agent, data, cfg.pretrain_steps, cfg.pretrain_lr, cfg.pretrain_batch, self.generator)
-        stats["seconds"] = time.perf_counter() - start
-        if self.rank == 0:
-            write_text_atomic(self.out / "pretrain.json", json.dumps(stats, indent=2) + "\n")
 
     # --- one iteration ------------------------------------------------------------------------
 
     def _rollout(self) -> dict:
-        env, agent, st, boot = self.env, self.agent, self.storage, self.cfg.bootstrap_truncation
+        env, agent, st, boot = self.env, self.agent, self.storage, self.loop.bootstrap_truncation
         term_sums, metric_sums = {}, {}
         obs = self.obs
         for t in range(st.steps):
@@ -210,15 +158,15 @@ class Trainer:
             st.terminated[t] = terminated
             st.truncated[t] = truncated
             if boot:
-                st.final_values[t] = agent.value(extras["final_obs"])
-            metrics = extras.get("metrics", {})
+                st.final_values[t] = agent.value(extras.final_obs)
+            metrics = extras.metrics
             self.tracker.record(reward, terminated | truncated, metrics.get("success"), metrics.get("separated"))
-            for name, term in extras["reward_terms"].items():
+            for name, term in extras.reward_terms.items():
                 term_sums[name] = term_sums.get(name, 0.0) + term.sum()
             for name in PHASE_METRICS:
                 if name in metrics:
                     metric_sums[name] = metric_sums.get(name, 0.0) + metrics[name].sum()
-        self.obs = obs
+        self.obs, self.counters = obs, extras.counters
         return term_sums, metric_sums
 
     def _summed_over_ranks(self, sums: dict) -> dict:
@@ -229,7 +177,7 @@ class Trainer:
         return dict(zip(sums, reduced.tolist()))
 
     def iterate(self) -> dict:
-        cfg, st = self.cfg, self.storage
+        st = self.storage
         self.tracker.clear_totals()
         start = time.perf_counter()
         term_sums, metric_sums = self._rollout()
@@ -237,7 +185,7 @@ class Trainer:
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
         rollout_s = time.perf_counter() - start
-        stats = self.agent.update(st, last_values, cfg.bootstrap_truncation, self.generator)
+        stats = self.agent.update(st, last_values, self.loop.bootstrap_truncation, self.generator)
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
         wall = time.perf_counter() - start
@@ -256,8 +204,8 @@ class Trainer:
             record[f"reward_term_mean/{name}"] = float(total) / batch
         for name, total in metric_sums.items():
             record[f"phase/{name}"] = float(total) / batch
-        advance_curriculum(self.env, record)
-        counters = self.env.extras.get("log", {})
+        record.update(self.env.end_iteration(record["episodes"], record["success_rate"]))
+        counters = self.counters
         if counters:  # one device-to-host copy for all of them
             for name, count in zip(counters, torch.stack(list(counters.values())).tolist()):
                 record[f"log/{name}"] = int(count)
@@ -272,16 +220,16 @@ class Trainer:
         lead = self.rank == 0  # rank 0 alone writes logs and the learner's checkpoints
         writer = open_tensorboard(self.out) if lead else None
         bar = tqdm(
-            total=self.cfg.iterations,
+            total=self.loop.iterations,
             initial=self.iteration,
             disable=not (progress and lead),
             unit="it",
-            desc=f"train {self.cfg.variant}",
+            desc=self.loop.label,
         )
         self.interrupted = False
         try:
             with StopRequest() as stop, open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
-                while self.iteration < self.cfg.iterations:
+                while self.iteration < self.loop.iterations:
                     rec = self.iterate()
                     records.append(rec)
                     log.write(json.dumps(rec) + "\n")
@@ -295,7 +243,7 @@ class Trainer:
                     self.interrupted = stop.requested
                     if self.reducer.world_size > 1:
                         self.interrupted = bool(self.reducer.sum_(torch.tensor([float(stop.requested)], device=self.device)).item())
-                    if self.iteration % self.cfg.checkpoint_every == 0 or self.iteration == self.cfg.iterations or self.interrupted:
+                    if self.iteration % self.loop.checkpoint_every == 0 or self.iteration == self.loop.iterations or self.interrupted:
                         self._save(self.out / "checkpoints" / "latest.pt")
                     bar.update(1)
                     bar.set_postfix(
@@ -318,7 +266,7 @@ class Trainer:
         if self.rank != 0:
             path = path.with_name(f"{path.stem}.rank{self.rank}{path.suffix}")
         state = {
-            "config": self.cfg.to_dict(),
+            "config": self.run_record,
             "iteration": self.iteration,
             "transitions": self.transitions,
             "best": self.best,
@@ -347,11 +295,7 @@ class Trainer:
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
         self.generator.set_state(state["generator"])
         self.tracker.load(state["tracker"])
-        arrays = self.env.state_arrays()
-        for k, v in state["env"].items():
-            arrays[k].assign(v.numpy())
-        if hasattr(self.env, "restore_curriculum_stage"):
-            self.env.restore_curriculum_stage()
+        self.env.load_state(state["env"])
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"
         if log.exists() and self.rank == 0:

@@ -1,0 +1,69 @@
+"""Where a training run is composed: its env is built from the run's configuration and handed to
+the learner (ppo/trainer.py), which knows it only as a VecEnv (ppo/vec_env.py). The optional
+behaviour cloning from the scripted expert runs here too, before the first PPO iteration: the
+expert is the task's, not the learner's."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.ppo.distributed import from_environment
+from warp_nutbolt.ppo.trainer import Trainer
+from warp_nutbolt.task_config import VARIANTS
+from warp_nutbolt.train_config import TrainConfig
+
+
+def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
+    """The run's env. Rank r's worlds are seeded seed + r x worlds + w: the worlds of a single
+    process with all ranks' worlds, and never another rank's."""
+    device, seed = device or cfg.device, cfg.seed + rank * cfg.worlds
+    if cfg.task == "point-mass":
+        from warp_nutbolt.point_mass_env import PointMassEnv
+
+        return PointMassEnv(device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
+    from warp_nutbolt.env import make_env
+
+    return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
+
+
+def config_record(cfg: TrainConfig, env) -> dict:
+    """config.json: the settings as given (what --resume rebuilds from) and, under "resolved",
+    every field of the env's config they resolved to, defaults included."""
+    record = cfg.to_dict()
+    if hasattr(env, "sim_cfg"):
+        record["resolved"] = {"sim": dataclasses.asdict(env.sim_cfg), "task": dataclasses.asdict(env.task_cfg)}
+    return record
+
+
+def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
+    """The env and the learner of one run (one rank of it under torchrun). A new run writes
+    out/config.json and, where configured, clones the expert first; a resumed one continues
+    from out/checkpoints/latest.pt."""
+    reducer, device = from_environment(cfg.device)
+    env = build_env(cfg, device, reducer.rank)
+    trainer = Trainer(env, cfg.ppo, cfg.loop(), out, cfg.to_dict(), reducer=reducer, resume=resume)
+    if not resume:
+        if reducer.rank == 0:
+            write_text_atomic(Path(out) / "config.json", json.dumps(config_record(cfg, env), indent=2) + "\n")
+        if cfg.pretrain_expert_episodes:
+            pretrain(trainer, cfg)
+    return trainer
+
+
+def pretrain(trainer: Trainer, cfg: TrainConfig) -> None:
+    """Behaviour cloning from the expert (ppo/pretrain.py); every rank clones the same data."""
+    from warp_nutbolt.expert_rollout import expert_dataset, play_expert
+    from warp_nutbolt.ppo.pretrain import pretrain_from_expert
+
+    env = trainer.env
+    start = time.perf_counter()
+    rollout = play_expert(env.sim_cfg, env.task_cfg, cfg.pretrain_expert_episodes, cfg.pretrain_action_noise, cfg.seed)
+    data = expert_dataset(rollout, cfg.ppo.gamma, trainer.device)
+    stats = pretrain_from_expert(trainer.agent, data, cfg.pretrain_steps, cfg.pretrain_lr, cfg.pretrain_batch, trainer.generator)
+    stats["seconds"] = time.perf_counter() - start
+    if trainer.rank == 0:
+        write_text_atomic(trainer.out / "pretrain.json", json.dumps(stats, indent=2) + "\n")
