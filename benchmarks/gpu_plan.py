@@ -62,7 +62,7 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) 
         "torque_to_turn_Nm": float(torques[turned].min()) if turned.any() else None,
         "rise_per_turn_mm": float(np.median(1000 * rise[on_thread] / turns[on_thread])) if on_thread.any() else None,
         "worlds_on_thread_used": int(on_thread.sum()),
-        "helix_friction_torque_Nm": float(sim.helix.friction_torque),
+        "helix_friction_torque_Nm": float(sim.thread.spec.friction_torque),
     }
 
 

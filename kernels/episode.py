@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from warp_nutbolt.kernels.helix import HelixSpec, set_thread_friction
+from warp_nutbolt.kernels.helix import HelixSpec, helix_height, nut_pose_on_axis, write_free_joint_pose
 from warp_nutbolt.kernels.observations import FORCE_COLUMN
 
 METRIC_NAMES = (
@@ -23,6 +23,21 @@ pressing on the nut, the nut within r_TL's band of target C, and the turns left 
 
 LOG_NAMES = ("faults", "episodes", "successes", "nonfinite_actions")
 """Counters since the environment was made (int32)."""
+
+# Columns of the metrics array and slots of the log, from the name tables above.
+FINGERTIP_NUT_XY = wp.constant(METRIC_NAMES.index("fingertip_nut_xy"))
+FINGERTIP_NUT_Z = wp.constant(METRIC_NAMES.index("fingertip_nut_z"))
+NUT_TARGET = wp.constant(METRIC_NAMES.index("nut_target"))
+SEPARATED = wp.constant(METRIC_NAMES.index("separated"))
+SUCCESS = wp.constant(METRIC_NAMES.index("success"))
+IN_BOX = wp.constant(METRIC_NAMES.index("in_box"))
+GRASPED = wp.constant(METRIC_NAMES.index("grasped"))
+LIFTED = wp.constant(METRIC_NAMES.index("lifted"))
+TURNS_TO_GO = wp.constant(METRIC_NAMES.index("turns_to_go"))
+LOG_FAULTS = wp.constant(LOG_NAMES.index("faults"))
+LOG_EPISODES = wp.constant(LOG_NAMES.index("episodes"))
+LOG_SUCCESSES = wp.constant(LOG_NAMES.index("successes"))
+LOG_NONFINITE_ACTIONS = wp.constant(LOG_NAMES.index("nonfinite_actions"))
 
 
 @wp.struct
@@ -108,19 +123,19 @@ def finish_step_kernel(
     if d_z_ac < spec.separation_band:
         separated[w] = 1
     success = d_z_ac < spec.success_z and d_xy_ac < spec.success_xy
-    metrics[w, 0] = wp.sqrt(ab[0] * ab[0] + ab[1] * ab[1])
-    metrics[w, 1] = wp.abs(ab[2])
-    metrics[w, 2] = wp.length(ac)
-    metrics[w, 3] = float(separated[w])
-    metrics[w, 4] = wp.where(success, 1.0, 0.0)
-    in_box = metrics[w, 0] / spec.bb_xy_scale < 0.15 and metrics[w, 1] / spec.bb_z_scale < 0.1  # r_BB2's box (eq. 3)
-    metrics[w, 5] = wp.where(in_box, 1.0, 0.0)
+    metrics[w, FINGERTIP_NUT_XY] = wp.sqrt(ab[0] * ab[0] + ab[1] * ab[1])
+    metrics[w, FINGERTIP_NUT_Z] = wp.abs(ab[2])
+    metrics[w, NUT_TARGET] = wp.length(ac)
+    metrics[w, SEPARATED] = float(separated[w])
+    metrics[w, SUCCESS] = wp.where(success, 1.0, 0.0)
+    in_box = metrics[w, FINGERTIP_NUT_XY] / spec.bb_xy_scale < 0.15 and metrics[w, FINGERTIP_NUT_Z] / spec.bb_z_scale < 0.1  # r_BB2's box (eq. 3)
+    metrics[w, IN_BOX] = wp.where(in_box, 1.0, 0.0)
     f_pos = wp.vec3(obs[w, FORCE_COLUMN], obs[w, FORCE_COLUMN + 1], obs[w, FORCE_COLUMN + 2])
     f_neg = wp.vec3(obs[w, FORCE_COLUMN + 3], obs[w, FORCE_COLUMN + 4], obs[w, FORCE_COLUMN + 5])
     grasped = wp.length(f_pos) > spec.grasp_force and wp.length(f_neg) > spec.grasp_force
-    metrics[w, 6] = wp.where(grasped, 1.0, 0.0)
-    metrics[w, 7] = wp.where(d_z_ac < spec.lifted_band, 1.0, 0.0)
-    metrics[w, 8] = wp.max(d_z_ac - spec.separation_band, 0.0) / spec.pitch
+    metrics[w, GRASPED] = wp.where(grasped, 1.0, 0.0)
+    metrics[w, LIFTED] = wp.where(d_z_ac < spec.lifted_band, 1.0, 0.0)
+    metrics[w, TURNS_TO_GO] = wp.max(d_z_ac - spec.separation_band, 0.0) / spec.pitch
 
     sound = world_is_sound(spec, w, joint_q, joint_qd, arm_coords, arm_dofs, a, obs, obs_dim, reward[w])
     term = success and spec.terminate_on_success != 0
@@ -132,7 +147,7 @@ def finish_step_kernel(
         reward[w] = 0.0
         for k in range(terms.shape[1]):
             terms[w, k] = 0.0
-        wp.atomic_add(log, 0, 1)
+        wp.atomic_add(log, LOG_FAULTS, 1)
     for i in range(obs_dim):
         v = obs[w, i]
         final_obs[w, i] = wp.where(wp.isfinite(v), v, 0.0)
@@ -142,16 +157,16 @@ def finish_step_kernel(
     ended = term or trunc
     done[w] = wp.where(ended, 1, 0)
     if ended:
-        wp.atomic_add(log, 1, 1)
+        wp.atomic_add(log, LOG_EPISODES, 1)
         if success:
-            wp.atomic_add(log, 2, 1)
+            wp.atomic_add(log, LOG_SUCCESSES, 1)
 
 
 @wp.kernel
 def count_nonfinite_actions_kernel(actions: wp.array2d[float], log: wp.array[wp.int32]):
     w, i = wp.tid()
     if not wp.isfinite(actions[w, i]):
-        wp.atomic_add(log, 3, 1)
+        wp.atomic_add(log, LOG_NONFINITE_ACTIONS, 1)
 
 
 @wp.struct
@@ -195,8 +210,6 @@ def reset_worlds_kernel(
     nut_coord: wp.array[wp.int32],
     nut_dof: wp.array[wp.int32],
     bolt_position: wp.array[wp.vec3],
-    thread_enabled: wp.array[wp.int32],
-    spin_dof: wp.array[wp.int32],
     # outputs
     episode_index: wp.array[wp.int32],
     joint_q: wp.array[float],
@@ -211,10 +224,9 @@ def reset_worlds_kernel(
     wrist_direction: wp.array[wp.int32],
     engaged: wp.array[wp.int32],
     thread_angle: wp.array[float],
-    dof_frictionloss: wp.array2d[float],
-    dof_damping: wp.array2d[float],
-    qacc_warmstart: wp.array2d[float],
 ):
+    """Re-randomise each flagged world's start (the thread model and the solver then reset their
+    own state for the same flags: Simulator.after_reset)."""
     w = wp.tid()
     if reset[w] == 0:
         return
@@ -264,7 +276,7 @@ def reset_worlds_kernel(
         # Curriculum: the nut starts `left` turns short of the separation point.
         left = wp.randf(rng, spec.min_turns_left, wp.max(stage, spec.min_turns_left))
         theta = (helix.separation_height - helix.start_height) / helix.lead - left * 6.283185307179586 * wp.sign(helix.lead)
-    height = helix.start_height + helix.lead * theta
+    height = helix_height(helix, theta)
     on_thread = 1
     if banked:
         # A banked nut may be off the thread, held on its way up: its own height, and the yaw it
@@ -272,22 +284,11 @@ def reset_worlds_kernel(
         height = spec.bank_height[pick]
         if height >= helix.separation_height:
             on_thread = 0
-    p = bolt_position[w] + wp.vec3(0.0, 0.0, height)
-    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), helix.start_yaw + theta)
-    c = nut_coord[w]
-    for i in range(3):
-        joint_q[c + i] = p[i]
-    for i in range(4):
-        joint_q[c + 3 + i] = q[i]
+    write_free_joint_pose(nut_pose_on_axis(helix, bolt_position[w], height, theta), nut_coord[w], joint_q)
     for i in range(6):
         joint_qd[nut_dof[w] + i] = 0.0
     engaged[w] = on_thread
     thread_angle[w] = theta
-    if thread_enabled[w] != 0:
-        set_thread_friction(helix, float(on_thread), w, spin_dof[w], dof_frictionloss, dof_damping)
-    # The solver warm-starts from last step's accelerations; a faulted world's may be NaN.
-    for i in range(qacc_warmstart.shape[1]):
-        qacc_warmstart[w, i] = 0.0
     step[w] = 0
     separated[w] = 0
     wrist_direction[w] = -1

@@ -66,6 +66,32 @@ def thread_angle_for(spec: HelixSpec, height: float, yaw: float) -> float:
 
 
 @wp.func
+def helix_height(spec: HelixSpec, theta: float) -> float:
+    """Nut-centre height above the bolt base at thread angle theta, on the thread [m]."""
+    return spec.start_height + spec.lead * theta
+
+
+@wp.func
+def nut_pose_on_axis(spec: HelixSpec, origin: wp.vec3, height: float, theta: float) -> wp.transform:
+    """The nut upright on the bolt axis with its centre `height` above the base `origin` and the
+    yaw of thread angle theta: on the thread where height = helix_height(theta), and the pose a
+    nut keeps when it leaves the thread (its angle stops at release)."""
+    return wp.transform(origin + wp.vec3(0.0, 0.0, height), wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), spec.start_yaw + theta))
+
+
+@wp.func
+def write_free_joint_pose(pose: wp.transform, c: int, joint_q: wp.array[float]):
+    """A free joint's coordinates from c on: COM position, then the xyzw quaternion (the nut's
+    COM is its frame origin)."""
+    p = wp.transform_get_translation(pose)
+    q = wp.transform_get_rotation(pose)
+    for i in range(3):
+        joint_q[c + i] = p[i]
+    for i in range(4):
+        joint_q[c + 3 + i] = q[i]
+
+
+@wp.func
 def set_thread_friction(
     spec: HelixSpec,
     on: float,
@@ -121,7 +147,7 @@ def helix_thread_kernel(
             # A nut whose turn puts it at or past the thread's end has not met the thread yet: it
             # stays free (a nut let go there falls until its turn meets the thread a pitch lower).
             # Catching it a turn lower at once dropped a nut just released in the fingers by 2 mm.
-            if spec.start_height + spec.lead * theta < spec.separation_height:
+            if helix_height(spec, theta) < spec.separation_height:
                 engaged[w] = 1
         if engaged[w] == 0:
             set_thread_friction(spec, 0.0, w, spin_dof[w], dof_frictionloss, dof_damping)
@@ -129,7 +155,7 @@ def helix_thread_kernel(
 
     s = om[2]
     theta = theta + s * dt
-    height = spec.start_height + spec.lead * theta
+    height = helix_height(spec, theta)
     if height < spec.seat_height:
         # Seated on the head: the nut cannot screw further down.
         theta = (spec.seat_height - spec.start_height) / spec.lead
@@ -142,22 +168,14 @@ def helix_thread_kernel(
         on_thread = 0.0
     set_thread_friction(spec, on_thread, w, spin_dof[w], dof_frictionloss, dof_damping)
 
-    p = origin + wp.vec3(0.0, 0.0, height)
-    q = wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), spec.start_yaw + theta)
+    pose_on_thread = nut_pose_on_axis(spec, origin, height, theta)
     lin = wp.vec3(0.0, 0.0, spec.lead * s)
     ang = wp.vec3(0.0, 0.0, s)
-    body_q[b] = wp.transform(p, q)
+    body_q[b] = pose_on_thread
     body_qd[b] = wp.spatial_vector(lin, ang)
-    # The solver reads the free joint's coordinates (COM position, xyzw quaternion, COM velocity,
-    # world angular velocity); the nut's COM is its frame origin.
-    c = nut_coord[w]
-    joint_q[c + 0] = p[0]
-    joint_q[c + 1] = p[1]
-    joint_q[c + 2] = p[2]
-    joint_q[c + 3] = q[0]
-    joint_q[c + 4] = q[1]
-    joint_q[c + 5] = q[2]
-    joint_q[c + 6] = q[3]
+    # The solver reads the free joint's coordinates and velocities (COM velocity, world angular
+    # velocity) too.
+    write_free_joint_pose(pose_on_thread, nut_coord[w], joint_q)
     d = nut_dof[w]
     joint_qd[d + 0] = lin[0]
     joint_qd[d + 1] = lin[1]
@@ -168,12 +186,34 @@ def helix_thread_kernel(
 
 
 @wp.kernel
-def nut_torque_kernel(
-    nut_body: wp.array[wp.int32],
-    torque: wp.array[float],
+def helix_reset_friction_kernel(
+    spec: HelixSpec,
+    reset: wp.array[wp.int32],
+    enabled: wp.array[wp.int32],
+    engaged: wp.array[wp.int32],
+    spin_dof: wp.array[wp.int32],
     # outputs
-    body_f: wp.array[wp.spatial_vector],
+    dof_frictionloss: wp.array2d[float],
+    dof_damping: wp.array2d[float],
 ):
-    """Set the external wrench on each world's nut to a torque about +z [N m] (tests and benches)."""
+    """After a masked reset placed each reset world's nut (and set `engaged`): its thread friction
+    on where the nut starts on the thread, off where it starts free."""
     w = wp.tid()
-    body_f[nut_body[w]] = wp.spatial_vector(wp.vec3(0.0), wp.vec3(0.0, 0.0, torque[w]))
+    if reset[w] != 0 and enabled[w] != 0:
+        set_thread_friction(spec, float(engaged[w]), w, spin_dof[w], dof_frictionloss, dof_damping)
+
+
+@wp.kernel
+def place_nut_kernel(
+    spec: HelixSpec,
+    theta: float,
+    nut_coord: wp.array[wp.int32],
+    bolt_position: wp.array[wp.vec3],
+    # outputs
+    joint_q: wp.array[float],
+    thread_angle: wp.array[float],
+):
+    """Every world's nut on its thread at angle theta (a replay's start), before forward kinematics."""
+    w = wp.tid()
+    write_free_joint_pose(nut_pose_on_axis(spec, bolt_position[w], helix_height(spec, theta), theta), nut_coord[w], joint_q)
+    thread_angle[w] = theta

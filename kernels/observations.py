@@ -39,10 +39,19 @@ def obs_columns(time_input: bool) -> dict[str, tuple[int, int]]:
     return cols
 
 
-WRIST_COLUMN = wp.constant(BASE_OBS_DIM - 1)
-TIME_COLUMN = wp.constant(BASE_OBS_DIM)
-FORCE_COLUMN = wp.constant(obs_columns(False)["finger_force_pos_y"][0])
+# Each field's first column, from OBS_FIELDS: the kernel writes by these names, never by number.
+_START = {name: start for name, (start, _) in obs_columns(True).items()}
+NUT_POSE_COLUMN = wp.constant(_START["nut_position"])
+"""Nut position, then its quaternion (write_pose)."""
+BOLT_POSE_COLUMN = wp.constant(_START["bolt_position"])
+ARM_JOINTS_COLUMN = wp.constant(_START["arm_joints"])
+FINGER_OPENING_COLUMN = wp.constant(_START["finger_opening"])
+TCP_POSE_COLUMN = wp.constant(_START["tcp_position"])
+FORCE_COLUMN = wp.constant(_START["finger_force_pos_y"])
 """First of the two fingers' contact forces (+y finger xyz, then -y finger xyz)."""
+PREVIOUS_ACTION_COLUMN = wp.constant(_START["previous_action"])
+WRIST_COLUMN = wp.constant(_START["wrist_direction"])
+TIME_COLUMN = wp.constant(_START["remaining_time"])
 
 
 @wp.struct
@@ -104,21 +113,21 @@ def observe_kernel(
     nut_pos[w] = a
     tcp_pos[w] = b
 
-    write_pose(obs, w, 0, a, wp.transform_get_rotation(nut))
-    write_pose(obs, w, 7, spec.bolt_local, wp.quat_identity())
+    write_pose(obs, w, NUT_POSE_COLUMN, a, wp.transform_get_rotation(nut))
+    write_pose(obs, w, BOLT_POSE_COLUMN, spec.bolt_local, wp.quat_identity())
     for j in range(6):
-        obs[w, 14 + j] = joint_q[arm_coords[w, j]]
-    obs[w, 20] = 0.5 * (joint_q[finger_coords[w, 0]] + joint_q[finger_coords[w, 1]])
-    write_pose(obs, w, 21, b, wp.transform_get_rotation(hx))
+        obs[w, ARM_JOINTS_COLUMN + j] = joint_q[arm_coords[w, j]]
+    obs[w, FINGER_OPENING_COLUMN] = 0.5 * (joint_q[finger_coords[w, 0]] + joint_q[finger_coords[w, 1]])
+    write_pose(obs, w, TCP_POSE_COLUMN, b, wp.transform_get_rotation(hx))
     keep = 1.0
     if zero_forces[w] != 0:
         keep = 0.0  # a world just reset has no contact yet
     for k in range(2):
         f = finger_force[2 * w + k, 0] * keep
         for i in range(3):
-            obs[w, 28 + 3 * k + i] = f[i]
+            obs[w, FORCE_COLUMN + 3 * k + i] = f[i]
     for i in range(7):
-        obs[w, 34 + i] = applied_action[w, i]
+        obs[w, PREVIOUS_ACTION_COLUMN + i] = applied_action[w, i]
     if spec.time_input != 0:
         obs[w, TIME_COLUMN] = float(episode_len[w] - step[w]) / float(episode_len[w])
 

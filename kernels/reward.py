@@ -24,6 +24,16 @@ TERM_NAMES = ("bb1", "bb2", "im", "nt1", "nt2", "b", "s", "tl", "progress")
 """Columns of the reward-term array, in the order of eq. (1), then ours."""
 
 TERM_COUNT = wp.constant(len(TERM_NAMES))
+# Each term's column, from TERM_NAMES: the kernel writes by these names, never by number.
+TERM_BB1 = wp.constant(TERM_NAMES.index("bb1"))
+TERM_BB2 = wp.constant(TERM_NAMES.index("bb2"))
+TERM_IM = wp.constant(TERM_NAMES.index("im"))
+TERM_NT1 = wp.constant(TERM_NAMES.index("nt1"))
+TERM_NT2 = wp.constant(TERM_NAMES.index("nt2"))
+TERM_B = wp.constant(TERM_NAMES.index("b"))
+TERM_S = wp.constant(TERM_NAMES.index("s"))
+TERM_TL = wp.constant(TERM_NAMES.index("tl"))
+TERM_PROGRESS = wp.constant(TERM_NAMES.index("progress"))
 weights_vec = wp.types.vector(length=len(TERM_NAMES), dtype=float)
 
 
@@ -186,7 +196,16 @@ def reward_kernel(
     phi = progress_potential(spec, a, target)
     progress = spec.progress_per_m * (phi - progress_potential_last[w])
     progress_potential_last[w] = phi
-    values = weights_vec(bb1, bb2, im, nt1, nt2, b, s, tl, progress)
+    values = weights_vec()
+    values[TERM_BB1] = bb1
+    values[TERM_BB2] = bb2
+    values[TERM_IM] = im
+    values[TERM_NT1] = nt1
+    values[TERM_NT2] = nt2
+    values[TERM_B] = b
+    values[TERM_S] = s
+    values[TERM_TL] = tl
+    values[TERM_PROGRESS] = progress
     total = float(0.0)
     for k in range(TERM_COUNT):
         v = spec.weights[k] * values[k]

@@ -27,7 +27,7 @@ def sim():
 
 
 def test_advances_one_pitch_per_turn_at_the_closed_form_speed(sim):
-    friction = sim.helix.friction_torque
+    friction = sim.thread.spec.friction_torque
     excess = 0.001  # [N m] above the thread friction
     sim.set_nut_torque(friction + excess)
     start = sim.nut_pose()
@@ -43,7 +43,7 @@ def test_advances_one_pitch_per_turn_at_the_closed_form_speed(sim):
 
 
 def test_holds_still_without_torque_or_below_friction(sim):
-    sim.set_nut_torque([0.0, 0.5 * sim.helix.friction_torque, -0.5 * sim.helix.friction_torque, 0.0])
+    sim.set_nut_torque([0.0, 0.5 * sim.thread.spec.friction_torque, -0.5 * sim.thread.spec.friction_torque, 0.0])
     start = sim.nut_pose()
     _run(sim, 20)
     end = sim.nut_pose()
@@ -63,7 +63,7 @@ def test_torque_in_one_world_moves_only_that_world(sim):
 
 def _near_the_top(sim, world, below=0.3):
     """Put `world`'s nut `below` rad short of separation (the thread angle is our state)."""
-    spec = sim.helix
+    spec = sim.thread.spec
     angles = sim.thread.thread_angle.numpy()
     angles[world] = (spec.separation_height - spec.start_height) / spec.lead - below
     sim.thread.thread_angle.assign(angles)
@@ -73,7 +73,7 @@ def _turn_off_the_top(sim, world):
     """Drive `world`'s nut with a torque just over the thread friction until it leaves the
     thread (at most 60 steps), then take the torque off."""
     torque = np.zeros(sim.cfg.worlds)
-    torque[world] = sim.helix.friction_torque + 0.0002
+    torque[world] = sim.thread.spec.friction_torque + 0.0002
     sim.set_nut_torque(torque.tolist())
     for _ in range(60):
         sim.step()
@@ -90,7 +90,7 @@ def test_separates_at_the_top_then_falls_freely():
     assert sim.thread.engaged.numpy().tolist() == [1, 0, 1, 1]
     assert sim.nut_pose()[1, 2] >= spec.separation_height - 1e-6
     # Once free, the thread friction is off in the solver.
-    spin = sim.nut_spin_dof.numpy()
+    spin = sim.thread.spin_dof.numpy()
     assert sim.solver.mjw_model.dof_frictionloss.numpy()[1, spin[1]] == 0.0
     # Move it off the axis at rest so it cannot re-thread, then watch the fall: z'' = -g.
     q, qd = sim.state_0.joint_q.numpy(), sim.state_0.joint_qd.numpy()

@@ -41,3 +41,24 @@ def test_learner_imports_no_task_module():
         task = {n for n in ours if not n.startswith("warp_nutbolt.ppo") and n not in GENERIC}
         assert not task, (path.name, task)
         assert "warp" not in _imports(path), path.name
+
+
+THREAD_MODEL_KERNELS = {"warp_nutbolt.kernels.helix"}
+"""Kernel modules that belong to one thread model (warp_nutbolt/thread_models/)."""
+
+
+def test_only_thread_models_import_their_kernels():
+    """A thread model is one module in thread_models/ beside its kernels; the simulator, the env
+    and the rest reach it through the ThreadModel interface (kernels may share its functions)."""
+    package = ROOT / "warp_nutbolt"
+    for path in package.rglob("*.py"):
+        if path.parent.name == "thread_models" or path.parent.name == "kernels":
+            continue
+        assert not (_imports(path) & THREAD_MODEL_KERNELS), path.relative_to(ROOT)
+
+
+def test_env_does_not_touch_solver_internals():
+    """env.py asks the simulator (state_arrays, after_reset), never its solver."""
+    tree = ast.parse((ROOT / "warp_nutbolt" / "env.py").read_text())
+    touched = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr in ("solver", "mjw_model", "mjw_data")}
+    assert not touched

@@ -15,8 +15,9 @@ import typing
 from dataclasses import dataclass, field
 
 from warp_nutbolt.config_error import ConfigError
+from warp_nutbolt.thread_models import REGISTRY as THREAD_MODEL_REGISTRY
 
-THREAD_MODELS = ("helix", "sdf")
+THREAD_MODELS = tuple(THREAD_MODEL_REGISTRY)
 DEVICES = ("cpu", "cuda")
 
 
@@ -232,11 +233,6 @@ class SimConfig:
         validate(self)
 
     @property
-    def contact_capacity_per_world(self) -> int:
-        """Rigid contacts each world may hold under the chosen thread model."""
-        return self.sdf.contacts_per_world if self.thread == "sdf" else self.contacts_per_world
-
-    @property
     def policy_dt(self) -> float:
         return self.physics_dt * self.substeps
 
@@ -246,13 +242,14 @@ class SimConfig:
 
 def validate(cfg: SimConfig) -> None:
     """Raise ConfigError naming the field and its allowed values."""
-    if cfg.thread not in THREAD_MODELS:
-        raise ConfigError(f"thread={cfg.thread!r} is not a thread model; allowed: {', '.join(THREAD_MODELS)}")
+    if cfg.thread not in THREAD_MODEL_REGISTRY:
+        raise ConfigError(f"thread={cfg.thread!r} is not a thread model; allowed: {', '.join(THREAD_MODEL_REGISTRY)}")
     if cfg.device.split(":")[0] not in DEVICES:
         raise ConfigError(f"device={cfg.device!r} is not supported; allowed: cpu, cuda or cuda:N")
-    if cfg.thread == "sdf" and not cfg.device.startswith("cuda"):
+    needs_cuda = THREAD_MODEL_REGISTRY[cfg.thread].needs_cuda
+    if needs_cuda and not cfg.device.startswith("cuda"):
         raise ConfigError(
-            f"thread='sdf' needs CUDA (Newton's SDF mesh contact does not run on {cfg.device!r}); "
+            f"thread={cfg.thread!r} needs CUDA ({needs_cuda}; not {cfg.device!r}); "
             "use thread='helix', our thread model for CPU and CUDA, or device='cuda'"
         )
     if not isinstance(cfg.worlds, int) or cfg.worlds < 1:

@@ -273,13 +273,12 @@ class UnscrewEnv:
     def _reset_flagged(self) -> None:
         """Re-randomise the worlds flagged in `self.done`, then observe."""
         sim, i = self.sim, self.idx
-        mjw_model, mjw_data = sim.solver.mjw_model, sim.solver.mjw_data
         wp.launch(
             reset_worlds_kernel,
             dim=self.num_worlds,
             inputs=[
                 self.reset_spec,
-                sim.helix,
+                sim.thread.spec,
                 self.done,
                 self.start_command_wp,
                 i["arm_coords"],
@@ -289,8 +288,6 @@ class UnscrewEnv:
                 sim.indices.nut_coord,
                 sim.indices.nut_dof,
                 sim.indices.bolt_position,
-                sim.thread.enabled,
-                sim.nut_spin_dof,
             ],
             outputs=[
                 self.episode_index,
@@ -306,11 +303,9 @@ class UnscrewEnv:
                 self.wrist_direction,
                 sim.thread.engaged,
                 sim.thread.thread_angle,
-                mjw_model.dof_frictionloss,
-                mjw_model.dof_damping,
-                mjw_data.qacc_warmstart,
             ],
         )
+        sim.after_reset(self.done)
         wp.launch(articulation_mask_kernel, dim=len(self.articulation_mask), inputs=[self.done, self.articulation_world], outputs=[self.articulation_mask])
         newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0, mask=self.articulation_mask)
         self._observe(self.done)
@@ -506,22 +501,7 @@ class UnscrewEnv:
     def state_arrays(self) -> dict:
         """Every device array the next `step` reads that a `step` writes: what a checkpoint saves
         so that training resumes exactly (restore with `.assign`, which keeps the graph's pointers)."""
-        sim, solver = self.sim, self.sim.solver
-        arrays = {
-            "joint_q": sim.state_0.joint_q,
-            "joint_qd": sim.state_0.joint_qd,
-            "body_q": sim.state_0.body_q,
-            "body_qd": sim.state_0.body_qd,
-            "joint_target_q": sim.control.joint_target_q,
-            "engaged": sim.thread.engaged,
-            "thread_angle": sim.thread.thread_angle,
-            "nut_torque": sim.thread.nut_torque,
-            "overflow_seen": sim.overflow_seen,
-            "reduction_overflow_seen": sim.reduction_overflow_seen,
-            "dof_frictionloss": solver.mjw_model.dof_frictionloss,
-            "dof_damping": solver.mjw_model.dof_damping,
-            "qacc_warmstart": solver.mjw_data.qacc_warmstart,
-        }
+        arrays = self.sim.state_arrays()
         for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns"):
             arrays[name] = getattr(self, name)
         return arrays

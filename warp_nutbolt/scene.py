@@ -21,14 +21,12 @@ import trimesh
 import warp as wp
 
 from warp_nutbolt.assets.hand_e import GripperHandles
-from warp_nutbolt.assets.nut_bolt_mesh import build_hex_prism, cached_mesh, nut_yaw_on_thread
+from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh, nut_yaw_on_thread
 from warp_nutbolt.assets.robot import add_robot
 from warp_nutbolt.assets.ur5e import ArmHandles
+from warp_nutbolt.collision_groups import GROUP_ROBOT
 from warp_nutbolt.config import SimConfig
-
-GROUP_ROBOT = -2
-GROUP_NUT = 1
-GROUP_BOLT_HELIX = 2
+from warp_nutbolt.thread_models import thread_model_class
 
 
 @dataclass(frozen=True)
@@ -110,10 +108,6 @@ def nut_mass_properties(spec) -> NutProperties:
     return NutProperties(mass=float(tm.mass), inertia=inertia)
 
 
-def _newton_mesh(mesh) -> newton.Mesh:
-    return newton.Mesh(mesh.vertices.astype(np.float32), mesh.triangles.flatten())
-
-
 def grasp_yaw(nut_yaw: float) -> float:
     """Tool yaw [rad] (tool pointing down) at which the finger pads face two of the nut's flats."""
     return nut_yaw + 0.5 * math.pi
@@ -143,29 +137,8 @@ def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float
 
     bolt_pos = wp.vec3(*cfg.scene.bolt_position)
     bolt_xf = wp.transform(bolt_pos, wp.quat_identity())
-    if cfg.thread == "sdf":
-        sdf = cfg.sdf
-        thread_cfg = newton.ModelBuilder.ShapeConfig(
-            density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0
-        )
-        bolt_mesh = _newton_mesh(meshes["bolt"])
-        bolt_mesh.build_sdf(max_resolution=sdf.max_resolution, narrow_band_range=sdf.narrow_band, margin=sdf.contact_gap)
-        bolt_shapes = (builder.add_shape_mesh(-1, xform=bolt_xf, mesh=bolt_mesh, cfg=thread_cfg, label="bolt"),)
-    else:
-        bolt_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_BOLT_HELIX, mu=0.5)
-        r_minor = 0.5 * spec.major_diameter - 0.625 * 0.5 * math.sqrt(3.0) * spec.pitch
-        head = _newton_mesh(build_hex_prism(spec.head_across_flats, spec.head_height, 0.0))
-        bolt_shapes = (
-            builder.add_shape_convex_hull(-1, xform=bolt_xf, mesh=head, cfg=bolt_cfg, label="bolt_head"),
-            builder.add_shape_cylinder(
-                -1,
-                xform=wp.transform(bolt_pos + wp.vec3(0.0, 0.0, spec.head_height + 0.5 * spec.shank_length), wp.quat_identity()),
-                radius=r_minor,
-                half_height=0.5 * spec.shank_length,
-                cfg=bolt_cfg,
-                label="bolt_shank",
-            ),
-        )
+    thread_model = thread_model_class(cfg.thread)
+    bolt_shapes = thread_model.add_bolt_shapes(builder, cfg, meshes, bolt_xf)
 
     nut_start = wp.transform(
         bolt_pos + wp.vec3(0.0, 0.0, spec.start_nut_height), wp.quat_from_axis_angle(wp.vec3(0.0, 0.0, 1.0), nut_yaw)
@@ -177,18 +150,7 @@ def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float
         lock_inertia=True,
         label="nut",
     )
-    if cfg.thread == "sdf":
-        nut_mesh = _newton_mesh(meshes["nut"])
-        nut_mesh.build_sdf(max_resolution=cfg.sdf.max_resolution, narrow_band_range=cfg.sdf.narrow_band, margin=cfg.sdf.contact_gap)
-        nut_cfg = newton.ModelBuilder.ShapeConfig(
-            density=0.0, collision_group=GROUP_NUT, mu=cfg.sdf.thread_friction, gap=cfg.sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0
-        )
-        nut_shape = builder.add_shape_mesh(nut_body, mesh=nut_mesh, cfg=nut_cfg, label="nut")
-    else:
-        # The fingers meet only the outer flats: a convex hex prism is exact there and cheap.
-        nut_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=0.5)
-        prism = _newton_mesh(build_hex_prism(spec.nut_across_flats, spec.nut_height, -0.5 * spec.nut_height))
-        nut_shape = builder.add_shape_convex_hull(nut_body, mesh=prism, cfg=nut_cfg, label="nut")
+    nut_shape = thread_model.add_nut_shape(builder, cfg, meshes, nut_body)
 
     layout = WorldLayout(
         arm=arm,

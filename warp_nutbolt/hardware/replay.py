@@ -36,17 +36,9 @@ def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") ->
     q[arm] = data[0, 1:7]
     q[fingers] = 0.5 * data[0, 7]
     start_turns = meta.get("start_nut_turns", 0.0)
-    if start_turns:
-        # Put the nut where the episode's nut started: same thread angle, height and yaw.
-        h = sim.helix
-        theta = 2 * math.pi * start_turns
-        nut_q = int(sim.indices.nut_coord.numpy()[0])
-        bolt = sim.indices.bolt_position.numpy()[0]
-        q[nut_q : nut_q + 3] = bolt + [0.0, 0.0, h.start_height + h.lead * theta]
-        half = 0.5 * (h.start_yaw + theta)
-        q[nut_q + 3 : nut_q + 7] = [0.0, 0.0, math.sin(half), math.cos(half)]
-        sim.thread.thread_angle.assign(np.array([theta], dtype=np.float32))
     sim.state_0.joint_q.assign(q)
+    if start_turns:  # the nut where the episode's nut started: same thread angle, height and yaw
+        sim.thread.place_nut(start_turns)
     newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0)
     targets = sim.control.joint_target_q.numpy()
     targets[arm], targets[fingers] = q[arm], q[fingers]

@@ -1,0 +1,28 @@
+"""Thread models: how the nut's thread meets the bolt's. Each is one module here (beside its
+kernels in kernels/) and one REGISTRY entry; `SimConfig.thread` names one. The entries are
+plain data, so that configuration can be checked without importing Newton."""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ThreadModelEntry:
+    module: str
+    class_name: str
+    needs_cuda: str = ""
+    """Why the model cannot run on the CPU ('' where it can)."""
+
+
+REGISTRY = {
+    "helix": ThreadModelEntry("warp_nutbolt.thread_models.helix", "HelixThread"),
+    "sdf": ThreadModelEntry("warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA"),
+}
+
+
+def thread_model_class(name: str):
+    """The ThreadModel subclass registered as `name` (imports its module)."""
+    entry = REGISTRY[name]
+    return getattr(importlib.import_module(entry.module), entry.class_name)

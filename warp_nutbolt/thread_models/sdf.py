@@ -1,0 +1,41 @@
+"""The sdf thread model: the nut's and the bolt's procedural thread meshes meet through Newton's
+SDF mesh contact, and the solver alone turns the nut on the thread (CUDA only). Nothing runs
+after a step; the thread angle is the one a reset placed the nut at (the nut's pose is the state)."""
+
+from __future__ import annotations
+
+import newton
+import warp as wp
+
+from warp_nutbolt.collision_groups import GROUP_NUT, newton_mesh
+from warp_nutbolt.config import SimConfig
+from warp_nutbolt.thread_models.base import ThreadModel
+
+
+def _thread_shape_config(cfg: SimConfig) -> newton.ModelBuilder.ShapeConfig:
+    sdf = cfg.sdf
+    return newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0)
+
+
+def _sdf_mesh(cfg: SimConfig, mesh) -> newton.Mesh:
+    out = newton_mesh(mesh)
+    out.build_sdf(max_resolution=cfg.sdf.max_resolution, narrow_band_range=cfg.sdf.narrow_band, margin=cfg.sdf.contact_gap)
+    return out
+
+
+class SdfThread(ThreadModel):
+    @classmethod
+    def contacts_per_world(cls, cfg: SimConfig) -> int:
+        return cfg.sdf.contacts_per_world
+
+    @classmethod
+    def triangle_pairs_per_world(cls, cfg: SimConfig) -> int | None:
+        return cfg.sdf.triangle_pairs_per_world
+
+    @staticmethod
+    def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
+        return (builder.add_shape_mesh(-1, xform=bolt_xf, mesh=_sdf_mesh(cfg, meshes["bolt"]), cfg=_thread_shape_config(cfg), label="bolt"),)
+
+    @staticmethod
+    def add_nut_shape(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, nut_body: int) -> int:
+        return builder.add_shape_mesh(nut_body, mesh=_sdf_mesh(cfg, meshes["nut"]), cfg=_thread_shape_config(cfg), label="nut")
