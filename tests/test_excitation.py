@@ -69,6 +69,23 @@ def test_fit_to_limits_brings_every_joint_to_its_tightest_bound():
     np.testing.assert_allclose(k, np.round(k[0]), atol=1e-9)
 
 
+def test_conditioning_names_collinear_parameters_and_the_weakest_direction():
+    """Columns b and c move the log alike (c = 2 b + a little): each is the other's partner with
+    |cos| near 1, a is orthogonal to both, and the weakest direction is b against c."""
+    rng = np.random.default_rng(0)
+    a, b = rng.standard_normal(200), rng.standard_normal(200)
+    a -= b * (a @ b) / (b @ b)  # a orthogonal to b
+    c = 2.0 * b + 1e-3 * a
+    report = design.conditioning(np.stack([a, b, c], axis=1), ["a", "b", "c"])
+    col = report["collinearity"]
+    assert col["b"]["with"] == "c" and col["c"]["with"] == "b" and col["b"]["abs_cos"] > 0.999999
+    assert col["a"]["abs_cos"] < 1e-3
+    weak = report["weakest_direction"]
+    # The near-null direction of [b, c] is (2, -1) / sqrt(5): a change of c undone by twice as much b.
+    np.testing.assert_allclose([abs(weak["b"]), abs(weak["c"])], [2 / np.sqrt(5), 1 / np.sqrt(5)], atol=1e-3)
+    assert weak["b"] * weak["c"] < 0 and abs(weak["a"]) < 1e-3
+
+
 def test_excitation_misuse_exits_2(tmp_path, capsys):
     for args, message in (
         (["--seconds", "1"], "at least 3 s"),

@@ -144,11 +144,23 @@ def identification_jacobian(batch: ArmBatch, space: ParamSpace, targets: np.ndar
 def conditioning(jac: np.ndarray, names: list[str]) -> dict:
     """Condition number, A-optimal criterion, singular values and each parameter's sensitivity
     (RMS residual change per unit log change) and expected error (the square root of its diagonal
-    entry of (J^T J)^-1: its error per unit of residual noise)."""
-    s = np.linalg.svd(jac, compute_uv=False)
+    entry of (J^T J)^-1: its error per unit of residual noise); each parameter's most collinear
+    partner, and the weakest direction (the right singular vector of the smallest singular value:
+    the change of log parameters the log shows least)."""
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
     covariance = np.linalg.pinv(jac.T @ jac)
     return {"condition_number": condition_number(s), "expected_squared_error": expected_squared_error(s), "singular_values": s.tolist(),
-            "sensitivity": dict(zip(names, np.linalg.norm(jac, axis=0).tolist())), "expected_error": dict(zip(names, np.sqrt(np.diag(covariance)).tolist()))}  # fmt: skip
+            "sensitivity": dict(zip(names, np.linalg.norm(jac, axis=0).tolist())), "expected_error": dict(zip(names, np.sqrt(np.diag(covariance)).tolist())),
+            "collinearity": collinearity(jac, names), "weakest_direction": dict(zip(names, (vt[-1] * np.sign(vt[-1][np.argmax(np.abs(vt[-1]))])).tolist()))}  # fmt: skip
+
+
+def collinearity(jac: np.ndarray, names: list[str]) -> dict:
+    """For each parameter, the other whose effect on the log looks most alike: the largest |cos|
+    between their Jacobian columns (1: the log tells only their combination apart)."""
+    unit = jac / np.maximum(np.linalg.norm(jac, axis=0), 1e-300)
+    cos = np.abs(unit.T @ unit)
+    np.fill_diagonal(cos, 0.0)
+    return {name: {"with": names[int(np.argmax(cos[i]))], "abs_cos": float(cos[i].max())} for i, name in enumerate(names)}
 
 
 def condition_number(s: np.ndarray) -> float:
