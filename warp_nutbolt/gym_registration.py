@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import gymnasium
 
+from warp_nutbolt.config import THREAD_MODELS
 from warp_nutbolt.task_config import VARIANTS
 
 NAMESPACE = "WarpNutbolt"
-THREADS = ("helix", "sdf")
 
 
 def env_id(task: str, variant: str, thread: str = "helix") -> str:
@@ -21,7 +21,7 @@ def env_id(task: str, variant: str, thread: str = "helix") -> str:
 def register_all() -> None:
     """One id per task, variant and thread model (idempotent)."""
     for variant in VARIANTS:
-        for task, thread in [("point-mass", "helix")] + [("nut", t) for t in THREADS]:
+        for task, thread in [("point-mass", "helix")] + [("nut", t) for t in THREAD_MODELS]:
             name = env_id(task, variant, thread)
             if name not in gymnasium.registry:
                 gymnasium.register(
