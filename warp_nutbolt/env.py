@@ -20,6 +20,7 @@ import torch
 import warp as wp
 from newton.sensors import SensorContact
 
+from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.episode import (
@@ -73,7 +74,7 @@ class UnscrewEnv:
             self._build_sensor()
             self._build_specs()
             self._build_buffers(n)
-        self._graph = None
+        self._step = CapturedStep(self._step_chain, self.device, sim_cfg.graph_capture)
         self._steps = 0
 
     # --- construction ---------------------------------------------------------------------
@@ -433,14 +434,7 @@ class UnscrewEnv:
             if not self.device.is_cpu:
                 # Warp's stream must see torch's copy, and torch must see the results.
                 wp.get_stream().wait_stream(wp.stream_from_torch(torch.cuda.current_stream(self.torch_device)))
-            if self._graph is not None:
-                wp.capture_launch(self._graph)
-            else:
-                self._step_chain()
-                if self.sim_cfg.graph_capture:
-                    with wp.ScopedCapture() as capture:
-                        self._step_chain()
-                    self._graph = capture.graph
+            self._step()
             if not self.device.is_cpu:
                 wp.stream_from_torch(torch.cuda.current_stream(self.torch_device)).wait_stream(wp.get_stream())
         self.sim.physics_steps += self.sim_cfg.substeps
@@ -492,7 +486,7 @@ class UnscrewEnv:
 
     @property
     def graph_captured(self) -> bool:
-        return self._graph is not None
+        return self._step.captured
 
     @property
     def policy_dt(self) -> float:

@@ -14,6 +14,7 @@ import newton
 import numpy as np
 import warp as wp
 
+from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.nut_drive import nut_torque_kernel
 from warp_nutbolt.kernels.overflow import accumulate_overflow_kernel, latch_reduction_overflow_kernel
@@ -111,7 +112,7 @@ class Simulator:
             self.reduction_overflow_seen = wp.zeros(1, dtype=wp.int32)
         self.thread = thread_model(self)
         self._stiffen_grip_contacts()
-        self._graph = None
+        self._step = CapturedStep(self.policy_step, self.device, cfg.graph_capture)
         self.physics_steps = 0
 
     def _stiffen_grip_contacts(self) -> None:
@@ -178,20 +179,13 @@ class Simulator:
         graph without executing it; later calls replay the graph. Warp graphs work on the CPU
         too, where replay skips Python and cut our policy step ~18x (4 worlds, see docs/performance.md).
         """
-        if self._graph is not None:
-            wp.capture_launch(self._graph)
-        else:
-            self.policy_step()
-            if self.cfg.graph_capture:
-                with wp.ScopedCapture(device=self.device) as capture:
-                    self.policy_step()
-                self._graph = capture.graph
+        self._step()
         self.physics_steps += self.cfg.substeps
 
     @property
     def graph_captured(self) -> bool:
         """Whether `step` replays a captured graph."""
-        return self._graph is not None
+        return self._step.captured
 
     def after_reset(self, reset: wp.array) -> None:
         """After a masked reset wrote the flagged worlds' start (int32 flags, worlds): the thread

@@ -8,11 +8,14 @@ are written into Newton's model arrays and pushed to the solver's per-world copi
 
 from __future__ import annotations
 
+import functools
+
 import newton
 import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.robot import free_robot_builder
+from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.log_replay import next_sample_kernel, record_arm_state_kernel, set_log_targets_kernel
 from warp_nutbolt.sysid.log import JointLog
@@ -106,23 +109,14 @@ class ArmBatch:
         r["sample"].assign(np.zeros(1, dtype=np.int32))
         self._record(r)  # sample 0: the start state
         r["sample"].assign(np.ones(1, dtype=np.int32))
-        for k in range(1, T):
-            if r["graph"] is not None:
-                wp.capture_launch(r["graph"])
-            elif self.cfg.graph_capture and k > 1:  # step 1 eagerly, as Simulator.step: modules load outside the capture
-                with wp.ScopedCapture(device=self.cfg.device) as capture:
-                    self._replay_step(r)
-                r["graph"] = capture.graph
-                wp.capture_launch(r["graph"])
-            else:
-                self._replay_step(r)
+        for _ in range(1, T):
+            r["step"]()
         return r["q"].numpy().astype(np.float64), r["qd"].numpy().astype(np.float64)
 
     def _replay_buffers(self, T: int) -> dict:
         dev, P = self.cfg.device, self.particles
-        return {
+        r = {
             "T": T,
-            "graph": None,
             "sample": wp.zeros(1, dtype=int, device=dev),
             "targets": wp.zeros((P, T, 6), dtype=float, device=dev),
             "q": wp.zeros((P, T, 6), dtype=float, device=dev),
@@ -130,6 +124,8 @@ class ArmBatch:
             "coords": wp.array(self.arm_coords.astype(np.int32), dtype=int, device=dev),
             "dofs": wp.array(self.arm_dofs.astype(np.int32), dtype=int, device=dev),
         }
+        r["step"] = CapturedStep(functools.partial(self._replay_step, r), dev, self.cfg.graph_capture)
+        return r
 
     def _record(self, r: dict) -> None:
         wp.launch(record_arm_state_kernel, dim=(self.particles, 6), inputs=[r["sample"], r["coords"], r["dofs"], self.state_0.joint_q, self.state_0.joint_qd], outputs=[r["q"], r["qd"]], device=self.cfg.device)
