@@ -1,5 +1,6 @@
 """Hardware trajectories: clipping, ruckig up-sampling within bounds, the checker, play-ur, replay."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -92,6 +93,20 @@ def test_export_check_and_replay_the_scripted_demo(demo_episode, tmp_path, capsy
     assert max(report["tracking_error_max_rad"]) < 0.01
     assert report["nut_turns"] == pytest.approx(report["episode_nut_turns"], abs=0.02)
     assert report["nut_rise_mm"] == pytest.approx(2.0 * report["nut_turns"], rel=0.02)
+    # It replays in the episode's own simulation and judges the nut by the episode's target.
+    assert report["physics_dt_s"] == pytest.approx(side["sim_config"]["physics_dt"])
+    assert len(side["target"]) == 3 and side["separation_band"] > 0
+
+
+def test_replay_rebuilds_the_episodes_physics_step():
+    """A policy trained at 1/480 s is replayed at 1/480 s, not at the default 1/120 s."""
+    from warp_nutbolt.config import SimConfig
+    from warp_nutbolt.hardware.replay import episode_sim_config
+
+    recorded = dataclasses.asdict(SimConfig(physics_dt=1.0 / 480.0, substeps=24, worlds=16, device="cuda"))
+    cfg = episode_sim_config({"sim_config": recorded}, "cpu", "helix")
+    assert cfg.physics_dt == 1.0 / 480.0 and cfg.substeps == 24 and cfg.worlds == 1 and cfg.device == "cpu"
+    assert episode_sim_config({}, "cpu", "helix") == SimConfig(worlds=1, device="cpu", thread="helix")
 
 
 def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):

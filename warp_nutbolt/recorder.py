@@ -49,7 +49,7 @@ class FrameRecorder:
         return out
 
 
-def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, **extra) -> dict:
+def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, separation_band: float, **extra) -> dict:
     return {
         "controller": controller,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
@@ -62,6 +62,7 @@ def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, **extr
         "housing_body": sim.scene.layout.gripper.housing,
         "distance_names": list(DISTANCE_NAMES),
         "target": [float(x) for x in target],
+        "separation_band": float(separation_band),
         "separation_height": sim_cfg.nut_bolt.separation_height,
         **extra,
     }
@@ -87,7 +88,8 @@ def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: s
     arrays["reward_terms"] = np.stack(terms, axis=1)
     arrays["metrics"] = np.stack(metrics, axis=1)
     meta = _metadata(
-        env.sim_cfg, env.task_cfg, env.target, controller, seed, env.sim, term_names=list(TERM_NAMES), metric_names=list(METRIC_NAMES), **meta
+        env.sim_cfg, env.task_cfg, env.target, controller, seed, env.sim, env.task_cfg.reward.separation_band,
+        term_names=list(TERM_NAMES), metric_names=list(METRIC_NAMES), **meta,
     )
     return write_episode(out, meta, arrays)
 
@@ -170,5 +172,5 @@ def record_scripted(out: Path, worlds: int = 1, grasps: int = 3, device: str = "
     start = np.concatenate([script.above, [script.plan.open_target]])
     rec.capture(np.repeat(start[None], worlds, axis=0).astype(np.float32))
     script.run(on_frame=lambda q, finger: rec.capture(np.repeat(np.concatenate([q, [finger]])[None], worlds, axis=0)))
-    meta = _metadata(sim.cfg, None, target, "scripted", 0, sim, grasps=grasps)
+    meta = _metadata(sim.cfg, None, target, "scripted", 0, sim, band, grasps=grasps)
     return write_episode(out, meta, rec.arrays())

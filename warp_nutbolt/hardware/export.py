@@ -108,6 +108,10 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
         "start_nut_turns": float(ep["nut_turns"][trial, 0]),
         "episode_nut_turns": float(ep["nut_turns"][trial, -1]),
         "gripper_column": "total Hand-E opening [m] (2 x the simulated finger opening)",
+        # What replay-trajectory rebuilds the episode's world from and judges the nut by.
+        "sim_config": ep.metadata.get("sim_config"),
+        "target": ep.metadata.get("target"),
+        "separation_band": ep.metadata.get("separation_band"),
     }
     write_text_atomic(sidecar_path(out), json.dumps(sidecar, indent=2) + "\n")
     return out, result

@@ -1,8 +1,10 @@
 """Drive the simulated UR5e open-loop with an exported trajectory, as the paper's hardware run did.
 
 The arm starts at the trajectory's first point and the nut where the source episode's nut
-started; at every physics step the PD targets are the trajectory sampled (linearly) at that time.
-We report joint tracking error against the trajectory and what the nut did.
+started, in the simulation the episode ran in (its physics step, substeps and scene, from the
+sidecar); at every physics step the PD targets are the trajectory sampled (linearly) at that time.
+We report joint tracking error against the trajectory and what the nut did, judged by the
+episode's own target C.
 """
 
 from __future__ import annotations
@@ -17,11 +19,22 @@ from warp_nutbolt.hardware.export import sidecar_path
 from warp_nutbolt.hardware.play_ur import load_checked
 
 
+def episode_sim_config(meta: dict, device: str, thread: str):
+    """One world of the simulation the exported episode ran in (its physics step, substeps, robot
+    and scene, from the sidecar's sim_config), on `device` with `thread`; the defaults for a file
+    whose sidecar has none."""
+    from warp_nutbolt.config import SimConfig, config_from_dict
+
+    recorded = meta.get("sim_config")
+    if not recorded:
+        return SimConfig(worlds=1, device=device, thread=thread)
+    return config_from_dict(SimConfig, {**recorded, "worlds": 1, "device": device, "thread": thread})
+
+
 def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") -> dict:
     import newton
     import warp as wp
 
-    from warp_nutbolt.config import SimConfig
     from warp_nutbolt.simulator import Simulator
     from warp_nutbolt.task_config import RewardParams, target_point
     from warp_nutbolt.turn_counter import TurnCounter
@@ -30,7 +43,7 @@ def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") ->
     data, _, _ = load_checked(path)
     meta_path = sidecar_path(path)
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    sim = Simulator(SimConfig(worlds=1, device=device, thread=thread))
+    sim = Simulator(episode_sim_config(meta, device, thread))
     arm, fingers = sim.arm_coords()[0], sim.finger_coords()[0]
     q = sim.state_0.joint_q.numpy()
     q[arm] = data[0, 1:7]
@@ -63,7 +76,9 @@ def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") ->
     sim.check_capacity()
     end = sim.nut_pose()
     separated = bool(sim.thread.engaged.numpy()[0] == 0)
-    band = RewardParams().separation_band
+    # The episode's own target and band where the file names them (files before 2026-12-17 do not).
+    band = meta.get("separation_band") or RewardParams().separation_band
+    target_z = meta["target"][2] if meta.get("target") else target_point(sim.cfg, RewardParams())[2]
     return {
         "trajectory": str(path),
         "physics_steps": steps,
@@ -74,5 +89,6 @@ def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") ->
         "nut_rise_mm": float(1000 * (end[0, 2] - start[0, 2])),
         "episode_nut_turns": meta.get("episode_nut_turns"),
         "nut_separated": separated,
-        "nut_within_target_band": bool(abs(target_point(sim.cfg, RewardParams())[2] - end[0, 2]) < band),
+        "physics_dt_s": dt,
+        "nut_within_target_band": bool(abs(target_z - end[0, 2]) < band),
     }
