@@ -65,6 +65,31 @@ def test_resume_continues_exactly(tmp_path):
     assert [json.loads(ln)["iteration"] for ln in lines] == [1, 2, 3]
 
 
+def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_episodes(tmp_path):
+    """benchmarks/portable_checkpoint.py's copy: the learner resumes exactly, the worlds afresh."""
+    import dataclasses
+
+    from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
+    from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+    from warp_nutbolt.kernels.episode import LOG_NAMES
+
+    run = tmp_path / "run"
+    first = make_trainer(nut_config(iterations=2), run)
+    first.run(progress=False)
+    latest = run / "checkpoints" / "latest.pt"
+    full = load_checkpoint(latest)
+    save_checkpoint(latest, portable_resume_state(full, GLOBAL_STATE_ARRAYS), keep_previous=False)
+    slim = load_checkpoint(latest)
+    assert set(slim["env"]) == set(GLOBAL_STATE_ARRAYS) and "tracker" not in slim
+    resumed = make_trainer(dataclasses.replace(nut_config(), iterations=3), run, resume=True)
+    assert resumed.iteration == 2 and resumed.transitions == full["transitions"]
+    for name, value in resumed.agent.state_dict().items():
+        assert torch.equal(value.cpu(), full["agent"][name]), name
+    assert int(resumed.env.extras.counters["episodes"]) == int(full["env"]["log"][LOG_NAMES.index("episodes")])  # global counters back
+    assert torch.all(resumed.env.extras.episode_step == 0)  # every world at the start of an episode
+    assert len(resumed.run(progress=False)) == 1
+
+
 def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
     cfg = TrainConfig(task="point-mass", variant="peb", worlds=4, iterations=1, env_overrides={"episode_length": 3}, ppo=SMALL)
     trainer = make_trainer(cfg, tmp_path)

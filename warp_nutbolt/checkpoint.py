@@ -87,3 +87,15 @@ def load_resumable(path: Path) -> dict:
         state = load_checkpoint(previous)
         print(f"warp-nutbolt: {err}; resuming from the previous checkpoint {previous} (iteration {state.get('iteration')})", file=sys.stderr)
         return state
+
+
+def portable_resume_state(state: dict, keep_env: tuple[str, ...]) -> dict:
+    """A training checkpoint without its per-world state: the learner, its optimiser, every random
+    generator and the env arrays named in `keep_env` (the env's global ones, such as the
+    curriculum stage: env.GLOBAL_STATE_ARRAYS), about a quarter of the size at 4096 worlds.
+    `train --resume` continues the learner from it exactly, with the worlds started afresh
+    (ppo/trainer.py)."""
+    out = {k: v for k, v in state.items() if k not in ("env", "tracker")}
+    out["env"] = {k: v for k, v in state.get("env", {}).items() if k in keep_env}
+    out["env_worlds_left_out"] = True
+    return out

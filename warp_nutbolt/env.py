@@ -58,6 +58,11 @@ def reward_spec(params: RewardParams, time_reward: bool, pitch: float = 0.002, p
     )
 
 
+GLOBAL_STATE_ARRAYS = ("log", "curriculum_turns", "reduction_overflow_seen")
+"""The env's state arrays that are not per world: what a portable checkpoint keeps
+(checkpoint.portable_resume_state)."""
+
+
 class UnscrewEnv:
     """Batched nut-unscrewing task over `sim_cfg.worlds` worlds."""
 

@@ -294,7 +294,12 @@ class Trainer:
         if state["cuda_rng"] is not None:
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
         self.generator.set_state(state["generator"])
-        self.tracker.load(state["tracker"])
+        if state.get("env_worlds_left_out"):
+            # A portable checkpoint (checkpoint.portable_resume_state): the worlds keep the reset
+            # they just had, and their episodes count from there.
+            print(f"warp-nutbolt: {path} holds no per-world state; the worlds start new episodes", file=sys.stderr)
+        else:
+            self.tracker.load(state["tracker"])
         self.env.load_state(state["env"])
         # metrics.jsonl keeps exactly the iterations this checkpoint has seen.
         log = self.out / "metrics.jsonl"

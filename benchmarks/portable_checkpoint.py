@@ -1,0 +1,31 @@
+"""Shrink a nut-task training checkpoint to what a later device call needs to continue it.
+
+A GPU run's latest.pt holds 4096 worlds' state (about 4.8 of its 6.1 MB); carried between
+sessions inside the repository, it would push every device call over its 64 MiB. The portable
+copy keeps the learner, its optimiser, the random generators and the env's global arrays (the
+curriculum stage); `train --resume` then continues the learner exactly, the worlds from new
+episodes.
+
+    python benchmarks/portable_checkpoint.py RUN/checkpoints/latest.pt OUT.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
+from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("checkpoint", type=Path)
+    ap.add_argument("out", type=Path)
+    args = ap.parse_args()
+    save_checkpoint(args.out, portable_resume_state(load_checkpoint(args.checkpoint), GLOBAL_STATE_ARRAYS), keep_previous=False)
+    print(f"{args.out}: {args.out.stat().st_size / 2**20:.2f} MiB (from {args.checkpoint.stat().st_size / 2**20:.2f} MiB)")
+
+
+if __name__ == "__main__":
+    main()
