@@ -32,9 +32,10 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Not yet run: train-fine-k / eval-fine-k (2026-12-16: no device machine started in seven tries,
-nor in a second session's twenty-three). A step still running STOP_GRACE_S before the budget ends is
-sent SIGINT, so `train` writes its checkpoint and the next call resumes from there.
+Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
+(docs/results/gpu-h100-2026-12-17/; its resume/ is what gpu_call_setup.sh restores next). A step
+still running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its
+checkpoint and the next call resumes from there.
 Run on 2026-12-15 (H200): eval-expert, train-learnable-1, eval-learnable-1
 (docs/results/gpu-h200-2026-12-15/); train-learnable-2 was cut off (machine taken back).
 Run on 2026-12-12 (fifth session, H100): cuda-graph-test, update-synthetic, update-profile-on,
