@@ -95,9 +95,10 @@ LEARNABLE = [
 """The 2026-12-15 run (min_episodes 256 was above the ~190-240 episodes a 700-step iteration ends:
 its curriculum could not advance whatever the success)."""
 
-FINE_ITERATIONS = (150, 330, 510)
-"""Totals asked of the 1/480 s run's three training calls; each call stops at its budget and the
-next one resumes (4096 worlds x 32 steps = 131k transitions per iteration)."""
+FINE_ITERATIONS = (150, 330, 510, 700, 900, 1100)
+"""Totals asked of the 1/480 s run's training steps; each call stops at its budget and the next
+one resumes (4096 worlds x 32 steps = 131k transitions per iteration, about 1.9 s each on an
+H100: docs/results.md)."""
 FINE = ["--preset", "learnable-gpu"]
 """2026-12-16 (ppo/config.py PRESETS): 1/480 s physics (24 steps per policy step), at which the
 pads hold the nut under the first policy's exploration noise (at 1/120 s it slips out within
