@@ -112,8 +112,14 @@ def test_viewer_in_a_real_browser(episode, tmp_path):
             while viewer.frame != read_episode(episode).frames - 1 and time.monotonic() < deadline:
                 page.wait_for_timeout(100)
             assert viewer.frame == read_episode(episode).frames - 1
-            page.wait_for_timeout(2500)
-            after = canvas_pixels(page)
+            # The browser redraws once the new transforms arrive: on a cold machine (a fresh
+            # browser, first-use kernel compiles in the server) that took more than 2.5 s.
+            deadline = time.monotonic() + 30
+            while True:
+                page.wait_for_timeout(500)
+                after = canvas_pixels(page)
+                if (np.abs(after - before) > 10).mean() > 0.01 or time.monotonic() > deadline:
+                    break
             page.screenshot(path=str(tmp_path / "viewer.png"))
             # Play at the last frame starts the episode again.
             page.get_by_role("button", name="Play / pause").click()
