@@ -89,6 +89,13 @@ def load_resumable(path: Path) -> dict:
         return state
 
 
+def assign_saved_arrays(arrays: dict, saved: dict) -> None:
+    """Copy a checkpoint's saved tensors into an env's live device arrays (its `state_arrays()`),
+    name by name and in place, so a captured graph keeps its pointers."""
+    for name, value in saved.items():
+        arrays[name].assign(value.numpy())
+
+
 def portable_resume_state(state: dict, keep_env: tuple[str, ...]) -> dict:
     """A training checkpoint without its per-world state: the learner, its optimiser, every random
     generator and the env arrays named in `keep_env` (the env's global ones, such as the

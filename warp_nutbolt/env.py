@@ -21,6 +21,7 @@ import warp as wp
 from newton.sensors import SensorContact
 
 from warp_nutbolt.captured_step import CapturedStep
+from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.episode import (
@@ -475,9 +476,7 @@ class UnscrewEnv:
     def load_state(self, arrays: dict) -> None:
         """Restore `state_arrays()` from a checkpoint. The curriculum stage is the one whose turns
         the restored `curriculum_turns` holds (the host copy and the bank follow)."""
-        mine = self.state_arrays()
-        for k, v in arrays.items():
-            mine[k].assign(v.numpy())
+        assign_saved_arrays(self.state_arrays(), arrays)
         stages = np.array(list(self.task_cfg.curriculum.stages) + [-1.0])
         self.set_curriculum_stage(int(np.argmin(np.abs(stages - float(self.curriculum_turns.numpy()[0])))))
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 import warp as wp
 
+from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.kernels.point_mass import PointMassSpec, point_mass_reset_kernel, point_mass_step_kernel
 from warp_nutbolt.ppo.vec_env import StepExtras
 
@@ -55,9 +56,7 @@ class PointMassEnv:
         return {"episode": self.episode, "pos": self.pos, "goal": self.goal, "step": self.step_count, "obs": self.obs}
 
     def load_state(self, arrays: dict) -> None:
-        mine = self.state_arrays()
-        for k, v in arrays.items():
-            mine[k].assign(v.numpy())
+        assign_saved_arrays(self.state_arrays(), arrays)
 
     def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
         return {}  # no curriculum
