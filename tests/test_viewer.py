@@ -102,6 +102,10 @@ def test_viewer_in_a_real_browser(episode, tmp_path):
             ep = read_episode(episode)
             nut = ep["body_q"][0, 0, ep.metadata["nut_body"], :3] + viewer.scene.origin
             (client,) = viewer.server.get_clients().values()
+            # Newton's viewer aims new browsers at its default view too; ours must win the race.
+            deadline = time.monotonic() + 15
+            while not np.allclose(client.camera.look_at, nut, atol=1e-3) and time.monotonic() < deadline:
+                page.wait_for_timeout(200)
             np.testing.assert_allclose(client.camera.look_at, nut, atol=1e-3)
             assert np.linalg.norm(np.asarray(client.camera.position) - nut) == pytest.approx(0.2154, abs=1e-3)
             timeline = page.get_by_role("slider").nth(1)  # speed, then the frame timeline

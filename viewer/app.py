@@ -130,22 +130,40 @@ class EpisodeViewer:
                 self.nut_mesh = handle
 
     def _frame_camera(self) -> None:
-        """Every browser starts on the gripper and the nut; the Frame buttons switch views."""
+        """Every browser starts on the gripper and the nut; the Frame buttons switch views.
+
+        Newton's ViewerViser aims each new browser at its own default view from a thread-pool
+        callback of its own, which can land after ours. So a browser that reports Newton's
+        default view (on connect, or after viser's "Reset View") is aimed again; the view Newton
+        would have set is read from `initial_camera` before ours replaces it there."""
+        initial = self.server.initial_camera
+        newton_view = (np.array(initial.position, dtype=float), np.array(initial.look_at, dtype=float))
+        look_at, position = self._framing(FRAMINGS[0])
+        initial.position, initial.look_at, initial.up = position, look_at, (0.0, 0.0, 1.0)
 
         @self.server.on_client_connect
         def _(client) -> None:
+            @client.camera.on_update
+            def _(camera) -> None:
+                if np.allclose(camera.position, newton_view[0], atol=1e-4) and np.allclose(camera.look_at, newton_view[1], atol=1e-4):
+                    self._aim(client, FRAMINGS[0])
+
             self._aim(client, FRAMINGS[0])
 
-    def _aim(self, client, framing: str) -> None:
+    def _framing(self, framing: str) -> tuple[np.ndarray, np.ndarray]:
+        """(look_at, position) of `framing` at the frame shown now."""
         nut = self.scene.world_poses(self.trial, self.frame)[self.episode.metadata["nut_body"], :3]
         bolt = np.asarray(self.scene.cfg.scene.bolt_position) + self.scene.origin
         if framing == FRAMINGS[0]:
-            look_at, position = nut, nut + NUT_VIEW_OFFSET
-        else:
-            look_at, position = bolt + [0.0, 0.0, 0.15], bolt + ARM_VIEW_OFFSET
-        client.camera.position = tuple(float(x) for x in position)
-        client.camera.look_at = tuple(float(x) for x in look_at)
-        client.camera.up_direction = (0.0, 0.0, 1.0)
+            return nut, nut + NUT_VIEW_OFFSET
+        return bolt + [0.0, 0.0, 0.15], bolt + ARM_VIEW_OFFSET
+
+    def _aim(self, client, framing: str) -> None:
+        look_at, position = self._framing(framing)
+        with client.atomic():
+            client.camera.position = tuple(float(x) for x in position)
+            client.camera.look_at = tuple(float(x) for x in look_at)
+            client.camera.up_direction = (0.0, 0.0, 1.0)
 
     def show(self, frame: int) -> None:
         """Draw (trial, frame), update the readout, the timeline and the plots."""
