@@ -63,3 +63,30 @@ def test_expert_source_starts_from_the_experts_states():
     assert np.all(left <= 0.5 + 1e-3)
     with pytest.raises(ConfigError, match="curriculum.stages"):
         env_configs(curriculum={"stages": [0.0, 1.0]})  # stage 0 needs the expert source
+
+
+def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
+    """`eval --start-turns X` starts every trial from an expert state at most X turns from
+    separation (a diagnostic), says so in eval.json, and puts no paper column beside it; without
+    it trials start at the paper's 9.5 turns."""
+    from warp_nutbolt.episode_file import read_episode
+    from warp_nutbolt.eval_report import markdown_table
+    from warp_nutbolt.evaluation import table_one
+    from warp_nutbolt.recorder import record_expert
+
+    one_expert = {"curriculum": {"expert_episodes": 1}}  # the bank from one expert episode keeps the test short
+    near = table_one(read_episode(record_expert(tmp_path / "near.npz", trials=4, seed=7, steps=2, start_turns=1.0, **one_expert)))
+    paper = table_one(read_episode(record_expert(tmp_path / "paper.npz", trials=2, seed=7, steps=2, **one_expert)))
+    near_turns = [t["turns_to_go_first_step"] for t in near["per_trial"]]
+    assert all(t <= 1.0 + 0.01 for t in near_turns), near_turns
+    assert all(abs(t["turns_to_go_first_step"] - 9.5) <= 0.25 + 0.01 for t in paper["per_trial"])
+    near["variant"] = paper["variant"] = "rt-ir"
+    near["start"], paper["start"] = {"expert_states_max_turns_to_go": 1.0}, "paper"
+    text = markdown_table([near, paper], ["near", "paper-start"])
+    assert "from expert states <= 1 turns to go" in text
+    assert text.splitlines()[0].count("paper rt-ir") == 1 and text.index("paper rt-ir") > text.index("paper-start")
+    from warp_nutbolt.cli import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["eval", "--expert", "--start-turns", "-1", "--out", str(tmp_path / "bad")])
+    assert info.value.code == 2 and "at least 0" in capsys.readouterr().err

@@ -30,6 +30,16 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _nonnegative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; give one such as 3 or 0.5") from None
+    if not (value >= 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{value} must be a finite number of at least 0")
+    return value
+
+
 def _setting(text: str) -> tuple[list[str], object]:
     key, sep, value = text.partition("=")
     if not sep or not key:
@@ -188,6 +198,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="evaluate at this time limit [policy steps] instead of the trained one",
+    )
+    ev.add_argument(
+        "--start-turns",
+        type=_nonnegative_float,
+        default=None,
+        help="start each trial from one of the scripted expert's own states with at most this many turns to "
+        "separation (the training curriculum's 'expert' source) instead of the paper's start: where along the task "
+        "a policy fails; not a Table I result",
     )
     tb = sub.add_parser("table", help="put several evaluations side by side with the paper's Table I")
     tb.add_argument("dirs", type=Path, nargs="+")
@@ -583,8 +601,9 @@ def main(argv: list[str] | None = None) -> int:
                 steps=args.steps,
                 episode_length=args.episode_length,
                 expert=args.expert,
+                start_turns=args.start_turns,
             )
-            result = {k: r[k] for k in ("variant", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase")} | {
+            result = {k: r[k] for k in ("variant", "start", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase")} | {
                 "out": str(args.out)
             }
         elif args.command in SYSID_COMMANDS:

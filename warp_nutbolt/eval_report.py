@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
+from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import PAPER_TABLE_I, POST, PRE, table_one
 
@@ -14,30 +15,41 @@ LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingert
 
 def evaluate(
     checkpoint: Path | None, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None,
-    episode_length: int | None = None, expert: bool = False,
+    episode_length: int | None = None, expert: bool = False, start_turns: float | None = None,
 ) -> dict:  # fmt: skip
     """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions
-    of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None)."""
+    of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None).
+    From the paper's start state, or with `start_turns` from the expert's own states with at
+    most that many turns to go (`recorder.evaluation_overrides`)."""
     from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
     if expert:
-        episode_path = record_expert(out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length)
+        episode_path = record_expert(
+            out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, start_turns=start_turns
+        )
     else:
         from warp_nutbolt.checkpoint import load_checkpoint
 
         state = load_checkpoint(checkpoint)
         if state["config"].get("task") == "point-mass":
+            if start_turns is not None:
+                raise ConfigError("--start-turns needs a nut-and-bolt checkpoint; the point-mass task has no turns")
             from warp_nutbolt.point_mass_eval import evaluate_point_mass
 
             return evaluate_point_mass(state, checkpoint, out, trials, seed, device, episode_length)
         episode_path = record_policy(
-            checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, state=state
+            checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, state=state,
+            start_turns=start_turns,
         )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
     source = {"controller": "expert"} if expert else {"checkpoint": str(checkpoint)}
-    result = {**source, "variant": ep.metadata["variant"], "seed": seed, "episode_length": length, "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep)}
+    start = "paper" if start_turns is None else {"expert_states_max_turns_to_go": float(start_turns)}
+    result = {
+        **source, "variant": ep.metadata["variant"], "seed": seed, "start": start, "episode_length": length,
+        "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep),
+    }  # fmt: skip
     name = "expert" if expert else result["variant"]
     write_text_atomic(out / "eval.json", json.dumps(result, indent=2) + "\n")
     write_text_atomic(out / "table.md", markdown_table([result], [out.name]))
@@ -55,8 +67,12 @@ def markdown_table(results: list[dict], names: list[str], with_paper: bool = Tru
     first evaluation of each variant (several evaluations of one variant share it)."""
     cols, shown = [], set()
     for res, name in zip(results, names):
-        cols.append((f"{name} ({res['variant']})", res))
-        paper = PAPER_TABLE_I.get(res["variant"]) if with_paper and res["variant"] not in shown else None
+        start = res.get("start", "paper")  # older eval.json files all started at the paper's start
+        from_paper_start = start == "paper"
+        label = "" if from_paper_start else f", from expert states <= {start['expert_states_max_turns_to_go']:g} turns to go"
+        cols.append((f"{name} ({res['variant']}{label})", res))
+        # The paper's column only beside a result from the paper's own start state.
+        paper = PAPER_TABLE_I.get(res["variant"]) if with_paper and from_paper_start and res["variant"] not in shown else None
         if paper:
             shown.add(res["variant"])
             cols.append((f"paper {res['variant']}", {"paper": paper}))

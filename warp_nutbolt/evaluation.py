@@ -92,6 +92,9 @@ def table_one(ep: Episode) -> dict:
     off = target - nut
     at_target = (np.abs(off[..., 2]) < success_z) & (np.hypot(off[..., 0], off[..., 1]) < success_xy)
     phase = _phase_columns(ep)
+    # Where each trial started (after its first policy step): the paper's start or a curriculum state.
+    names_m = ep.metadata.get("metric_names") or []
+    start_turns = ep["metrics"][:, 0, names_m.index("turns_to_go")] if "metrics" in ep.arrays and "turns_to_go" in names_m else None
     trials = []
     pre = {n: [] for n in PRE}
     post = {n: [] for n in POST}
@@ -107,6 +110,7 @@ def table_one(ep: Episode) -> dict:
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
             **({"nut_turns": float(ep["nut_turns"][k, -1])} if "nut_turns" in ep.arrays else {}),
             **({name: float(col[k].mean()) for name, col in phase.items()}),
+            **({"turns_to_go_first_step": float(start_turns[k])} if start_turns is not None else {}),
         })  # fmt: skip
         before = ~sep
         if before.any():

@@ -94,29 +94,38 @@ def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: s
     return write_episode(out, meta, arrays)
 
 
-def evaluation_overrides(env_overrides: dict, episode_length: int | None) -> dict:
+def evaluation_overrides(env_overrides: dict, episode_length: int | None, start_turns: float | None = None) -> dict:
     """A run's env settings for evaluation: recorded worlds keep their last state, every trial
     has one stated time limit, and every trial starts from the paper's start state, whatever
-    start-state curriculum the run trained with."""
+    start-state curriculum the run trained with. `start_turns` instead starts each trial from
+    one of the scripted expert's own states with at most that many turns to separation (the
+    curriculum's 'expert' source, one stage): a diagnostic of where a policy fails, not a
+    Table I result."""
     overrides = dict(env_overrides)
     overrides["auto_reset"] = False
     if episode_length is not None:
         overrides["episode_length"] = episode_length
     overrides.pop("episode_length_range", None)
-    overrides.pop("curriculum", None)
+    trained = overrides.pop("curriculum", None) or {}
+    if start_turns is not None:
+        from warp_nutbolt.task_config import CurriculumParams
+
+        episodes = trained.get("expert_episodes", CurriculumParams.expert_episodes)
+        overrides["curriculum"] = {"stages": [float(start_turns)], "source": "expert", "expert_episodes": episodes}
     return overrides
 
 
 def record_policy(
     checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    state: dict | None = None,
+    state: dict | None = None, start_turns: float | None = None,
 ) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
     starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
     than the one trained for (the remaining-time input and r_TL then use it). Every trial has
     the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
     by default the config's (the range's upper end when `train` set it). `state`: the
-    checkpoint already loaded (eval has read it to tell the task)."""
+    checkpoint already loaded (eval has read it to tell the task). `start_turns`: see
+    `evaluation_overrides`."""
     from warp_nutbolt.checkpoint import load_checkpoint
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
@@ -124,7 +133,7 @@ def record_policy(
 
     state = state if state is not None else load_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(state["config"])
-    overrides = evaluation_overrides(cfg.env_overrides, episode_length)
+    overrides = evaluation_overrides(cfg.env_overrides, episode_length, start_turns)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     saved_dim = state["agent"]["norm.mean"].shape[0]
@@ -137,24 +146,24 @@ def record_policy(
     # batch_invariant: trial i acts exactly as it would alone.
     return _record_env(
         env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), out, seed, steps, "policy",
-        checkpoint=str(checkpoint), variant=cfg.variant,
+        checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns,
     )  # fmt: skip
 
 
 def record_expert(
     out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    variant: str = "rt-ir", thread: str = "helix", **env_overrides,
+    variant: str = "rt-ir", thread: str = "helix", start_turns: float | None = None, **env_overrides,
 ) -> Path:  # fmt: skip
     """Play the scripted expert (`warp_nutbolt.expert`) through the task's action interface,
     trials as in `record_policy`."""
     from warp_nutbolt.env import make_env
     from warp_nutbolt.expert import PushUnscrewExpert
 
-    overrides = evaluation_overrides(env_overrides, episode_length)
+    overrides = evaluation_overrides(env_overrides, episode_length, start_turns)
     env = make_env(device=device, worlds=trials, variant=variant, thread=thread, seed=seed, **overrides)
     expert = PushUnscrewExpert(env)
     expert.reset()
-    return _record_env(env, expert.act, out, seed, steps, "expert", variant=variant)
+    return _record_env(env, expert.act, out, seed, steps, "expert", variant=variant, start_turns=start_turns)
 
 
 def record_scripted(out: Path, worlds: int = 1, grasps: int = 3, device: str = "cpu", thread: str = "helix") -> Path:
