@@ -90,3 +90,50 @@ def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["eval", "--expert", "--start-turns", "-1", "--out", str(tmp_path / "bad")])
     assert info.value.code == 2 and "at least 0" in capsys.readouterr().err
+
+
+def test_the_curriculum_judges_only_episodes_that_started_at_its_stage():
+    """The episodes that end for an episode length after an advance started at the stage before:
+    they must not move the curriculum on again (the GPU run of 2026-12-17 reached stage 3 on
+    episodes that had started at stage 1)."""
+    import torch
+
+    env = make_env(worlds=2, seed=4, episode_length=3, curriculum={"stages": [0.5, 2.0], "min_episodes": 1, "advance_success": 0.0})
+    env.reset()
+    still = torch.zeros(2, env.action_dim)
+
+    def episode_then_judge(**kw) -> dict:
+        for _ in range(3):
+            env.step(still)
+        return env.end_iteration(2, 0.0, **kw)
+
+    assert episode_then_judge() == {"curriculum_stage": 1, "curriculum_episodes": 2, "curriculum_success_rate": 0.0}
+    # These two episodes began (at the resets of the step before the advance) at stage 0.
+    assert episode_then_judge() == {"curriculum_stage": 1, "curriculum_episodes": 0, "curriculum_success_rate": None}
+    # Two ranks' counts, added: each rank's two episodes count twice.
+    assert episode_then_judge(sum_over_ranks=lambda t: 2 * t) == {"curriculum_stage": 2, "curriculum_episodes": 4, "curriculum_success_rate": 0.0}
+
+
+def test_stage_counts_latch_success_and_skip_other_stages():
+    """count_stage_episodes_kernel against a hand count: world 0 succeeds at step 1 and ends at
+    step 2 (one success), world 1 ends unsuccessful, world 2 ends but started at another stage."""
+    import warp as wp
+
+    from warp_nutbolt.kernels.curriculum_count import count_stage_episodes_kernel
+    from warp_nutbolt.kernels.episode import METRIC_NAMES
+
+    success = METRIC_NAMES.index("success")
+    stage = wp.array([0.5], dtype=float, device="cpu")
+    tags = wp.array([0.5, 0.5, 2.0], dtype=float, device="cpu")
+    succeeded = wp.zeros(3, dtype=wp.int32, device="cpu")
+    log = wp.zeros(2, dtype=wp.int32, device="cpu")
+    for done, succ in (([0, 0, 0], [1, 0, 0]), ([1, 1, 1], [0, 0, 1])):
+        metrics = np.zeros((3, len(METRIC_NAMES)), np.float32)
+        metrics[:, success] = succ
+        wp.launch(
+            count_stage_episodes_kernel, dim=3, device="cpu",
+            inputs=[wp.array(done, dtype=wp.int32, device="cpu"), wp.array(metrics, dtype=float, device="cpu"), stage, tags],
+            outputs=[succeeded, log],
+        )  # fmt: skip
+    assert log.numpy().tolist() == [2, 1]
+    assert succeeded.numpy().tolist() == [1, 0, 1]

@@ -35,7 +35,7 @@ class TargetActionEnv:
     def load_state(self, arrays: dict) -> None:
         pass
 
-    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
+    def end_iteration(self, episodes: int, success_rate: float | None, sum_over_ranks=None) -> dict:
         self.iterations_seen.append(episodes)
         return {"env_saw_episodes": episodes}
 

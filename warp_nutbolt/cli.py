@@ -603,7 +603,8 @@ def main(argv: list[str] | None = None) -> int:
                 expert=args.expert,
                 start_turns=args.start_turns,
             )
-            result = {k: r[k] for k in ("variant", "start", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase")} | {
+            # "start" only where trials have a start state to name (not the point-mass task).
+            result = {k: r[k] for k in ("variant", "start", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase") if k in r} | {
                 "out": str(args.out)
             }
         elif args.command in SYSID_COMMANDS:

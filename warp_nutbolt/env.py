@@ -24,6 +24,13 @@ from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
+from warp_nutbolt.kernels.curriculum_count import (
+    STAGE_EPISODES,
+    STAGE_LOG_SLOTS,
+    STAGE_SUCCESSES,
+    count_stage_episodes_kernel,
+    tag_started_episodes_kernel,
+)
 from warp_nutbolt.kernels.episode import (
     LOG_NAMES,
     METRIC_NAMES,
@@ -236,6 +243,11 @@ class UnscrewEnv:
         self.nut_pos = wp.zeros(n, dtype=wp.vec3)
         self.tcp_pos = wp.zeros(n, dtype=wp.vec3)
         self.log = wp.zeros(len(LOG_NAMES), dtype=i32)
+        # The curriculum stage (its most turns to go) each world's episode started at; -2 is none
+        # until the first reset.
+        self.episode_stage_turns = wp.full(n, -2.0, dtype=float)
+        self.succeeded = wp.zeros(n, dtype=i32)
+        self.stage_log = wp.zeros(STAGE_LOG_SLOTS, dtype=i32)
 
         t = wp.to_torch
         self.actions_t = t(self.actions)
@@ -280,6 +292,12 @@ class UnscrewEnv:
     def _reset_flagged(self) -> None:
         """Re-randomise the worlds flagged in `self.done`, then observe."""
         sim, i = self.sim, self.idx
+        wp.launch(
+            tag_started_episodes_kernel,
+            dim=self.num_worlds,
+            inputs=[self.done, self.curriculum_turns],
+            outputs=[self.episode_stage_turns, self.succeeded],
+        )
         wp.launch(
             reset_worlds_kernel,
             dim=self.num_worlds,
@@ -412,6 +430,12 @@ class UnscrewEnv:
             ],
         )
         if self.task_cfg.auto_reset:
+            wp.launch(
+                count_stage_episodes_kernel,
+                dim=n,
+                inputs=[self.done, self.metrics, self.curriculum_turns, self.episode_stage_turns],
+                outputs=[self.succeeded, self.stage_log],
+            )
             self._reset_flagged()
 
     # --- public API -------------------------------------------------------------------------
@@ -463,15 +487,25 @@ class UnscrewEnv:
         self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
         self._set_bank_count()
 
-    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
-        """Move the start-state curriculum on when a training iteration's ended episodes (all
-        ranks': every rank decides alike) succeeded often enough; the stage goes into the log."""
+    def end_iteration(self, episodes: int, success_rate: float | None, sum_over_ranks=None) -> dict:
+        """Move the start-state curriculum on when the iteration's ended episodes that started at
+        the current stage (kernels/curriculum_count.py; `episodes` and `success_rate` count every
+        ended episode, most of which started at the stage before for an episode length after an
+        advance) succeeded often enough. `sum_over_ranks` adds a tensor over the training ranks,
+        so that every rank decides alike. The stage and its judged episodes go into the log."""
         if self.curriculum_stages == 1:
             return {}
+        counts = wp.to_torch(self.stage_log).to(torch.float64)
+        if sum_over_ranks is not None:
+            counts = sum_over_ranks(counts)
+        counts = counts.tolist()  # one host sync per iteration
+        judged, successes = counts[STAGE_EPISODES], counts[STAGE_SUCCESSES]
+        self.stage_log.zero_()
+        rate = successes / judged if judged else None
         cu, stage = self.task_cfg.curriculum, self.curriculum_stage
-        if stage < self.curriculum_stages - 1 and episodes >= cu.min_episodes and success_rate >= cu.advance_success:
+        if stage < self.curriculum_stages - 1 and judged >= cu.min_episodes and rate >= cu.advance_success:
             self.set_curriculum_stage(stage + 1)
-        return {"curriculum_stage": self.curriculum_stage}
+        return {"curriculum_stage": self.curriculum_stage, "curriculum_episodes": int(judged), "curriculum_success_rate": rate}
 
     def load_state(self, arrays: dict) -> None:
         """Restore `state_arrays()` from a checkpoint. The curriculum stage is the one whose turns
@@ -500,7 +534,8 @@ class UnscrewEnv:
         """Every device array the next `step` reads that a `step` writes: what a checkpoint saves
         so that training resumes exactly (restore with `.assign`, which keeps the graph's pointers)."""
         arrays = self.sim.state_arrays()
-        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns"):
+        for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns",
+                     "episode_stage_turns", "succeeded", "stage_log"):
             arrays[name] = getattr(self, name)
         return arrays
 

@@ -58,5 +58,5 @@ class PointMassEnv:
     def load_state(self, arrays: dict) -> None:
         assign_saved_arrays(self.state_arrays(), arrays)
 
-    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
+    def end_iteration(self, episodes: int, success_rate: float | None, sum_over_ranks=None) -> dict:
         return {}  # no curriculum

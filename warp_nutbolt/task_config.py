@@ -149,9 +149,11 @@ class CurriculumParams:
     """Expert episodes (seeded worlds) whose states make the 'expert' source's bank."""
     min_turns_left: float = 0.05
     advance_success: float = 0.8
-    """Move to the next stage when an iteration's finished episodes succeeded at least this often ..."""
+    """Move to the next stage when the episodes that ended in an iteration, having started at the
+    current stage, succeeded at least this often ..."""
     min_episodes: int = 16
-    """... and at least this many episodes finished in that iteration."""
+    """... and at least this many of them ended in that iteration (episodes that started at the
+    stage before, still running after an advance, are not counted: kernels/curriculum_count.py)."""
 
 
 @dataclass(frozen=True)

@@ -204,7 +204,7 @@ class Trainer:
             record[f"reward_term_mean/{name}"] = float(total) / batch
         for name, total in metric_sums.items():
             record[f"phase/{name}"] = float(total) / batch
-        record.update(self.env.end_iteration(record["episodes"], record["success_rate"]))
+        record.update(self.env.end_iteration(record["episodes"], record["success_rate"], self.reducer.sum_))
         counters = self.counters
         if counters:  # one device-to-host copy for all of them
             for name, count in zip(counters, torch.stack(list(counters.values())).tolist()):

@@ -8,6 +8,7 @@ VecEnv documents its `extras`, the per-step extras are written down here, as a d
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -66,7 +67,9 @@ class VecEnv(Protocol):
         """Restore what `state_arrays` saved (in place: a captured graph keeps its pointers)."""
         ...
 
-    def end_iteration(self, episodes: int, success_rate: float | None) -> dict:
-        """Called once per training iteration with the episodes that ended in it (all ranks');
-        the env may adapt (a curriculum advancing) and returns fields for the iteration's log."""
+    def end_iteration(self, episodes: int, success_rate: float | None, sum_over_ranks: Callable[[torch.Tensor], torch.Tensor] | None = None) -> dict:
+        """Called once per training iteration with the episodes that ended in it (all ranks') and
+        a function that sums a tensor over the ranks (for counts of the env's own, so that every
+        rank adapts alike); the env may adapt (a curriculum advancing) and returns fields for the
+        iteration's log."""
         ...
