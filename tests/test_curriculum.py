@@ -80,6 +80,13 @@ def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     near_turns = [t["turns_to_go_first_step"] for t in near["per_trial"]]
     assert all(t <= 1.0 + 0.01 for t in near_turns), near_turns
     assert all(abs(t["turns_to_go_first_step"] - 9.5) <= 0.25 + 0.01 for t in paper["per_trial"])
+    # The paper's start is on the thread with the gripper open; the breakdown counts every trial once.
+    assert not any(t["grasped_first_step"] for t in paper["per_trial"])
+    from warp_nutbolt.eval_report import START_STATES, outcomes_by_start_state
+
+    kinds = outcomes_by_start_state(near["per_trial"])
+    assert sum(v["trials"] for v in kinds.values()) == 4
+    assert outcomes_by_start_state(paper["per_trial"])[START_STATES[2]]["trials"] == 2
     near["variant"] = paper["variant"] = "rt-ir"
     near["start"], paper["start"] = {"expert_states_max_turns_to_go": 1.0}, "paper"
     text = markdown_table([near, paper], ["near", "paper-start"])

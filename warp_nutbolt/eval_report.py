@@ -50,12 +50,29 @@ def evaluate(
         **source, "variant": ep.metadata["variant"], "seed": seed, "start": start, "episode_length": length,
         "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep),
     }  # fmt: skip
+    if start_turns is not None:
+        result["by_start_state"] = outcomes_by_start_state(result["per_trial"])
     name = "expert" if expert else result["variant"]
     write_text_atomic(out / "eval.json", json.dumps(result, indent=2) + "\n")
     write_text_atomic(out / "table.md", markdown_table([result], [out.name]))
     write_per_step_csv(ep, out / "per_step.csv")
     plot_distances(ep, out / "distances.png", title=f"{name}: {trials} trials")
     return result
+
+
+START_STATES = ("nut off the thread", "nut held on the thread", "nut not held, on the thread")
+
+
+def outcomes_by_start_state(per_trial: list[dict]) -> dict:
+    """Trials and successes by where a trial from the expert's states began (after its first
+    step): the nut already off the thread, on it in both fingers' grip, or on it and not gripped
+    (the expert was regripping)."""
+    out = {kind: {"trials": 0, "successes": 0} for kind in START_STATES}
+    for t in per_trial:
+        kind = START_STATES[0] if t["turns_to_go_first_step"] <= 0.0 else START_STATES[1] if t["grasped_first_step"] else START_STATES[2]
+        out[kind]["trials"] += 1
+        out[kind]["successes"] += int(t["success"])
+    return out
 
 
 def _cell(stats: dict | None, key: str) -> str:

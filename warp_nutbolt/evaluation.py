@@ -94,7 +94,9 @@ def table_one(ep: Episode) -> dict:
     phase = _phase_columns(ep)
     # Where each trial started (after its first policy step): the paper's start or a curriculum state.
     names_m = ep.metadata.get("metric_names") or []
-    start_turns = ep["metrics"][:, 0, names_m.index("turns_to_go")] if "metrics" in ep.arrays and "turns_to_go" in names_m else None
+    recorded = "metrics" in ep.arrays and "turns_to_go" in names_m and "grasped" in names_m
+    start_turns = ep["metrics"][:, 0, names_m.index("turns_to_go")] if recorded else None
+    start_grasped = ep["metrics"][:, 0, names_m.index("grasped")] > 0.5 if recorded else None
     trials = []
     pre = {n: [] for n in PRE}
     post = {n: [] for n in POST}
@@ -110,7 +112,7 @@ def table_one(ep: Episode) -> dict:
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
             **({"nut_turns": float(ep["nut_turns"][k, -1])} if "nut_turns" in ep.arrays else {}),
             **({name: float(col[k].mean()) for name, col in phase.items()}),
-            **({"turns_to_go_first_step": float(start_turns[k])} if start_turns is not None else {}),
+            **({"turns_to_go_first_step": float(start_turns[k]), "grasped_first_step": bool(start_grasped[k])} if recorded else {}),
         })  # fmt: skip
         before = ~sep
         if before.any():
