@@ -32,6 +32,9 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
+Next: train-judged-1 eval-judged-1 diag-judged-1, then -2, -3 ...: the learnable-gpu preset afresh
+under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
+2026-12-17 run fell at stage 3"); the restored rt-ir-fine run is left as it is.
 Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
 (docs/results/gpu-h100-2026-12-17/; its resume/ is what gpu_call_setup.sh restores next). A step
 still running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its
@@ -154,6 +157,15 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     for k, total in enumerate(FINE_ITERATIONS if scale is not SMOKE else (1, 2, 3)):
         steps.append((f"train-fine-{k + 1}", lambda total=total: learnable_cmd(scale, fine, total, FINE)))
         steps.append((f"eval-fine-{k + 1}", eval_cmd(scale, fine, evals / f"rt-ir-fine-{k + 1}")))
+    # 2026-12-17: the same preset afresh, now that the curriculum judges a stage only on the
+    # episodes that started at it (kernels/curriculum_count.py); the 2026-12-17 run advanced on
+    # episodes of the stage before. After each call: the paper's start, and the expert's states
+    # within one turn of separation (where along the task it fails).
+    judged = runs / "rt-ir-judged"
+    for k, total in enumerate(FINE_ITERATIONS if scale is not SMOKE else (1, 2, 3)):
+        steps.append((f"train-judged-{k + 1}", lambda total=total: learnable_cmd(scale, judged, total, FINE)))
+        steps.append((f"eval-judged-{k + 1}", eval_cmd(scale, judged, evals / f"rt-ir-judged-{k + 1}")))
+        steps.append((f"diag-judged-{k + 1}", eval_cmd(scale, judged, evals / f"rt-ir-judged-{k + 1}-start-1") + ["--start-turns", "1"]))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
