@@ -6,37 +6,58 @@ them, a curriculum moves on again before one episode of the new stage has ended:
 of 2026-12-17 reached stage 3 on episodes that had started at stage 1 (docs/results.md).
 Each world therefore carries the stage (its most turns to go) its episode started at, and an
 ended episode counts toward the current stage only if that is the current one.
+
+The counts are kept by the state an episode started in, as seen after its first step (the nut
+already off the thread; on it and gripped by both fingers; on it and not gripped), because a
+stage's success can come from its easy starts alone: that run's stage 1 succeeded mostly where
+the nut was already free.
 """
 
 import warp as wp
 
-from warp_nutbolt.kernels.episode import SUCCESS
+from warp_nutbolt.kernels.episode import GRASPED, SUCCESS, TURNS_TO_GO
 
-STAGE_EPISODES = 0
-STAGE_SUCCESSES = 1
-STAGE_LOG_SLOTS = 2
-"""Slots of the stage log: episodes that ended having started at the current stage, and those of
-them that succeeded at some step."""
+START_KINDS = ("off_thread", "held", "not_held")
+"""Where an episode started, after its first step."""
+OFF_THREAD = wp.constant(0)
+HELD = wp.constant(1)
+NOT_HELD = wp.constant(2)
+STAGE_SLOTS = ("episodes", "successes")
+"""Per start kind: episodes that ended having started at the current stage, and those of them
+that succeeded at some step. The stage log is [len(START_KINDS) * len(STAGE_SLOTS)] int32,
+kind-major."""
+STAGE_LOG_SIZE = len(START_KINDS) * len(STAGE_SLOTS)
+SLOTS_PER_KIND = wp.constant(len(STAGE_SLOTS))
 
 
 @wp.kernel
 def count_stage_episodes_kernel(
     done: wp.array[wp.int32],
+    step: wp.array[wp.int32],
     metrics: wp.array2d[float],
     stage_turns: wp.array[float],
     episode_stage_turns: wp.array[float],
+    start_kind: wp.array[wp.int32],
     succeeded: wp.array[wp.int32],
     stage_log: wp.array[wp.int32],
 ):
-    """After the step's episode bookkeeping, before the resets: latch success, count the ended
-    episodes of the current stage."""
+    """After the step's episode bookkeeping, before the resets: note where an episode began
+    (at its first step), latch success, count the ended episodes of the current stage."""
     w = wp.tid()
+    if step[w] == 1:
+        kind = NOT_HELD
+        if metrics[w, TURNS_TO_GO] <= 0.0:
+            kind = OFF_THREAD
+        elif metrics[w, GRASPED] > 0.5:
+            kind = HELD
+        start_kind[w] = kind
     if metrics[w, SUCCESS] > 0.5:
         succeeded[w] = 1
-    if done[w] != 0 and episode_stage_turns[w] == stage_turns[0]:
-        wp.atomic_add(stage_log, STAGE_EPISODES, 1)
+    if done[w] != 0 and episode_stage_turns[w] == stage_turns[0] and start_kind[w] >= 0:
+        slot = start_kind[w] * SLOTS_PER_KIND
+        wp.atomic_add(stage_log, slot, 1)
         if succeeded[w] != 0:
-            wp.atomic_add(stage_log, STAGE_SUCCESSES, 1)
+            wp.atomic_add(stage_log, slot + 1, 1)
 
 
 @wp.kernel
@@ -44,10 +65,13 @@ def tag_started_episodes_kernel(
     reset: wp.array[wp.int32],
     stage_turns: wp.array[float],
     episode_stage_turns: wp.array[float],
+    start_kind: wp.array[wp.int32],
     succeeded: wp.array[wp.int32],
 ):
-    """Each world reset now starts an episode at the current stage, not yet successful."""
+    """Each world reset now starts an episode at the current stage, not yet successful, its
+    start kind unknown until its first step."""
     w = wp.tid()
     if reset[w] != 0:
         episode_stage_turns[w] = stage_turns[0]
+        start_kind[w] = -1
         succeeded[w] = 0

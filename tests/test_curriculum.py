@@ -109,38 +109,48 @@ def test_the_curriculum_judges_only_episodes_that_started_at_its_stage():
     env.reset()
     still = torch.zeros(2, env.action_dim)
 
-    def episode_then_judge(**kw) -> dict:
+    def episode_then_judge(**kw) -> tuple:
         for _ in range(3):
             env.step(still)
-        return env.end_iteration(2, 0.0, **kw)
+        r = env.end_iteration(2, 0.0, **kw)
+        # The 'nut' source starts the arm in its start pose, the gripper open: never holding the nut.
+        assert r["curriculum_start/not_held/episodes"] == r["curriculum_episodes"]
+        assert r["curriculum_start/held/episodes"] == r["curriculum_start/off_thread/episodes"] == 0
+        return r["curriculum_stage"], r["curriculum_episodes"], r["curriculum_success_rate"]
 
-    assert episode_then_judge() == {"curriculum_stage": 1, "curriculum_episodes": 2, "curriculum_success_rate": 0.0}
+    assert episode_then_judge() == (1, 2, 0.0)
     # These two episodes began (at the resets of the step before the advance) at stage 0.
-    assert episode_then_judge() == {"curriculum_stage": 1, "curriculum_episodes": 0, "curriculum_success_rate": None}
+    assert episode_then_judge() == (1, 0, None)
     # Two ranks' counts, added: each rank's two episodes count twice.
-    assert episode_then_judge(sum_over_ranks=lambda t: 2 * t) == {"curriculum_stage": 2, "curriculum_episodes": 4, "curriculum_success_rate": 0.0}
+    assert episode_then_judge(sum_over_ranks=lambda t: 2 * t) == (2, 4, 0.0)
 
 
 def test_stage_counts_latch_success_and_skip_other_stages():
-    """count_stage_episodes_kernel against a hand count: world 0 succeeds at step 1 and ends at
-    step 2 (one success), world 1 ends unsuccessful, world 2 ends but started at another stage."""
+    """count_stage_episodes_kernel against a hand count. After the first step world 0's nut is
+    off the thread, world 1 grips it on the thread, world 2 does not grip it; world 0 succeeds
+    at step 1 and all end at step 2, world 2 having started at another stage."""
     import warp as wp
 
-    from warp_nutbolt.kernels.curriculum_count import count_stage_episodes_kernel
+    from warp_nutbolt.kernels.curriculum_count import STAGE_LOG_SIZE, count_stage_episodes_kernel
     from warp_nutbolt.kernels.episode import METRIC_NAMES
 
-    success = METRIC_NAMES.index("success")
-    stage = wp.array([0.5], dtype=float, device="cpu")
-    tags = wp.array([0.5, 0.5, 2.0], dtype=float, device="cpu")
-    succeeded = wp.zeros(3, dtype=wp.int32, device="cpu")
-    log = wp.zeros(2, dtype=wp.int32, device="cpu")
-    for done, succ in (([0, 0, 0], [1, 0, 0]), ([1, 1, 1], [0, 0, 1])):
+    col = {name: METRIC_NAMES.index(name) for name in ("success", "grasped", "turns_to_go")}
+    cpu = dict(device="cpu")
+    stage = wp.array([0.5], dtype=float, **cpu)
+    tags = wp.array([0.5, 0.5, 2.0], dtype=float, **cpu)
+    kinds = wp.full(3, -1, dtype=wp.int32, **cpu)
+    succeeded = wp.zeros(3, dtype=wp.int32, **cpu)
+    log = wp.zeros(STAGE_LOG_SIZE, dtype=wp.int32, **cpu)
+    for step, done, success in ((1, [0, 0, 0], [1, 0, 0]), (2, [1, 1, 1], [0, 0, 1])):
         metrics = np.zeros((3, len(METRIC_NAMES)), np.float32)
-        metrics[:, success] = succ
+        metrics[:, col["success"]] = success
+        metrics[:, col["turns_to_go"]] = [0.0, 0.5, 0.5] if step == 1 else [0.0, 0.4, 0.4]
+        metrics[:, col["grasped"]] = [1.0, 1.0, 0.0] if step == 1 else [1.0, 0.0, 1.0]
         wp.launch(
             count_stage_episodes_kernel, dim=3, device="cpu",
-            inputs=[wp.array(done, dtype=wp.int32, device="cpu"), wp.array(metrics, dtype=float, device="cpu"), stage, tags],
-            outputs=[succeeded, log],
+            inputs=[wp.array(done, dtype=wp.int32, **cpu), wp.full(3, step, dtype=wp.int32, **cpu), wp.array(metrics, dtype=float, **cpu), stage, tags],
+            outputs=[kinds, succeeded, log],
         )  # fmt: skip
-    assert log.numpy().tolist() == [2, 1]
+    assert kinds.numpy().tolist() == [0, 1, 2]  # START_KINDS: off_thread, held, not_held
+    assert log.numpy().tolist() == [1, 1, 1, 0, 0, 0]  # per kind: episodes, successes
     assert succeeded.numpy().tolist() == [1, 0, 1]

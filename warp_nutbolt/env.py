@@ -25,9 +25,9 @@ from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.curriculum_count import (
-    STAGE_EPISODES,
-    STAGE_LOG_SLOTS,
-    STAGE_SUCCESSES,
+    STAGE_LOG_SIZE,
+    STAGE_SLOTS,
+    START_KINDS,
     count_stage_episodes_kernel,
     tag_started_episodes_kernel,
 )
@@ -246,8 +246,9 @@ class UnscrewEnv:
         # The curriculum stage (its most turns to go) each world's episode started at; -2 is none
         # until the first reset.
         self.episode_stage_turns = wp.full(n, -2.0, dtype=float)
+        self.start_kind = wp.full(n, -1, dtype=i32)
         self.succeeded = wp.zeros(n, dtype=i32)
-        self.stage_log = wp.zeros(STAGE_LOG_SLOTS, dtype=i32)
+        self.stage_log = wp.zeros(STAGE_LOG_SIZE, dtype=i32)
 
         t = wp.to_torch
         self.actions_t = t(self.actions)
@@ -296,7 +297,7 @@ class UnscrewEnv:
             tag_started_episodes_kernel,
             dim=self.num_worlds,
             inputs=[self.done, self.curriculum_turns],
-            outputs=[self.episode_stage_turns, self.succeeded],
+            outputs=[self.episode_stage_turns, self.start_kind, self.succeeded],
         )
         wp.launch(
             reset_worlds_kernel,
@@ -433,8 +434,8 @@ class UnscrewEnv:
             wp.launch(
                 count_stage_episodes_kernel,
                 dim=n,
-                inputs=[self.done, self.metrics, self.curriculum_turns, self.episode_stage_turns],
-                outputs=[self.succeeded, self.stage_log],
+                inputs=[self.done, self.step_count, self.metrics, self.curriculum_turns, self.episode_stage_turns],
+                outputs=[self.start_kind, self.succeeded, self.stage_log],
             )
             self._reset_flagged()
 
@@ -498,14 +499,18 @@ class UnscrewEnv:
         counts = wp.to_torch(self.stage_log).to(torch.float64)
         if sum_over_ranks is not None:
             counts = sum_over_ranks(counts)
-        counts = counts.tolist()  # one host sync per iteration
-        judged, successes = counts[STAGE_EPISODES], counts[STAGE_SUCCESSES]
+        by_kind = np.asarray(counts.tolist()).reshape(len(START_KINDS), len(STAGE_SLOTS))  # one host sync per iteration
         self.stage_log.zero_()
+        judged, successes = (float(x) for x in by_kind.sum(axis=0))
         rate = successes / judged if judged else None
         cu, stage = self.task_cfg.curriculum, self.curriculum_stage
         if stage < self.curriculum_stages - 1 and judged >= cu.min_episodes and rate >= cu.advance_success:
             self.set_curriculum_stage(stage + 1)
-        return {"curriculum_stage": self.curriculum_stage, "curriculum_episodes": int(judged), "curriculum_success_rate": rate}
+        record = {"curriculum_stage": self.curriculum_stage, "curriculum_episodes": int(judged), "curriculum_success_rate": rate}
+        for kind, (episodes_k, successes_k) in zip(START_KINDS, by_kind):
+            record[f"curriculum_start/{kind}/episodes"] = int(episodes_k)
+            record[f"curriculum_start/{kind}/success_rate"] = float(successes_k / episodes_k) if episodes_k else None
+        return record
 
     def load_state(self, arrays: dict) -> None:
         """Restore `state_arrays()` from a checkpoint. The curriculum stage is the one whose turns
@@ -535,7 +540,7 @@ class UnscrewEnv:
         so that training resumes exactly (restore with `.assign`, which keeps the graph's pointers)."""
         arrays = self.sim.state_arrays()
         for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns",
-                     "episode_stage_turns", "succeeded", "stage_log"):
+                     "episode_stage_turns", "start_kind", "succeeded", "stage_log"):
             arrays[name] = getattr(self, name)
         return arrays
 
