@@ -19,6 +19,7 @@ from warp_nutbolt.kernels.episode import GRASPED, SUCCESS, TURNS_TO_GO
 
 START_KINDS = ("off_thread", "held", "not_held")
 """Where an episode started, after its first step."""
+ON_THREAD_KINDS = ("held", "not_held")
 OFF_THREAD = wp.constant(0)
 HELD = wp.constant(1)
 NOT_HELD = wp.constant(2)

@@ -154,3 +154,23 @@ def test_stage_counts_latch_success_and_skip_other_stages():
     assert kinds.numpy().tolist() == [0, 1, 2]  # START_KINDS: off_thread, held, not_held
     assert log.numpy().tolist() == [1, 1, 1, 0, 0, 0]  # per kind: episodes, successes
     assert succeeded.numpy().tolist() == [1, 0, 1]
+
+
+def test_on_thread_judging_leaves_out_the_free_nut_starts():
+    """With curriculum.judge='on_thread' a stage past 0 is judged by the episodes that started
+    with the nut on the thread: its free-nut starts (the expert carrying the nut to C) are
+    counted in the log but do not judge it."""
+    import torch
+
+    with pytest.raises(ConfigError, match="curriculum.judge"):
+        env_configs(curriculum={"judge": "some"})
+    cu = {"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "judge": "on_thread", "min_episodes": 1, "advance_success": 0.0}
+    env = make_env(worlds=6, seed=3, episode_length=2, curriculum=cu)
+    env.set_curriculum_stage(1)
+    env.reset()
+    for _ in range(2):
+        env.step(torch.zeros(6, env.action_dim))
+    r = env.end_iteration(6, 0.0)
+    kinds = {k: r[f"curriculum_start/{k}/episodes"] for k in ("off_thread", "held", "not_held")}
+    assert sum(kinds.values()) == 6 and kinds["off_thread"] > 0 and kinds["held"] + kinds["not_held"] > 0, kinds
+    assert r["curriculum_episodes"] == kinds["held"] + kinds["not_held"]

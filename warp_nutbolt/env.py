@@ -25,6 +25,7 @@ from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.curriculum_count import (
+    ON_THREAD_KINDS,
     STAGE_LOG_SIZE,
     STAGE_SLOTS,
     START_KINDS,
@@ -492,7 +493,8 @@ class UnscrewEnv:
         """Move the start-state curriculum on when the iteration's ended episodes that started at
         the current stage (kernels/curriculum_count.py; `episodes` and `success_rate` count every
         ended episode, most of which started at the stage before for an episode length after an
-        advance) succeeded often enough. `sum_over_ranks` adds a tensor over the training ranks,
+        advance; with `curriculum.judge='on_thread'` past stage 0 only those that started with the
+        nut on the thread) succeeded often enough. `sum_over_ranks` adds a tensor over the training ranks,
         so that every rank decides alike. The stage and its judged episodes go into the log."""
         if self.curriculum_stages == 1:
             return {}
@@ -501,9 +503,12 @@ class UnscrewEnv:
             counts = sum_over_ranks(counts)
         by_kind = np.asarray(counts.tolist()).reshape(len(START_KINDS), len(STAGE_SLOTS))  # one host sync per iteration
         self.stage_log.zero_()
-        judged, successes = (float(x) for x in by_kind.sum(axis=0))
-        rate = successes / judged if judged else None
         cu, stage = self.task_cfg.curriculum, self.curriculum_stage
+        judging = by_kind
+        if cu.judge == "on_thread" and stage > 0:
+            judging = by_kind[[START_KINDS.index(kind) for kind in ON_THREAD_KINDS]]
+        judged, successes = (float(x) for x in judging.sum(axis=0))
+        rate = successes / judged if judged else None
         if stage < self.curriculum_stages - 1 and judged >= cu.min_episodes and rate >= cu.advance_success:
             self.set_curriculum_stage(stage + 1)
         record = {"curriculum_stage": self.curriculum_stage, "curriculum_episodes": int(judged), "curriculum_success_rate": rate}

@@ -128,6 +128,7 @@ class ResetParams:
 
 
 CURRICULUM_SOURCES = ("nut", "expert")
+CURRICULUM_JUDGES = ("all", "on_thread")
 
 
 @dataclass(frozen=True)
@@ -154,6 +155,10 @@ class CurriculumParams:
     min_episodes: int = 16
     """... and at least this many of them ended in that iteration (episodes that started at the
     stage before, still running after an advance, are not counted: kernels/curriculum_count.py)."""
+    judge: str = "all"
+    """Which of a stage's episodes judge it: 'all', or 'on_thread': past stage 0, only those that
+    started with the nut still on the thread (held or not), so that a stage whose starts are
+    mostly a free nut on its way to C is not passed by lifting alone (docs/results.md)."""
 
 
 @dataclass(frozen=True)
@@ -243,6 +248,8 @@ def validate_task(cfg: TaskConfig) -> None:
         )
     if cu.source not in CURRICULUM_SOURCES:
         raise ConfigError(f"curriculum.source={cu.source!r}; allowed: {', '.join(CURRICULUM_SOURCES)}")
+    if cu.judge not in CURRICULUM_JUDGES:
+        raise ConfigError(f"curriculum.judge={cu.judge!r}; allowed: {', '.join(CURRICULUM_JUDGES)}")
     if cu.expert_episodes < 1:
         raise ConfigError("curriculum.expert_episodes must be at least 1")
     if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:

@@ -85,14 +85,16 @@ PRESETS = {
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
     # The learnable setup on one GPU (docs/results.md): 1/480 s physics, at which the
     # pads hold the nut under exploration (benchmarks/grip_hold.py), the expert-state curriculum,
-    # and a first policy that keeps the gripper closed on the nut it starts with.
+    # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
+    # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
+    # stage 1 on its free-nut starts alone (docs/results.md).
     "learnable-gpu": dict(
         worlds=4096,
         iterations=500,
         env_overrides={
             "physics_dt": 1.0 / 480.0,
             "substeps": 24,
-            "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64},
+            "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread"},
         },
         ppo=PPOConfig(init_log_std=-1.0, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
     ),
