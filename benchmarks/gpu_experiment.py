@@ -32,7 +32,7 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next: train-judged-1 eval-judged-1 diag-judged-1, then -2, -3 ...: the learnable-gpu preset afresh
+Next: excitation sysid-excitation (issue 21), and train-judged-1 eval-judged-1 diag-judged-1, then -2, -3 ...: the learnable-gpu preset afresh
 under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
 2026-12-17 run fell at stage 3"); the restored rt-ir-fine run is left as it is.
 Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
@@ -171,6 +171,11 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     for mode in ("off", "on"):
         steps.append((f"update-profile-{mode}", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--worlds", str(scale.worlds), "--warm-iterations", "8", "--cuda-graph", mode, "--device", dev]))
     steps.append(("sysid", CLI + ["sysid", "--synthetic", "--particles", "256", "--iterations", "80", "--device", dev, "--out", str(work / "sysid")]))
+    # Issue 21: the designed excitation (the default design, seed 0), then the 256-particle swarm
+    # and Levenberg-Marquardt on synthetic logs of it, all 11 parameters (docs/sysid.md).
+    excitation = work / "excitation" / "excitation.csv"
+    steps.append(("excitation", CLI + ["excitation", "--out", str(excitation), "--device", dev]))
+    steps.append(("sysid-excitation", CLI + ["sysid", "--synthetic", "--excitation", str(excitation), "--particles", "256", "--iterations", "30", "--lm-iterations", "15", "--device", dev, "--out", str(work / "sysid-excitation")]))
     return steps
 
 
