@@ -2,15 +2,14 @@
 
 Episodes run hundreds of policy steps, so the episodes that end in the iteration the curriculum
 advances (and for a whole episode length after it) started at the stage before. Judged on
-them, a curriculum moves on again before one episode of the new stage has ended: the GPU run
-of 2026-12-17 reached stage 3 on episodes that had started at stage 1 (docs/results.md).
+them, a curriculum moves on again before one episode of the new stage has ended, as a GPU run
+did (docs/results.md).
 Each world therefore carries the stage (its most turns to go) its episode started at, and an
 ended episode counts toward the current stage only if that is the current one.
 
 The counts are kept by the state an episode started in, as seen after its first step (the nut
 already off the thread; on it and gripped by both fingers; on it and not gripped), because a
-stage's success can come from its easy starts alone: that run's stage 1 succeeded mostly where
-the nut was already free.
+stage's success can come from its easy starts alone (the nut already free, carried to C).
 """
 
 import warp as wp
