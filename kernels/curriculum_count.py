@@ -8,13 +8,14 @@ Each world therefore carries the stage (its most turns to go) its episode starte
 ended episode counts toward the current stage only if that is the current one.
 
 The counts are kept by the state an episode started in, as seen after its first step (the nut
-already off the thread; on it and gripped by both fingers; on it and not gripped), because a
+already off the thread, as the thread model says; on it and gripped by both fingers; on it and
+not gripped), because a
 stage's success can come from its easy starts alone (the nut already free, carried to C).
 """
 
 import warp as wp
 
-from warp_nutbolt.kernels.episode import GRASPED, SUCCESS, TURNS_TO_GO
+from warp_nutbolt.kernels.episode import GRASPED, SUCCESS
 
 START_KINDS = ("off_thread", "held", "not_held")
 """Where an episode started, after its first step."""
@@ -35,6 +36,7 @@ def count_stage_episodes_kernel(
     done: wp.array[wp.int32],
     step: wp.array[wp.int32],
     metrics: wp.array2d[float],
+    engaged: wp.array[wp.int32],
     stage_turns: wp.array[float],
     episode_stage_turns: wp.array[float],
     start_kind: wp.array[wp.int32],
@@ -46,7 +48,7 @@ def count_stage_episodes_kernel(
     w = wp.tid()
     if step[w] == 1:
         kind = NOT_HELD
-        if metrics[w, TURNS_TO_GO] <= 0.0:
+        if engaged[w] == 0:
             kind = OFF_THREAD
         elif metrics[w, GRASPED] > 0.5:
             kind = HELD

@@ -127,14 +127,14 @@ def test_the_curriculum_judges_only_episodes_that_started_at_its_stage():
 
 def test_stage_counts_latch_success_and_skip_other_stages():
     """count_stage_episodes_kernel against a hand count. After the first step world 0's nut is
-    off the thread, world 1 grips it on the thread, world 2 does not grip it; world 0 succeeds
+    off the thread (the thread model's flag), world 1 grips it on the thread, world 2 does not grip it; world 0 succeeds
     at step 1 and all end at step 2, world 2 having started at another stage."""
     import warp as wp
 
     from warp_nutbolt.kernels.curriculum_count import STAGE_LOG_SIZE, count_stage_episodes_kernel
     from warp_nutbolt.kernels.episode import METRIC_NAMES
 
-    col = {name: METRIC_NAMES.index(name) for name in ("success", "grasped", "turns_to_go")}
+    col = {name: METRIC_NAMES.index(name) for name in ("success", "grasped")}
     cpu = dict(device="cpu")
     stage = wp.array([0.5], dtype=float, **cpu)
     tags = wp.array([0.5, 0.5, 2.0], dtype=float, **cpu)
@@ -144,11 +144,11 @@ def test_stage_counts_latch_success_and_skip_other_stages():
     for step, done, success in ((1, [0, 0, 0], [1, 0, 0]), (2, [1, 1, 1], [0, 0, 1])):
         metrics = np.zeros((3, len(METRIC_NAMES)), np.float32)
         metrics[:, col["success"]] = success
-        metrics[:, col["turns_to_go"]] = [0.0, 0.5, 0.5] if step == 1 else [0.0, 0.4, 0.4]
+        engaged = wp.array([0, 1, 1] if step == 1 else [1, 0, 0], dtype=wp.int32, **cpu)  # read at the first step only
         metrics[:, col["grasped"]] = [1.0, 1.0, 0.0] if step == 1 else [1.0, 0.0, 1.0]
         wp.launch(
             count_stage_episodes_kernel, dim=3, device="cpu",
-            inputs=[wp.array(done, dtype=wp.int32, **cpu), wp.full(3, step, dtype=wp.int32, **cpu), wp.array(metrics, dtype=float, **cpu), stage, tags],
+            inputs=[wp.array(done, dtype=wp.int32, **cpu), wp.full(3, step, dtype=wp.int32, **cpu), wp.array(metrics, dtype=float, **cpu), engaged, stage, tags],
             outputs=[kinds, succeeded, log],
         )  # fmt: skip
     assert kinds.numpy().tolist() == [0, 1, 2]  # START_KINDS: off_thread, held, not_held

@@ -26,6 +26,10 @@ ARM_VIEW_OFFSET = np.array([0.9, -0.7, 0.55])
 """Camera from the bolt's base [m] for the whole UR5e."""
 
 
+NEWTON_VIEW_WAIT_S = 5.0
+"""How long a new browser's framing waits for Newton's own connect callback to have aimed it."""
+
+
 THREADED_SHAPES = ("nut", "bolt_shank", "bolt_head")
 """Contact shapes the threaded meshes stand for: drawn both, they z-fight."""
 
@@ -132,22 +136,24 @@ class EpisodeViewer:
     def _frame_camera(self) -> None:
         """Every browser starts on the gripper and the nut; the Frame buttons switch views.
 
-        Newton's ViewerViser aims each new browser at its own default view from a thread-pool
-        callback of its own, which can land after ours. So a browser that reports Newton's
-        default view (on connect, or after viser's "Reset View") is aimed again; the view Newton
-        would have set is read from `initial_camera` before ours replaces it there."""
+        Newton's ViewerViser aims each new browser at its own default view from a connect
+        callback of its own, which viser runs on another thread of its pool, so it can land
+        after ours. Ours therefore waits (at most NEWTON_VIEW_WAIT_S) until the browser's camera
+        shows Newton's view, then aims it. viser's `initial_camera` becomes ours too, so "Reset
+        View" returns to the nut; Newton's view is read from it before ours replaces it."""
         initial = self.server.initial_camera
         newton_view = (np.array(initial.position, dtype=float), np.array(initial.look_at, dtype=float))
         look_at, position = self._framing(FRAMINGS[0])
         initial.position, initial.look_at, initial.up = position, look_at, (0.0, 0.0, 1.0)
 
+        def shows_newton_view(camera) -> bool:
+            return np.allclose(camera.position, newton_view[0], atol=1e-4) and np.allclose(camera.look_at, newton_view[1], atol=1e-4)
+
         @self.server.on_client_connect
         def _(client) -> None:
-            @client.camera.on_update
-            def _(camera) -> None:
-                if np.allclose(camera.position, newton_view[0], atol=1e-4) and np.allclose(camera.look_at, newton_view[1], atol=1e-4):
-                    self._aim(client, FRAMINGS[0])
-
+            deadline = time.monotonic() + NEWTON_VIEW_WAIT_S
+            while not shows_newton_view(client.camera) and time.monotonic() < deadline:
+                time.sleep(0.02)
             self._aim(client, FRAMINGS[0])
 
     def _framing(self, framing: str) -> tuple[np.ndarray, np.ndarray]:

@@ -9,6 +9,8 @@ Format `warp_nutbolt.episode`, version 1: one NumPy `.npz` archive (written atom
     joint_q        float32 [K, F+1, 8]     arm joints 1-6 [rad], both finger openings [m]
     targets        float32 [K, F+1, 7]     the 20 Hz command: arm joints [rad], finger opening [m]
     nut_turns      float64 [K, F+1]        turns of the nut since the start (unwrapped yaw)
+    on_thread      int8 [K, F+1]           1 while the thread model holds the nut on the thread
+                                    (recorded episodes since 2026-12-17; optional)
     distances      float32 [K, F+1, 4]     Table I quantities per frame: fingertip-midpoint-nut
                                     xy and z [m], nut-target [m], separated (1/0)
     actions        float32 [K, F, 7]       policy actions in [-1, 1] (policy episodes only)

@@ -69,7 +69,7 @@ def outcomes_by_start_state(per_trial: list[dict]) -> dict:
     (the expert was regripping)."""
     out = {kind: {"trials": 0, "successes": 0} for kind in START_STATES}
     for t in per_trial:
-        kind = START_STATES[0] if t["turns_to_go_first_step"] <= 0.0 else START_STATES[1] if t["grasped_first_step"] else START_STATES[2]
+        kind = START_STATES[0] if not t["on_thread_first_step"] else START_STATES[1] if t["grasped_first_step"] else START_STATES[2]
         out[kind]["trials"] += 1
         out[kind]["successes"] += int(t["success"])
     return out

@@ -97,6 +97,11 @@ def table_one(ep: Episode) -> dict:
     recorded = "metrics" in ep.arrays and "turns_to_go" in names_m and "grasped" in names_m
     start_turns = ep["metrics"][:, 0, names_m.index("turns_to_go")] if recorded else None
     start_grasped = ep["metrics"][:, 0, names_m.index("grasped")] > 0.5 if recorded else None
+    # On the thread after the first step: the thread model's own flag where recorded (a nut just
+    # released may sag below the separation height, so its turns to go are no test of it).
+    start_on_thread = None
+    if recorded:
+        start_on_thread = ep["on_thread"][:, 1] > 0 if "on_thread" in ep.arrays else start_turns > 0.0
     trials = []
     pre = {n: [] for n in PRE}
     post = {n: [] for n in POST}
@@ -112,7 +117,8 @@ def table_one(ep: Episode) -> dict:
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
             **({"nut_turns": float(ep["nut_turns"][k, -1])} if "nut_turns" in ep.arrays else {}),
             **({name: float(col[k].mean()) for name, col in phase.items()}),
-            **({"turns_to_go_first_step": float(start_turns[k]), "grasped_first_step": bool(start_grasped[k])} if recorded else {}),
+            **({"turns_to_go_first_step": float(start_turns[k]), "grasped_first_step": bool(start_grasped[k]),
+                "on_thread_first_step": bool(start_on_thread[k])} if recorded else {}),
         })  # fmt: skip
         before = ~sep
         if before.any():

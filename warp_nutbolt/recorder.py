@@ -29,7 +29,7 @@ class FrameRecorder:
         self.coords = np.concatenate([sim.arm_coords(), sim.finger_coords()], axis=1)
         self.housing, self.nut = lay.gripper.housing, lay.nut_body
         self.turns = TurnCounter(sim.nut_pose())
-        self.frames = {"body_q": [], "joint_q": [], "targets": [], "nut_turns": []}
+        self.frames = {"body_q": [], "joint_q": [], "targets": [], "nut_turns": [], "on_thread": []}
 
     def capture(self, targets: np.ndarray) -> None:
         q = self.sim.state_0.body_q.numpy()[self.bodies].astype(np.float64)
@@ -39,6 +39,7 @@ class FrameRecorder:
         self.frames["targets"].append(np.asarray(targets, dtype=np.float32))
         self.turns.update(self.sim.nut_pose())
         self.frames["nut_turns"].append(self.turns.turns.copy())
+        self.frames["on_thread"].append(self.sim.thread.engaged.numpy().astype(np.int8))
 
     def arrays(self) -> dict:
         out = {k: np.stack(v, axis=1) for k, v in self.frames.items()}  # [K, F+1, ...]
