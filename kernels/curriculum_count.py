@@ -19,6 +19,8 @@ from warp_nutbolt.kernels.episode import GRASPED, SUCCESS
 
 START_KINDS = ("off_thread", "held", "not_held")
 """Where an episode started, after its first step."""
+START_KIND_LABELS = {"off_thread": "nut off the thread", "held": "nut held on the thread", "not_held": "nut not held, on the thread"}
+"""The same kinds as eval.json's `by_start_state` names them."""
 ON_THREAD_KINDS = ("held", "not_held")
 OFF_THREAD = wp.constant(0)
 HELD = wp.constant(1)

@@ -9,6 +9,7 @@ from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
 from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import PAPER_TABLE_I, POST, PRE, table_one
+from warp_nutbolt.kernels.curriculum_count import START_KIND_LABELS, START_KINDS
 
 LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
 
@@ -60,7 +61,7 @@ def evaluate(
     return result
 
 
-START_STATES = ("nut off the thread", "nut held on the thread", "nut not held, on the thread")
+START_STATES = tuple(START_KIND_LABELS[kind] for kind in START_KINDS)
 
 
 def outcomes_by_start_state(per_trial: list[dict]) -> dict:
