@@ -185,6 +185,11 @@ class ResetSpec:
     paper's start (an array, so that a captured graph sees a stage change)."""
     bank_count: wp.array[wp.int32]
     """One value: draw the start from the first this many states of the bank (0: no bank)."""
+    bank_band_first: wp.array[wp.int32]
+    """One value: the stage's new states are bank_band_first .. bank_count - 1 (those with more
+    turns to go than the stage before allowed; 0 at stage 0) ..."""
+    band_share: float
+    """... and this share of the starts is drawn from them alone, the rest from all the stage's."""
     bank_arm: wp.array2d[float]
     """Start states, fewest turns to go first: arm joints [S, 6] [rad] ..."""
     bank_finger: wp.array2d[float]
@@ -238,7 +243,12 @@ def reset_worlds_kernel(
     banked = stage >= 0.0 and spec.bank_count[0] > 0
     pick = int(0)
     if banked:
-        pick = wp.randi(rng, 0, spec.bank_count[0])
+        first = int(0)
+        # Only with a band to draw from, so that band_share=0 keeps the stream it always had.
+        if spec.band_share > 0.0 and spec.bank_band_first[0] > 0 and spec.bank_band_first[0] < spec.bank_count[0]:
+            if wp.randf(rng) < spec.band_share:
+                first = spec.bank_band_first[0]
+        pick = wp.randi(rng, first, spec.bank_count[0])
     for j in range(6):
         qj = start_command[w, j] + spec.arm_noise * wp.randf(rng, -1.0, 1.0)
         cj = qj

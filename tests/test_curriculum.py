@@ -65,6 +65,27 @@ def test_expert_source_starts_from_the_experts_states():
         env_configs(curriculum={"stages": [0.0, 1.0]})  # stage 0 needs the expert source
 
 
+def test_new_band_share_draws_the_stages_new_states():
+    """With `new_band_share=1` every start past stage 0 comes from the stage's new band: more
+    turns to go than the stage before allowed (here more than 0, so all on the thread), where
+    without it the bank's free-nut states come up too. Stage 0 has no band and draws as before."""
+    cu = {"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "new_band_share": 1.0}
+    env = make_env(worlds=8, seed=3, auto_reset=False, curriculum=cu)
+    left_in_bank = env.start_bank["turns_left"]
+    band = (left_in_bank > 0) & (left_in_bank <= 0.5)
+    assert 0 < band.sum() < (left_in_bank <= 0.5).sum()  # the stage has old states to skip
+    env.reset()
+    assert np.all(env.sim.thread.engaged.numpy() == 0)
+    env.set_curriculum_stage(1)
+    env.reset()
+    left = turns_left(env)
+    assert np.all(env.sim.thread.engaged.numpy() == 1) and np.all((left > 0) & (left <= 0.5 + 1e-3)), left
+    with pytest.raises(ConfigError, match="new_band_share"):
+        env_configs(curriculum=cu | {"new_band_share": 1.5})
+    with pytest.raises(ConfigError, match="new_band_share needs"):
+        env_configs(curriculum={"stages": [0.5], "new_band_share": 0.5})
+
+
 def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     """`eval --start-turns X` starts every trial from an expert state at most X turns from
     separation (a diagnostic), says so in eval.json, and puts no paper column beside it; without

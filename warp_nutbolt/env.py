@@ -206,6 +206,9 @@ class UnscrewEnv:
         rs.bank_height = wp.array(b["height"], dtype=float)
         self.bank_count = wp.zeros(1, dtype=wp.int32)
         rs.bank_count = self.bank_count
+        self.bank_band_first = wp.zeros(1, dtype=wp.int32)
+        rs.bank_band_first = self.bank_band_first
+        rs.band_share = cu.new_band_share
         self.reset_spec = rs
         self.curriculum_stage = 0
         self._set_bank_count()
@@ -525,12 +528,16 @@ class UnscrewEnv:
         self.set_curriculum_stage(int(np.argmin(np.abs(stages - float(self.curriculum_turns.numpy()[0])))))
 
     def _set_bank_count(self) -> None:
-        """The bank states this stage draws from: those with at most the stage's turns to go."""
-        stages, bank = self.task_cfg.curriculum.stages, self.start_bank
-        count = 0
-        if bank is not None and self.curriculum_stage < len(stages):
-            count = int(np.searchsorted(bank["turns_left"], stages[self.curriculum_stage], side="right"))
+        """The bank states this stage draws from: those with at most the stage's turns to go, and
+        among them its new band, those with more than the stage before's."""
+        stages, bank, stage = self.task_cfg.curriculum.stages, self.start_bank, self.curriculum_stage
+        count = first = 0
+        if bank is not None and stage < len(stages):
+            count = int(np.searchsorted(bank["turns_left"], stages[stage], side="right"))
+            if stage > 0:
+                first = int(np.searchsorted(bank["turns_left"], stages[stage - 1], side="right"))
         self.bank_count.assign(np.array([count], dtype=np.int32))
+        self.bank_band_first.assign(np.array([first], dtype=np.int32))
 
     @property
     def graph_captured(self) -> bool:

@@ -155,6 +155,11 @@ class CurriculumParams:
     min_episodes: int = 16
     """... and at least this many of them ended in that iteration (episodes that started at the
     stage before, still running after an advance, are not counted: kernels/curriculum_count.py)."""
+    new_band_share: float = 0.0
+    """Past stage 0 ('expert' source), the share of starts drawn from the stage's new states
+    alone (more turns to go than the stage before allowed), the rest from all its states: at a
+    quarter turn most states are a free nut on its way to C, which the policy already carries
+    there, and the held nut on the thread is what it must learn (docs/results.md)."""
     judge: str = "all"
     """Which of a stage's episodes judge it: 'all', or 'on_thread': past stage 0, only those that
     started with the nut still on the thread (held or not), so that a stage whose starts are
@@ -250,6 +255,10 @@ def validate_task(cfg: TaskConfig) -> None:
         raise ConfigError(f"curriculum.source={cu.source!r}; allowed: {', '.join(CURRICULUM_SOURCES)}")
     if cu.judge not in CURRICULUM_JUDGES:
         raise ConfigError(f"curriculum.judge={cu.judge!r}; allowed: {', '.join(CURRICULUM_JUDGES)}")
+    if not 0.0 <= cu.new_band_share <= 1.0:
+        raise ConfigError(f"curriculum.new_band_share={cu.new_band_share!r} must lie in [0, 1]")
+    if cu.new_band_share > 0.0 and cu.source != "expert":
+        raise ConfigError("curriculum.new_band_share needs curriculum.source='expert' (the bank of expert states it draws from)")
     if cu.expert_episodes < 1:
         raise ConfigError("curriculum.expert_episodes must be at least 1")
     if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:

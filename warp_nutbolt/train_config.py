@@ -87,14 +87,15 @@ PRESETS = {
     # pads hold the nut under exploration (benchmarks/grip_hold.py), the expert-state curriculum,
     # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
-    # stage 1 on its free-nut starts alone (docs/results.md).
+    # stage 1 on its free-nut starts alone (docs/results.md), and half of a stage's starts come
+    # from its new, harder states: the one policy seen there lifted a held nut off its thread.
     "learnable-gpu": dict(
         worlds=4096,
         iterations=500,
         env_overrides={
             "physics_dt": 1.0 / 480.0,
             "substeps": 24,
-            "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread"},
+            "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread", "new_band_share": 0.5},
         },
         ppo=PPOConfig(init_log_std=-1.0, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
     ),
