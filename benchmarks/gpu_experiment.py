@@ -158,8 +158,8 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"train-fine-{k + 1}", lambda total=total: learnable_cmd(scale, fine, total, FINE)))
         steps.append((f"eval-fine-{k + 1}", eval_cmd(scale, fine, evals / f"rt-ir-fine-{k + 1}")))
     # 2026-12-17: the same preset afresh, now that the curriculum judges a stage only on the
-    # episodes that started at it (kernels/curriculum_count.py); the 2026-12-17 run advanced on
-    # episodes of the stage before. After each call: the paper's start, and the expert's states
+    # episodes that started at it (kernels/curriculum_count.py; the 2026-12-17 run advanced on
+    # episodes of the stage before) and draws half of a stage's starts from its new states. After each call: the paper's start, and the expert's states
     # within one turn of separation (where along the task it fails).
     judged = runs / "rt-ir-judged"
     for k, total in enumerate(FINE_ITERATIONS if scale is not SMOKE else (1, 2, 3)):
