@@ -34,7 +34,9 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
 
 Next: excitation sysid-excitation (issue 21), and train-judged-1 eval-judged-1 diag-judged-1, then -2, -3 ...: the learnable-gpu preset afresh
 under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
-2026-12-17 run fell at stage 3"); the restored rt-ir-fine run is left as it is.
+2026-12-17 run fell at stage 3"), now with half of each stage's starts from its new states
+(curriculum.new_band_share); the restored rt-ir-fine run is left as it is. Not run yet: the third
+session of 2026-12-17 started no machine.
 Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
 (docs/results/gpu-h100-2026-12-17/; its resume/ is what gpu_call_setup.sh restores next). A step
 still running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its
