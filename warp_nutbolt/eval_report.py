@@ -70,9 +70,9 @@ def outcomes_by_start_state(per_trial: list[dict]) -> dict:
     (the expert was regripping)."""
     out = {kind: {"trials": 0, "successes": 0} for kind in START_STATES}
     for t in per_trial:
-        kind = START_STATES[0] if not t["on_thread_first_step"] else START_STATES[1] if t["grasped_first_step"] else START_STATES[2]
-        out[kind]["trials"] += 1
-        out[kind]["successes"] += int(t["success"])
+        kind = "off_thread" if not t["on_thread_first_step"] else "held" if t["grasped_first_step"] else "not_held"
+        out[START_KIND_LABELS[kind]]["trials"] += 1
+        out[START_KIND_LABELS[kind]]["successes"] += int(t["success"])
     return out
 
 
