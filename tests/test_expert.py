@@ -6,6 +6,7 @@ import json
 import numpy as np
 
 from warp_nutbolt.cli import main
+from warp_nutbolt.episode_file import read_episode
 
 
 def test_eval_expert_succeeds_in_time(tmp_path, capsys):
@@ -24,11 +25,17 @@ def test_eval_expert_succeeds_in_time(tmp_path, capsys):
         assert trial["nut_rise_m"] > 0.0185 + 0.013 - 0.001
         assert trial["lifted"] == 1.0 and 0.0 < trial["fraction_grasped"] < 1.0
     assert (out / "table.md").is_file() and (out / "distances.png").is_file()
+    # The file's arm targets are the commands the joints followed, frame by frame: on the CPU a
+    # kept view of the live command buffer once left every frame holding the last command.
+    ep = read_episode(out / "episodes.npz")
+    # Joints 1-4 move with the orbit (the last command is 0.02-0.04 rad from the path, on average).
+    lag = np.abs(ep["joint_q"][:, :, :4] - ep["targets"][:, :, :4]).mean(axis=(0, 1))
+    path = np.abs(np.diff(ep["targets"][:, :, :4], axis=1)).sum(axis=1).min()
+    assert np.all(lag < 0.005) and path > 0.5, (lag, path)
 
 
 def test_success_tolerances_come_from_the_run(tmp_path):
     """A run with tighter tolerances is judged by them: here none succeeds at 1 micrometre."""
-    from warp_nutbolt.episode_file import read_episode
     from warp_nutbolt.evaluation import table_one
     from warp_nutbolt.recorder import record_expert
 

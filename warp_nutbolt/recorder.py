@@ -36,7 +36,9 @@ class FrameRecorder:
         q[..., :3] -= self.origin[:, None, :]
         self.frames["body_q"].append(q.astype(np.float32))
         self.frames["joint_q"].append(self.sim.state_0.joint_q.numpy()[self.coords])
-        self.frames["targets"].append(np.asarray(targets, dtype=np.float32))
+        # A copy: on the CPU `wp.array.numpy()` is a view of the live command buffer, so keeping it
+        # would leave every frame holding the last command.
+        self.frames["targets"].append(np.array(targets, dtype=np.float32, copy=True))
         self.turns.update(self.sim.nut_pose())
         self.frames["nut_turns"].append(self.turns.turns.copy())
         self.frames["on_thread"].append(self.sim.thread.engaged.numpy().astype(np.int8))
