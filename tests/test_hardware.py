@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -45,6 +46,18 @@ def test_upsampled_trajectory_meets_every_bound():
     for order, bound in ((1, lim.velocity), (2, lim.acceleration), (3, lim.jerk)):
         assert np.abs(np.diff(samples[:, 1:7], n=order, axis=0) / dt**order).max() <= bound * (1 + 1e-6)
     np.testing.assert_allclose(samples[-1, 1:], np.concatenate([arm[-1], grip[-1]]), atol=1e-6)  # ends at the last target
+
+
+def test_gripper_column_keeps_to_its_range_and_speed():
+    # The expert's gripper closing onto its end stop while the arm moves: planned with the arm (in
+    # one time-synchronised ruckig, retargeted every 50 ms), the column overshot to -4.9 mm here.
+    waypoints = np.loadtxt(Path(__file__).parent / "data" / "expert_waypoints_gripper_closing.csv", delimiter=",", skiprows=3)
+    lim = MotionLimits()
+    samples = upsample(waypoints, 0.05, 480.0, lim)
+    assert check_trajectory(samples, 480.0, lim).ok
+    g = samples[:, 7]
+    assert g.min() == 0.0 and g.max() == pytest.approx(waypoints[:, 6].max()) and g[-1] == waypoints[-1, 6]
+    assert np.abs(np.diff(g)).max() <= lim.gripper_velocity / 480.0 * (1 + 1e-9)
 
 
 def write_csv(path, data):
@@ -96,6 +109,37 @@ def test_export_check_and_replay_the_scripted_demo(demo_episode, tmp_path, capsy
     # It replays in the episode's own simulation and judges the nut by the episode's target.
     assert report["physics_dt_s"] == pytest.approx(side["sim_config"]["physics_dt"])
     assert len(side["target"]) == 3 and side["separation_band"] > 0
+    # Replayed together, one world each, every file gives its own replay's report: here the same
+    # file beside a copy whose wrist is held 0.2 s longer at the start (it ends later).
+    late = tmp_path / "late.csv"
+    hold = np.repeat(data[:1], 96, axis=0)
+    shifted = np.concatenate([hold, data], axis=0)
+    shifted[:, 0] = np.arange(len(shifted)) / side["rate_hz"]
+    late.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(f"{x:.17g}" for x in row) for row in shifted) + "\n")
+    late.with_suffix(".json").write_text(json.dumps(side))
+    assert main(["replay-trajectory", str(out), str(late)]) == 0
+    both = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert both["files"] == 2 and both["nut_separated"] == 2 * report["nut_separated"]
+    alone, shifted_report = both["per_file"]
+    assert alone["nut_turns"] == pytest.approx(report["nut_turns"], abs=1e-6)
+    assert alone["physics_steps"] == report["physics_steps"]
+    assert shifted_report["duration_s"] == pytest.approx(report["duration_s"] + 0.2, abs=report["physics_dt_s"])
+    assert shifted_report["nut_turns"] == pytest.approx(report["nut_turns"], abs=0.02)
+
+
+def test_replay_refuses_files_from_different_simulations(demo_episode, tmp_path, capsys):
+    out = tmp_path / "demo.csv"
+    assert main(["export-trajectory", str(demo_episode), str(out), *DEMO_LIMITS]) == 0
+    other = tmp_path / "other.csv"
+    other.write_text(out.read_text())
+    side = json.loads(out.with_suffix(".json").read_text())
+    side["sim_config"]["physics_dt"] = 1.0 / 480.0
+    other.with_suffix(".json").write_text(json.dumps(side))
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as info:
+        main(["replay-trajectory", str(out), str(other)])
+    assert info.value.code == 2
+    assert "was recorded in another simulation" in capsys.readouterr().err
 
 
 def test_replay_rebuilds_the_episodes_physics_step():

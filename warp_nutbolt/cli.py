@@ -177,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
     pu.add_argument("--execute", action="store_true", help="really move the robot")
     pu.add_argument("--record", type=Path, default=None, help="record the joint log with ur_rtde while playing (CSV for `sysid --data`)")
     rp = sub.add_parser("replay-trajectory", help="drive the simulated UR5e open-loop with a trajectory file")
-    rp.add_argument("file", type=Path)
+    rp.add_argument("files", type=Path, nargs="+", metavar="file", help="one or more exported trajectories, replayed together, one world each")
     rp.add_argument("--device", type=_device, default="cpu")
 
     ev = sub.add_parser(
@@ -458,7 +458,7 @@ def cmd_hardware(args) -> dict:
     from warp_nutbolt.hardware.export import export_trajectory
     from warp_nutbolt.hardware.limits import MotionLimits
     from warp_nutbolt.hardware.play_ur import load_checked, play_ur
-    from warp_nutbolt.hardware.replay import replay_trajectory
+    from warp_nutbolt.hardware.replay import replay_trajectories
 
     if args.command == "export-trajectory":
         limits = MotionLimits(
@@ -477,7 +477,15 @@ def cmd_hardware(args) -> dict:
         }
     if args.command == "play-ur":
         return play_ur(args.file, args.host, execute=args.execute, out=lambda line: print(line, file=sys.stderr), record=args.record)
-    return replay_trajectory(args.file, device=args.device)
+    reports = replay_trajectories(args.files, device=args.device)
+    if len(reports) == 1:
+        return reports[0]
+    return {
+        "files": len(reports),
+        "nut_separated": sum(r["nut_separated"] for r in reports),
+        "nut_within_target_band": sum(r["nut_within_target_band"] for r in reports),
+        "per_file": reports,
+    }
 
 
 HARDWARE_COMMANDS = ("export-trajectory", "check-trajectory", "play-ur", "replay-trajectory")
@@ -548,9 +556,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise ConfigError(f"{args.out}: a USD file name ends in .usd, .usda or .usdc")
         elif args.command in HARDWARE_COMMANDS:
             device = getattr(args, "device", "cpu")
-            path = args.episode if args.command == "export-trajectory" else args.file
-            if not path.is_file():
-                raise ConfigError(f"{path}: no such file")
+            paths = [args.episode] if args.command == "export-trajectory" else getattr(args, "files", None) or [args.file]
+            for path in paths:
+                if not path.is_file():
+                    raise ConfigError(f"{path}: no such file")
             if args.command == "export-trajectory" and (
                 args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0
             ):
