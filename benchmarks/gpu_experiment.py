@@ -32,7 +32,8 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next: excitation sysid-excitation (issue 21), and train-judged-1 eval-judged-1 diag-judged-1, then -2, -3 ...: the learnable-gpu preset afresh
+Next: train-warm-1 eval-warm-1 diag-warm-1, then -2 ...: the learnable-gpu preset from the committed
+iteration-311 policy at stage 1 (train --init-from, curriculum.start_stage); or train-judged-1 ...: the same preset afresh
 under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
 2026-12-17 run fell at stage 3"), now with half of each stage's starts from its new states
 (curriculum.new_band_share); the restored rt-ir-fine run is left as it is. Not run yet: the third
@@ -111,6 +112,13 @@ pads hold the nut under the first policy's exploration noise (at 1/120 s it slip
 a curriculum that can advance."""
 
 
+WARM_ITERATIONS = (280, 560, 840, 1120)
+"""Totals asked of the warm-started run's calls (about 1.9 s per iteration at 4096 worlds)."""
+WARM_POLICY = Path(__file__).resolve().parent.parent / "docs/results/gpu-h100-2026-12-17/policies/rt-ir-fine-311.pt"
+WARM = FINE + ["--init-from", str(WARM_POLICY), "--set", "curriculum.start_stage=1"]
+"""The learnable-gpu preset from the committed iteration-311 weights, at stage 1 (docs/results.md)."""
+
+
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE) -> list[str]:
     if (run / "checkpoints" / "latest.pt").exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
@@ -168,6 +176,14 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"train-judged-{k + 1}", lambda total=total: learnable_cmd(scale, judged, total, FINE)))
         steps.append((f"eval-judged-{k + 1}", eval_cmd(scale, judged, evals / f"rt-ir-judged-{k + 1}")))
         steps.append((f"diag-judged-{k + 1}", eval_cmd(scale, judged, evals / f"rt-ir-judged-{k + 1}-start-1") + ["--start-turns", "1"]))
+    # 2026-12-17 (fourth session): the same curriculum, but its learner starts from the committed
+    # 2026-12-17 policy (311 iterations, 40.8M transitions, which carries a free nut to C) at stage 1,
+    # so that the call's minutes go on the on-thread starts rather than on stage 0 again.
+    warm = runs / "rt-ir-warm"
+    for k, total in enumerate(WARM_ITERATIONS if scale is not SMOKE else (1, 2, 3)):
+        steps.append((f"train-warm-{k + 1}", lambda total=total: learnable_cmd(scale, warm, total, WARM)))
+        steps.append((f"eval-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}")))
+        steps.append((f"diag-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}-start-1") + ["--start-turns", "1"]))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):

@@ -32,6 +32,20 @@ def test_stages_then_the_paper_start():
         env.set_curriculum_stage(3)
 
 
+def test_start_stage_sets_where_the_first_episodes_start():
+    env = make_env(worlds=6, seed=2, auto_reset=False, curriculum={"stages": [0.5, 2.0], "start_stage": 1})
+    assert env.curriculum_stage == 1
+    env.reset()
+    assert np.all(turns_left(env) <= 2.0 + 1e-3) and turns_left(env).max() > 0.5
+    # From the expert's bank (built by the expert in an env of its own, without the curriculum).
+    env = make_env(worlds=4, seed=1, auto_reset=False, curriculum={"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "start_stage": 1})
+    env.reset()
+    assert env.curriculum_stage == 1 and np.all(turns_left(env) <= 0.5 + 1e-3)
+    for bad in (3, -1, 1.0):
+        with pytest.raises(ConfigError, match="curriculum.start_stage"):
+            env_configs(curriculum={"stages": [0.5, 2.0], "start_stage": bad})
+
+
 def test_bad_stages_are_refused_and_evaluation_drops_the_curriculum():
     with pytest.raises(ConfigError, match="curriculum.stages"):
         env_configs(curriculum={"stages": [2.0, 1.0]})

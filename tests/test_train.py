@@ -90,6 +90,30 @@ def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_epis
     assert len(resumed.run(progress=False)) == 1
 
 
+def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
+    from warp_nutbolt.checkpoint import load_checkpoint
+
+    make_trainer(nut_config(iterations=2), tmp_path / "a").run(progress=False)
+    source = tmp_path / "a" / "checkpoints" / "latest.pt"
+    full = load_checkpoint(source)
+    second = make_trainer(nut_config(iterations=1, seed=9, init_from=str(source)), tmp_path / "b")
+    assert second.iteration == 0 and second.transitions == 0
+    for name, value in second.agent.state_dict().items():
+        assert torch.equal(value.cpu(), full["agent"][name]), name
+    record = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert record["init_from"] == str(source)
+    assert record["init_from_source"] == {"checkpoint": str(source), "variant": "rt-ir", "iteration": 2, "transitions": full["transitions"]}
+    assert len(second.run(progress=False)) == 1
+    # A policy that observes another layout (rt-ir has the remaining-time input, ppo not) is refused.
+    args = ["train", "--variant", "ppo", "--worlds", "2", "--iterations", "1", "--episode-length", "9", "--no-progress"]
+    with pytest.raises(SystemExit) as info:
+        main([*args, "--init-from", str(source), "--out", str(tmp_path / "c")])
+    assert info.value.code == 2 and "observes" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        main(["train", "--resume", str(tmp_path / "b"), "--init-from", str(source)])
+    assert info.value.code == 2 and "--init-from" in capsys.readouterr().err
+
+
 def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
     cfg = TrainConfig(task="point-mass", variant="peb", worlds=4, iterations=1, env_overrides={"episode_length": 3}, ppo=SMALL)
     trainer = make_trainer(cfg, tmp_path)

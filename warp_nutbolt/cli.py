@@ -125,6 +125,13 @@ def build_parser() -> argparse.ArgumentParser:
         "or a PPO field as ppo.NAME (e.g. ppo.gamma=0.995); repeatable",
     )
     train.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        metavar="CHECKPOINT",
+        help="start a new run from this checkpoint's actor, critic and normalisers (its optimiser, random streams and curriculum are the new run's own)",
+    )
+    train.add_argument(
         "--pretrain-expert",
         type=int,
         default=None,
@@ -251,6 +258,7 @@ def _train_config(args):
                 ("--rollout-steps", args.rollout_steps),
                 ("--set", args.settings or None),
                 ("--pretrain-expert", args.pretrain_expert),
+                ("--init-from", args.init_from),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
@@ -294,6 +302,10 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
     if args.pretrain_expert is not None:
         cfg = dataclasses.replace(cfg, pretrain_expert_episodes=args.pretrain_expert)
+    if args.init_from is not None:
+        if not args.init_from.is_file():
+            raise ConfigError(f"--init-from {args.init_from}: no such checkpoint; pass DIR/checkpoints/latest.pt of a training run")
+        cfg = dataclasses.replace(cfg, init_from=str(args.init_from))
     if ppo_settings:
         from warp_nutbolt.ppo.config import PPOConfig
 

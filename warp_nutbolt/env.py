@@ -210,8 +210,7 @@ class UnscrewEnv:
         rs.bank_band_first = self.bank_band_first
         rs.band_share = cu.new_band_share
         self.reset_spec = rs
-        self.curriculum_stage = 0
-        self._set_bank_count()
+        self.set_curriculum_stage(cu.start_stage)
 
     def _build_buffers(self, n: int) -> None:
         i32 = wp.int32

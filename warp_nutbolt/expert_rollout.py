@@ -28,7 +28,7 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
     from warp_nutbolt.task_config import TaskConfig
 
     tc = dataclasses.replace(
-        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=()), auto_reset=False,
+        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0), auto_reset=False,
         episode_length=TaskConfig().episode_length, episode_length_range=None,
     )  # fmt: skip
     env = UnscrewEnv(dataclasses.replace(sim_cfg, worlds=episodes), tc)

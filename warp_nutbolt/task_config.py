@@ -164,6 +164,10 @@ class CurriculumParams:
     """Which of a stage's episodes judge it: 'all', or 'on_thread': past stage 0, only those that
     started with the nut still on the thread (held or not), so that a stage whose starts are
     mostly a free nut on its way to C is not passed by lifting alone (docs/results.md)."""
+    start_stage: int = 0
+    """The stage the first episodes start at (0 .. len(stages), the last being the paper's start):
+    a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages
+    that learner has passed."""
 
 
 @dataclass(frozen=True)
@@ -255,6 +259,8 @@ def validate_task(cfg: TaskConfig) -> None:
         raise ConfigError(f"curriculum.source={cu.source!r}; allowed: {', '.join(CURRICULUM_SOURCES)}")
     if cu.judge not in CURRICULUM_JUDGES:
         raise ConfigError(f"curriculum.judge={cu.judge!r}; allowed: {', '.join(CURRICULUM_JUDGES)}")
+    if not isinstance(cu.start_stage, int) or not 0 <= cu.start_stage <= len(cu.stages):
+        raise ConfigError(f"curriculum.start_stage={cu.start_stage!r} must be a stage, 0 .. {len(cu.stages)} (len(stages): the paper's start)")
     if not 0.0 <= cu.new_band_share <= 1.0:
         raise ConfigError(f"curriculum.new_band_share={cu.new_band_share!r} must lie in [0, 1]")
     if cu.new_band_share > 0.0 and cu.source != "expert":

@@ -38,6 +38,10 @@ class TrainConfig:
     pretrain_steps: int = 2000
     pretrain_lr: float = 1e-3
     pretrain_batch: int = 4096
+    init_from: str | None = None
+    """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
+    the optimiser, the random streams and the curriculum are the run's own (beyond the paper:
+    continue a learner under another curriculum, e.g. `curriculum.start_stage`)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -51,6 +55,8 @@ class TrainConfig:
             raise ConfigError("pretrain_expert_episodes must be >= 0, pretrain_steps >= 1 and pretrain_lr > 0")
         if self.pretrain_expert_episodes and self.task != "nut":
             raise ConfigError("pretrain_expert_episodes needs task='nut' (the expert plays the nut task)")
+        if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes):
+            raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training (it replaces the first learner)")
         if self.iterations < 1:
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1")
 

@@ -47,11 +47,36 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
     env = build_env(cfg, device, reducer.rank)
     trainer = Trainer(env, cfg.ppo, cfg.loop(), out, cfg.to_dict(), reducer=reducer, resume=resume)
     if not resume:
+        record = config_record(cfg, env)
+        if cfg.init_from is not None:
+            record["init_from_source"] = start_from(trainer, Path(cfg.init_from))
         if reducer.rank == 0:
-            write_text_atomic(Path(out) / "config.json", json.dumps(config_record(cfg, env), indent=2) + "\n")
+            write_text_atomic(Path(out) / "config.json", json.dumps(record, indent=2) + "\n")
         if cfg.pretrain_expert_episodes:
             pretrain(trainer, cfg)
     return trainer
+
+
+def start_from(trainer: Trainer, checkpoint: Path) -> dict:
+    """Load an earlier run's learner into this one (TrainConfig.init_from); what it was, for
+    config.json: its variant, iteration and transitions, so that a run's total can be counted."""
+    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.config import ConfigError
+
+    state = load_checkpoint(checkpoint)
+    saved = state["agent"]["norm.mean"].shape[0]
+    if saved != trainer.env.obs_dim:
+        raise ConfigError(f"--init-from {checkpoint}: its policy observes {saved} values, this run's {trainer.env.obs_dim}; start from a run of a variant with the same observation")
+    try:
+        trainer.agent.load_state_dict(state["agent"])
+    except RuntimeError as err:  # torch names every mismatched tensor
+        raise ConfigError(f"--init-from {checkpoint}: its networks differ from this run's ppo settings ({str(err).splitlines()[0]}); give the same actor_hidden / critic_hidden") from None
+    return {
+        "checkpoint": str(checkpoint),
+        "variant": state.get("config", {}).get("variant"),
+        "iteration": int(state.get("iteration", 0)),
+        "transitions": int(state.get("transitions", 0)),
+    }
 
 
 def pretrain(trainer: Trainer, cfg: TrainConfig) -> None:
