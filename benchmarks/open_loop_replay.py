@@ -23,6 +23,8 @@ import time
 from fractions import Fraction
 from pathlib import Path
 
+import numpy as np
+
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.episode_file import read_episode
@@ -70,6 +72,9 @@ def main() -> None:
     if args.trials > ep.trials:
         ap.error(f"{episode} holds {ep.trials} trials; give --trials {ep.trials} or fewer")
     closed_loop = table_one(ep)["per_trial"]
+    # How far each joint was from its command in the closed-loop episode: what an open-loop replay
+    # of the commands cannot reproduce.
+    command_error = np.abs(ep["joint_q"][:, :, :6] - ep["targets"][:, :, :6]).max(axis=1)  # [trials, 6]
     limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
     paths, clipped = [], []
     for k in range(args.trials):
@@ -89,6 +94,7 @@ def main() -> None:
             "nut_turns_closed_loop": report["episode_nut_turns"],
             "nut_turns_open_loop": report["nut_turns"],
             "tracking_error_max_rad": max(report["tracking_error_max_rad"]),
+            "closed_loop_command_error_max_rad": command_error[k].tolist(),
         })  # fmt: skip
     n = len(trials)
     both = sum(t["closed_loop_success"] and t["open_loop_success"] for t in trials)
@@ -106,6 +112,8 @@ def main() -> None:
         "open_loop_success_wilson95": list(wilson_interval(opened, n)),
         "open_loop_successes_of_closed_loop_successes": both,
         "open_loop_separated": sum(t["open_loop_separated"] for t in trials),
+        "closed_loop_trials_with_a_joint_0.3_rad_off_its_command": int((command_error[:n].max(axis=1) > 0.3).sum()),
+        "closed_loop_command_error_max_rad": command_error[:n].max(axis=0).tolist(),
         "export_s": round(exported_s, 1),
         "replay_s": round(time.perf_counter() - started - exported_s, 1),
         "command": " ".join(sys.argv),

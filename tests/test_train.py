@@ -104,6 +104,11 @@ def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
     assert record["init_from"] == str(source)
     assert record["init_from_source"] == {"checkpoint": str(source), "variant": "rt-ir", "iteration": 2, "transitions": full["transitions"]}
     assert len(second.run(progress=False)) == 1
+    # It resumes from its own checkpoint, like any run.
+    import dataclasses
+
+    resumed = make_trainer(dataclasses.replace(TrainConfig.from_dict(record), iterations=2), tmp_path / "b", resume=True)
+    assert resumed.iteration == 1 and len(resumed.run(progress=False)) == 1
     # A policy that observes another layout (rt-ir has the remaining-time input, ppo not) is refused.
     args = ["train", "--variant", "ppo", "--worlds", "2", "--iterations", "1", "--episode-length", "9", "--no-progress"]
     with pytest.raises(SystemExit) as info:

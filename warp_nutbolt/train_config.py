@@ -75,6 +75,7 @@ class TrainConfig:
         d = dict(d)
         d.pop("resolved", None)  # the env config these settings resolved to: a record, derived from them
         d.pop("skrl", None)  # which skrl and how it bootstrapped (skrl_learner.py): a record
+        d.pop("init_from_source", None)  # what the init_from checkpoint was (training.start_from): a record
         ppo = dict(d.pop("ppo"))
         for k in ("actor_hidden", "critic_hidden", "init_action_mean"):
             if k in ppo:
