@@ -112,8 +112,10 @@ pads hold the nut under the first policy's exploration noise (at 1/120 s it slip
 a curriculum that can advance."""
 
 
-WARM_ITERATIONS = (280, 560, 840, 1120)
-"""Totals asked of the warm-started run's calls (about 1.9 s per iteration at 4096 worlds)."""
+WARM_ITERATIONS = (150, 430, 710, 990)
+"""Totals asked of the warm-started run's calls: about 1.8 s per iteration at 4096 worlds, so that the
+first call (565 s, of which start-up and the expert's bank took about 140 s on 2026-12-17) also has
+time for both evaluations (about 32 s and a minute)."""
 WARM_POLICY = Path(__file__).resolve().parent.parent / "docs/results/gpu-h100-2026-12-17/policies/rt-ir-fine-311.pt"
 WARM = FINE + ["--init-from", str(WARM_POLICY), "--set", "curriculum.start_stage=1"]
 """The learnable-gpu preset from the committed iteration-311 weights, at stage 1 (docs/results.md)."""
