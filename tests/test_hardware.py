@@ -49,14 +49,14 @@ def test_upsampled_trajectory_meets_every_bound():
 
 
 def test_gripper_column_keeps_to_its_range_and_speed():
-    # The expert's gripper closing onto its end stop while the arm moves: planned with the arm (in
-    # one time-synchronised ruckig, retargeted every 50 ms), the column overshot to -4.9 mm here.
+    # The expert's gripper closing onto its end stop while the arm moves: retargeted every 50 ms
+    # while still closing, its plan ran past the stop, to -4.9 mm here; it now stops at 0.
     waypoints = np.loadtxt(Path(__file__).parent / "data" / "expert_waypoints_gripper_closing.csv", delimiter=",", skiprows=3)
     lim = MotionLimits()
     samples = upsample(waypoints, 0.05, 480.0, lim)
     assert check_trajectory(samples, 480.0, lim).ok
     g = samples[:, 7]
-    assert g.min() == 0.0 and g.max() == pytest.approx(waypoints[:, 6].max()) and g[-1] == waypoints[-1, 6]
+    assert 0.0 <= g.min() < 1e-9 and g.max() == pytest.approx(waypoints[:, 6].max()) and g[-1] == pytest.approx(waypoints[-1, 6])
     assert np.abs(np.diff(g)).max() <= lim.gripper_velocity / 480.0 * (1 + 1e-9)
 
 

@@ -71,10 +71,11 @@ def check_trajectory(data: np.ndarray, rate: float, limits: MotionLimits) -> Che
         v.append(f"total wrist rotation {wrist:.4f} rad exceeds the joint's range {upper[5] - lower[5]:.4f} rad")
     if g.min() < -1e-9 or g.max() > limits.gripper_max + 1e-9:
         v.append(f"gripper opening leaves [0, {limits.gripper_max}] m: {g.min():.5f} .. {g.max():.5f}")
-    vel, acc, jerk = limits.arm_bounds()
-    # The gripper column is a position command to a device with its own motion profile: its
-    # speed is bounded, its acceleration and jerk are the Hand-E's business.
-    vel = vel + [limits.gripper_velocity]
+    vel, acc, jerk = limits.per_dof()
+    # The gripper column is a position command to a device with its own motion profile (and it
+    # stops dead at its end stops): its speed is bounded, its acceleration and jerk are the
+    # Hand-E's business.
+    acc, jerk = acc[:6], jerk[:6]
     for order, (name, bound) in enumerate((("velocity", vel), ("acceleration", acc), ("jerk", jerk)), start=1):
         x = data[:, 1 : 1 + len(bound)]
         d = np.diff(x, n=order, axis=0) / dt**order

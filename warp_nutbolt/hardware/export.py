@@ -3,13 +3,12 @@
 1. Clip: consecutive arm targets may differ by at most `clip_per_step` per joint; a larger change
    is cut to that size and the clipped targets carry on from the cut value (the paper clipped
    large joint changes to avoid path-deviation safety stops).
-2. Up-sample the arm with ruckig, online, at `rate`: every cycle the target is the next 20 Hz
-   waypoint, with the velocity of the segment after it, so the arm passes each waypoint moving,
-   and ruckig keeps velocity, acceleration and jerk within the limits. The last waypoint is
-   approached to rest. The gripper column is the Hand-E's position command, not a servo stream:
-   its 20 Hz commands blended linearly between waypoints (as the simulation blends its finger
-   targets), rate-limited to the gripper's speed. (Planned with the arm, a gripper retargeted
-   every 50 ms while moving overshot its end stops.)
+2. Up-sample with ruckig, online, at `rate`: every cycle the target is the next 20 Hz waypoint,
+   with the velocity of the segment after it, so the arm passes each waypoint moving, and ruckig
+   keeps velocity, acceleration and jerk within the limits, all joints and the gripper arriving
+   together. The gripper stops at each waypoint, and where a waypoint comes while it still
+   moves it may run past its range: it then stops at its end stop, as the Hand-E does. The
+   last waypoint is approached to rest.
 3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
    total opening [m]) and a JSON sidecar, both atomically.
 """
@@ -43,54 +42,47 @@ def clip_targets(targets: np.ndarray, limit: float) -> tuple[np.ndarray, dict]:
 
 
 def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> np.ndarray:
-    """Samples [S, 8] (time, six joints, gripper) at `rate` through waypoints [F, 7] (six joints,
-    gripper opening): the arm jerk-limited, the gripper rate-limited (module docstring)."""
+    """Jerk-limited samples [S, 1 + D] (time, positions) through waypoints [F, D] at `rate`
+    (D = 7: six joints and the gripper opening, whose end stops hold it in [0, gripper_max])."""
     from ruckig import InputParameter, OutputParameter, Result, Ruckig
 
-    arm = waypoints[:, :6]
-    dofs = arm.shape[1]
+    dofs = waypoints.shape[1]
     dt = 1.0 / rate
     otg, inp, out = Ruckig(dofs, dt), InputParameter(dofs), OutputParameter(dofs)
-    vel, acc, jerk = limits.arm_bounds()
-    inp.max_velocity, inp.max_acceleration, inp.max_jerk = vel, acc, jerk
-    inp.current_position = arm[0].tolist()
+    vel, acc, jerk = limits.per_dof()
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = vel[:dofs], acc[:dofs], jerk[:dofs]
+    inp.current_position = waypoints[0].tolist()
     inp.current_velocity = [0.0] * dofs
     inp.current_acceleration = [0.0] * dofs
-    segment_v = np.diff(arm, axis=0) / waypoint_dt
-    cap = np.asarray(vel)
-    rows = [arm[0]]
-    t, last = 0.0, len(arm) - 1
+    segment_v = np.diff(waypoints, axis=0) / waypoint_dt
+    # The gripper stops at each waypoint: passing through with speed would overshoot its stops.
+    segment_v[:, 6:] = 0.0
+    cap = np.asarray(vel[:dofs])
+    rows = [[0.0, *waypoints[0]]]
+    t, last = 0.0, len(waypoints) - 1
     end = last * waypoint_dt + max_settle_s
     while t < end:
         k = min(int(np.floor(t / waypoint_dt + 1e-9)) + 1, last)
-        inp.target_position = arm[k].tolist()
+        inp.target_position = waypoints[k].tolist()
         inp.target_velocity = np.clip(segment_v[k], -cap, cap).tolist() if k < last else [0.0] * dofs
         inp.target_acceleration = [0.0] * dofs
         result = otg.update(inp, out)
         if result not in (Result.Working, Result.Finished):
             raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s ({result})")
         out.pass_to_input(inp)
+        if dofs > 6:
+            # Retargeted while still closing (or opening), the gripper's plan can run past its
+            # range: it stops there, at rest, as against the Hand-E's end stop.
+            g = inp.current_position[6]
+            if not 0.0 <= g <= limits.gripper_max:
+                position, velocity, acceleration = list(inp.current_position), list(inp.current_velocity), list(inp.current_acceleration)
+                position[6], velocity[6], acceleration[6] = min(max(g, 0.0), limits.gripper_max), 0.0, 0.0
+                inp.current_position, inp.current_velocity, inp.current_acceleration = position, velocity, acceleration
         t = len(rows) * dt
-        rows.append(out.new_position)
+        rows.append([t, *inp.current_position])
         if k == last and result == Result.Finished:
             break
-    # The arm at rest at its last waypoint while the gripper, if still moving, reaches its own.
-    max_step = limits.gripper_velocity * dt
-    command = np.interp(np.arange(len(rows)) * dt, np.arange(len(waypoints)) * waypoint_dt, waypoints[:, 6])
-    grip = rate_limited(command, max_step)
-    catch_up = int(np.ceil(abs(waypoints[-1, 6] - grip[-1]) / max_step - 1e-9))
-    rows += [rows[-1]] * catch_up
-    grip = rate_limited(np.concatenate([command, np.full(catch_up, waypoints[-1, 6])]), max_step)
-    return np.column_stack([np.arange(len(rows)) * dt, np.asarray(rows), grip])
-
-
-def rate_limited(x: np.ndarray, max_step: float) -> np.ndarray:
-    """x followed with at most `max_step` of change per sample (stays within x's own range)."""
-    out = np.empty_like(x)
-    out[0] = x[0]
-    for i in range(1, len(x)):
-        out[i] = out[i - 1] + np.clip(x[i] - out[i - 1], -max_step, max_step)
-    return out
+    return np.asarray(rows)
 
 
 def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits()) -> tuple[Path, CheckResult]:

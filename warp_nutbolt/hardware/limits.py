@@ -4,9 +4,10 @@ Sources: the UR5e data sheet gives 180 deg/s (3.14 rad/s) for every joint; URScr
 `movej` defaults are 1.05 rad/s and 1.4 rad/s^2; Universal Robots recommend servoJ at the
 controller rate (500 Hz e-Series). Our defaults: 1.0 rad/s (under a third of the data-sheet
 speed, and exactly the paper's kind of clipping at 0.05 rad per 20 Hz step), 4 rad/s^2 and
-40 rad/s^3. The gripper column (total Hand-E opening, 0-50 mm) is a position command to a device
-that runs its own motion profile (through its URCap, not servoJ), so it is held within its range
-and its speed (0.15 m/s per finger, 0.3 m/s in all) only.
+40 rad/s^3. The gripper column (total Hand-E opening, 0-50 mm, 0.15 m/s per finger) is planned
+with the arm at 0.3 m/s, 2 m/s^2 and 20 m/s^3, so that it keeps time with it; it is a position
+command to a device that runs its own motion profile (through its URCap, not servoJ), so the
+check holds it to its range and speed only.
 
 `UR5E` is the hard ceiling: what the arm itself allows. Speed and ranges are the data sheet's;
 UR publish no joint acceleration or jerk bound (only torques), so ours are the 10 rad/s^2 UR's
@@ -36,16 +37,21 @@ class MotionLimits:
     clip_per_step: float = 0.05
     """Largest joint change between consecutive 20 Hz targets [rad]; larger changes are clipped."""
     gripper_velocity: float = 0.3
-    """Speed bound of the gripper column [m/s]."""
+    gripper_acceleration: float = 2.0
+    gripper_jerk: float = 20.0
     gripper_max: float = 0.05
     """Hand-E total opening [m]."""
     joint_lower: tuple[float, ...] = UR5eParams.joint_lower
     """Joint ranges [rad]: the simulated arm's (config.UR5eParams), the data sheet's."""
     joint_upper: tuple[float, ...] = UR5eParams.joint_upper
 
-    def arm_bounds(self) -> tuple[list[float], list[float], list[float]]:
-        """(velocity, acceleration, jerk) bounds of the six joints."""
-        return [self.velocity] * 6, [self.acceleration] * 6, [self.jerk] * 6
+    def per_dof(self) -> tuple[list[float], list[float], list[float]]:
+        """(velocity, acceleration, jerk) bounds for six joints and the gripper."""
+        return (
+            [self.velocity] * 6 + [self.gripper_velocity],
+            [self.acceleration] * 6 + [self.gripper_acceleration],
+            [self.jerk] * 6 + [self.gripper_jerk],
+        )
 
 
 UR5E = MotionLimits(
@@ -54,6 +60,8 @@ UR5E = MotionLimits(
     jerk=200.0,
     clip_per_step=math.pi * 0.05,  # the data-sheet speed for one 20 Hz step
     gripper_velocity=0.3,  # Hand-E: 0.15 m/s per finger
+    gripper_acceleration=4.0,
+    gripper_jerk=40.0,
 )
 """The UR5e with a Hand-E at its own limits (module docstring): nothing exported, checked or
 played may exceed these."""
