@@ -221,6 +221,7 @@ def main() -> None:
     ap.add_argument("--budget", type=float, required=True, help="seconds this call may spend")
     ap.add_argument("--smoke", action="store_true", help="CPU, 4 worlds, 1 iteration, 2 trials: checks the plan itself")
     ap.add_argument("--only", nargs="+", default=None, metavar="STEP", help="run just these steps, in this order (names as in the summary, e.g. train-ppo eval-ppo sysid sdf)")
+    ap.add_argument("--reserve", type=float, default=0.0, help="seconds a training step leaves for the steps after it (its evaluations): it is stopped that much earlier, and they still run")
     args = ap.parse_args()
     deadline = time.monotonic() + args.budget
     work = args.work
@@ -246,8 +247,9 @@ def main() -> None:
         start = time.monotonic()
         with open(work / "logs" / f"{name}.log", "a") as log:
             proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+            reserve = args.reserve if name.startswith("train-") else 0.0
             try:
-                rc = proc.wait(timeout=max(1.0, left - STOP_GRACE_S))
+                rc = proc.wait(timeout=max(1.0, left - STOP_GRACE_S - reserve))
             except subprocess.TimeoutExpired:
                 # Ctrl-C: `train` finishes its iteration, writes its checkpoint and exits 130, so the
                 # next call resumes from here rather than from the last periodic checkpoint.
@@ -258,7 +260,9 @@ def main() -> None:
                     proc.kill()
                     proc.wait()
                 print(f"  stopped after {time.monotonic() - start:.0f} s; the next call continues it", flush=True)
-                break
+                if not reserve:
+                    break
+                continue  # the evaluations of what it has learned so far still run; it is not done
         wall = time.monotonic() - start
         done[name] = {"rc": rc, "wall_s": round(wall, 1)}
         done_path.write_text(json.dumps(done, indent=1))
