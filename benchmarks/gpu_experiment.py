@@ -37,7 +37,8 @@ iteration-311 policy at stage 1 (train --init-from, curriculum.start_stage); or 
 under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
 2026-12-17 run fell at stage 3"), now with half of each stage's starts from its new states
 (curriculum.new_band_share); the restored rt-ir-fine run is left as it is. Not run yet: the third
-session of 2026-12-17 started no machine.
+and fourth sessions of 2026-12-17 started no machine. With one call's budget left, run
+`--only train-warm-1 eval-warm-1 diag-warm-1 --reserve 100` so that the evaluations still run.
 Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
 (docs/results/gpu-h100-2026-12-17/; its resume/ is what gpu_call_setup.sh restores next). A step
 still running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its
