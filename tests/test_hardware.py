@@ -266,3 +266,24 @@ def test_play_ur_records_the_joint_log_from_the_first_servoj_to_the_stop(demo_ep
         assert calls[1][2] == ["timestamp", "target_q", "actual_q", "actual_qd"]
         assert names[-3:-1] == ["servoStop", "stopScript"]
         assert (summary is None) == (fail_at is not None)
+
+
+def test_open_loop_replay_reports_each_trial_as_replay_trajectory_does(demo_episode, tmp_path, monkeypatch, capsys):
+    """benchmarks/open_loop_replay.py: the export and replay of every trial, counted."""
+    import runpy
+    import sys
+
+    out = tmp_path / "open-loop"
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "open_loop_replay.py"
+    monkeypatch.setattr(sys, "argv", ["open_loop_replay.py", "--episode", str(demo_episode), "--trials", "1", "--out", str(out), *DEMO_LIMITS])
+    runpy.run_path(str(script), run_name="__main__")
+    result = json.loads((out / "open_loop.json").read_text())
+    trial = result["per_trial"][0]
+    assert result["trials"] == 1 and result["limits"]["velocity"] == 2.8
+    assert main(["replay-trajectory", str(out / "trajectories" / "trial-0.csv")]) == 0
+    report = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert trial["nut_turns_open_loop"] == pytest.approx(report["nut_turns"], abs=1e-6)
+    assert trial["open_loop_success"] == (report["nut_separated"] and report["nut_within_target_band"])
+    assert result["open_loop_successes"] == int(trial["open_loop_success"])
+    # The demo's scripted targets are followed closely: no joint more than 0.3 rad off its command.
+    assert result["closed_loop_trials_with_a_joint_0.3_rad_off_its_command"] == 0
