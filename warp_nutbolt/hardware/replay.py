@@ -88,7 +88,7 @@ def replay_trajectories(paths: list[Path], device: str = "cpu", thread: str = "h
     start = sim.nut_pose()
     counter = TurnCounter(start)
     errors = np.zeros((worlds, steps, 6))
-    end, separated = start.copy(), np.zeros(worlds, dtype=bool)
+    end, separated, turns = start.copy(), np.zeros(worlds, dtype=bool), np.zeros(worlds)
     for k in range(steps):
         targets[arm] = want[:, k, :6]
         targets[fingers] = 0.5 * want[:, k, 6:7]
@@ -101,6 +101,7 @@ def replay_trajectories(paths: list[Path], device: str = "cpu", thread: str = "h
             ending = own_steps == k + 1  # a file's report is taken at its own end
             end[ending] = pose[ending]
             separated[ending] = sim.thread.engaged.numpy()[ending] == 0
+            turns[ending] = counter.turns[ending]
     wp.synchronize_device(sim.device)
     sim.check_capacity()
     reports = []
@@ -115,7 +116,7 @@ def replay_trajectories(paths: list[Path], device: str = "cpu", thread: str = "h
             "duration_s": float(n * dt),
             "tracking_error_max_rad": np.abs(errors[w, :n]).max(axis=0).tolist(),
             "tracking_error_rms_rad": np.sqrt((errors[w, :n] ** 2).mean(axis=0)).tolist(),
-            "nut_turns": float(counter.turns[w]),
+            "nut_turns": float(turns[w]),
             "nut_rise_mm": float(1000 * (end[w, 2] - start[w, 2])),
             "episode_nut_turns": meta.get("episode_nut_turns"),
             "nut_separated": bool(separated[w]),
