@@ -231,3 +231,24 @@ def test_ctrl_c_stops_after_the_iteration_with_a_checkpoint(tmp_path):
     assert load_checkpoint(out / "checkpoints" / "latest.pt")["iteration"] == iteration
     assert [json.loads(ln)["iteration"] for ln in log.read_text().splitlines()] == list(range(1, iteration + 1))
     assert stdout == ""
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--dagger-worlds", "4"], "give --dagger ROUNDS too"),
+        (["--iterations", "0"], "0 only after DAgger rounds"),
+        (["--dagger", "2", "--pretrain-expert", "2"], "DAgger replaces it"),
+        (["--dagger", "2", "--learner", "skrl"], "learner='ours'"),
+        (["--dagger", "2", "--gpus", "2"], "--dagger runs in one process"),
+    ],
+)
+def test_dagger_flags_out_of_place_are_refused(tmp_path, capsys, extra, message):
+    out = tmp_path / "run"
+    argv = ["train", "--out", str(out), *TINY]
+    if "--iterations" in extra:
+        i = argv.index("--iterations")
+        del argv[i : i + 2]
+    line = misuse([*argv, *extra], capsys)
+    assert message in line, line
+    assert not out.exists()

@@ -20,6 +20,16 @@ from warp_nutbolt.train_config import PRESETS as TRAIN_PRESETS
 VARIANT_NAMES = tuple(VARIANTS)
 
 
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; give a whole number such as 4") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} must be at least 0")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -91,7 +101,9 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", type=_device, default=None, help="cpu, cuda or cuda:N (default cpu)")
     train.add_argument("--worlds", type=_positive_int, default=None, help="batched worlds (default 4)")
     train.add_argument("--thread", choices=THREAD_MODELS, default=None, help="thread model (default helix)")
-    train.add_argument("--iterations", type=_positive_int, default=None, help="total PPO iterations (default 10)")
+    train.add_argument(
+        "--iterations", type=_non_negative_int, default=None, help="total PPO iterations (default 10; 0 only with --dagger: the imitated policy alone)"
+    )
     train.add_argument("--seed", type=int, default=None, help="seed of the env, the networks and the sampling (default 0)")
     train.add_argument("--preset", choices=sorted(TRAIN_PRESETS), default=None, help="a named starting config; flags override it")
     train.add_argument("--task", choices=("nut", "point-mass"), default=None, help="nut (default) or the point-mass toy task")
@@ -137,6 +149,17 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="EPISODES",
         help="before PPO, clone the scripted expert's behaviour from this many of its episodes (ppo/pretrain.py)",
+    )
+    train.add_argument(
+        "--dagger",
+        type=_positive_int,
+        default=None,
+        metavar="ROUNDS",
+        help="before PPO, this many DAgger rounds from the paper's start: the actor learns the scripted expert's actions "
+        "on the states its own actions reach (ppo/dagger.py); its policy is checkpoints/latest.pt at iteration 0",
+    )
+    train.add_argument(
+        "--dagger-worlds", type=_positive_int, default=None, metavar="N", help="worlds (700-step episodes) of each DAgger round (default 16)"
     )
     train.add_argument(
         "--cuda-graph",
@@ -258,6 +281,8 @@ def _train_config(args):
                 ("--rollout-steps", args.rollout_steps),
                 ("--set", args.settings or None),
                 ("--pretrain-expert", args.pretrain_expert),
+                ("--dagger", args.dagger),
+                ("--dagger-worlds", args.dagger_worlds),
                 ("--init-from", args.init_from),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
@@ -271,7 +296,7 @@ def _train_config(args):
         cfg = TrainConfig.from_dict(json.loads(path.read_text()))
         if cfg.learner == "skrl":
             raise ConfigError(f"--resume {args.resume}: a run of skrl's PPO cannot be resumed; start a new one with --out")
-        return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations else cfg
+        return dataclasses.replace(cfg, iterations=args.iterations) if args.iterations is not None else cfg
     _refuse_used_out(args.out)
     base = copy.deepcopy(TRAIN_PRESETS[args.preset]) if args.preset else {}
     base.update({k: v for k, v in flags.items() if v is not None})
@@ -295,6 +320,9 @@ def _train_config(args):
             if not isinstance(group, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
         group[path[-1]] = value
+    if args.dagger_worlds is not None and args.dagger is None:
+        raise ConfigError("--dagger-worlds sizes the DAgger rounds; give --dagger ROUNDS too")
+    base.update({k: v for k, v in (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds)) if v is not None})
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))
@@ -319,8 +347,10 @@ def _train_config(args):
 
         if importlib.util.find_spec("skrl") is None:
             raise ConfigError("--learner skrl needs skrl: pip install -e '.[skrl]'")
-        if args.gpus is not None or cfg.pretrain_expert_episodes:
-            raise ConfigError("--learner skrl runs one process without expert pre-training; drop --gpus / --pretrain-expert")
+        if args.gpus is not None or cfg.pretrain_expert_episodes or cfg.dagger_rounds:
+            raise ConfigError("--learner skrl runs one process without expert pre-training; drop --gpus / --pretrain-expert / --dagger")
+    if args.gpus is not None and cfg.dagger_rounds:
+        raise ConfigError("--dagger runs in one process; drop --gpus (train --dagger on one device, then --init-from its checkpoint under --gpus)")
     if cfg.task == "nut":
         from warp_nutbolt.env import env_configs
 
@@ -411,7 +441,7 @@ def cmd_train(args, cfg) -> dict:
         if resume and not _has_checkpoint(out):
             # Killed before its first checkpoint: nothing to continue, so begin the saved config again.
             print(f"warp-nutbolt: {out} has no checkpoint yet; restarting its saved config from iteration 0", file=sys.stderr)
-            for name in ("metrics.jsonl", "pretrain.json"):
+            for name in ("metrics.jsonl", "pretrain.json", "dagger.json"):
                 (out / name).unlink(missing_ok=True)
             shutil.rmtree(out / "tb", ignore_errors=True)
             resume = False
@@ -426,7 +456,7 @@ def cmd_train(args, cfg) -> dict:
             trainer = None
         else:
             trainer = make_trainer(cfg, out, resume=resume)
-            if trainer.iteration >= cfg.iterations:
+            if resume and trainer.iteration >= cfg.iterations:
                 print(f"warp-nutbolt: {out} is already at iteration {trainer.iteration} of {cfg.iterations}; pass --iterations N to train further", file=sys.stderr)
             trainer.run(progress=not args.no_progress)
     learner = {"learner": "skrl"} if trainer is None else {}

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 from warp_nutbolt.config import ConfigError
 from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
+from warp_nutbolt.ppo.dagger import DEFAULT_BETAS
 from warp_nutbolt.task_config import VARIANTS
 
 
@@ -36,8 +37,16 @@ class TrainConfig:
     pretrain_action_noise: float = 0.3
     """Noise on the actions the expert's episodes execute (its labels stay clean; DART)."""
     pretrain_steps: int = 2000
+    """Optimiser steps of each fit to the expert (the cloning, or each DAgger round)."""
     pretrain_lr: float = 1e-3
     pretrain_batch: int = 4096
+    dagger_rounds: int = 0
+    """Before PPO, this many DAgger rounds from the paper's start (ppo/dagger.py): the actor
+    learns the scripted expert's actions on the states its own actions reach (nut task only)."""
+    dagger_worlds: int = 16
+    """Worlds of each DAgger round, one episode of the paper's 700 steps each."""
+    dagger_betas: tuple[float, ...] = DEFAULT_BETAS
+    """Per round, the chance that a step's action is the expert's; 0 after the last."""
     init_from: str | None = None
     """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
     the optimiser, the random streams and the curriculum are the run's own (beyond the paper:
@@ -55,10 +64,14 @@ class TrainConfig:
             raise ConfigError("pretrain_expert_episodes must be >= 0, pretrain_steps >= 1 and pretrain_lr > 0")
         if self.pretrain_expert_episodes and self.task != "nut":
             raise ConfigError("pretrain_expert_episodes needs task='nut' (the expert plays the nut task)")
-        if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes):
-            raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training (it replaces the first learner)")
-        if self.iterations < 1:
-            raise ConfigError(f"iterations={self.iterations!r} must be at least 1")
+        if self.dagger_rounds < 0 or self.dagger_worlds < 1 or not all(0.0 <= b <= 1.0 for b in self.dagger_betas):
+            raise ConfigError("dagger_rounds must be >= 0, dagger_worlds >= 1 and every dagger_betas value in [0, 1]")
+        if self.dagger_rounds and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes):
+            raise ConfigError("dagger_rounds needs task='nut' (the expert plays the nut task), learner='ours' and no --pretrain-expert (DAgger replaces it)")
+        if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes or self.dagger_rounds):
+            raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training or DAgger (it replaces the first learner)")
+        if self.iterations < (0 if self.dagger_rounds else 1):
+            raise ConfigError(f"iterations={self.iterations!r} must be at least 1 (0 only after DAgger rounds: the imitated policy alone)")
 
     @property
     def bootstrap_truncation(self) -> bool:
@@ -77,6 +90,8 @@ class TrainConfig:
         d.pop("skrl", None)  # which skrl and how it bootstrapped (skrl_learner.py): a record
         d.pop("init_from_source", None)  # what the init_from checkpoint was (training.start_from): a record
         ppo = dict(d.pop("ppo"))
+        if "dagger_betas" in d:
+            d["dagger_betas"] = tuple(d["dagger_betas"])
         for k in ("actor_hidden", "critic_hidden", "init_action_mean"):
             if k in ppo:
                 ppo[k] = tuple(ppo[k])

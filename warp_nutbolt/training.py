@@ -54,6 +54,8 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
             write_text_atomic(Path(out) / "config.json", json.dumps(record, indent=2) + "\n")
         if cfg.pretrain_expert_episodes:
             pretrain(trainer, cfg)
+        if cfg.dagger_rounds:
+            imitate_expert(trainer, cfg)
     return trainer
 
 
@@ -92,3 +94,34 @@ def pretrain(trainer: Trainer, cfg: TrainConfig) -> None:
     stats["seconds"] = time.perf_counter() - start
     if trainer.rank == 0:
         write_text_atomic(trainer.out / "pretrain.json", json.dumps(stats, indent=2) + "\n")
+
+
+def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
+    """DAgger from the scripted expert (ppo/dagger.py) in episodes from the paper's start, then
+    the iteration-0 checkpoint: the imitated policy, which PPO goes on from. Its env steps count
+    as the run's transitions. dagger.json holds one record per round, rewritten after each."""
+    from warp_nutbolt.env import UnscrewEnv
+    from warp_nutbolt.expert import PushUnscrewExpert
+    from warp_nutbolt.ppo.dagger import dagger
+    from warp_nutbolt.task_config import TaskConfig
+
+    env = trainer.env
+    tc = dataclasses.replace(
+        env.task_cfg, curriculum=dataclasses.replace(env.task_cfg.curriculum, stages=(), start_stage=0), auto_reset=True,
+        episode_length=TaskConfig().episode_length, episode_length_range=None,
+    )  # fmt: skip
+    play = UnscrewEnv(dataclasses.replace(env.sim_cfg, worlds=cfg.dagger_worlds), tc)
+    records = []
+
+    def log(rec: dict) -> None:
+        records.append(rec)
+        if trainer.rank == 0:
+            write_text_atomic(trainer.out / "dagger.json", json.dumps({"betas": list(cfg.dagger_betas), "worlds": cfg.dagger_worlds, "rounds": records}, indent=2) + "\n")
+        print(f"warp-nutbolt: DAgger round {rec['round']}/{cfg.dagger_rounds}: beta {rec['beta']:.2f}, {rec['successes']}/{rec['episodes']} episodes succeeded, fit loss {rec['fit']['last']['bc_loss']:.4f}", flush=True)
+
+    dagger(
+        trainer.agent, play, PushUnscrewExpert(play), cfg.dagger_rounds, tc.episode_length, cfg.pretrain_steps,
+        cfg.pretrain_lr, cfg.pretrain_batch, cfg.ppo.gamma, trainer.generator, cfg.dagger_betas, log,
+    )  # fmt: skip
+    trainer.transitions += cfg.dagger_rounds * tc.episode_length * cfg.dagger_worlds
+    trainer.save_latest()

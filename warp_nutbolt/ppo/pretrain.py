@@ -11,13 +11,18 @@ from __future__ import annotations
 import torch
 
 
-def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, batch: int, generator: torch.Generator) -> dict:
-    """`data` from `expert_rollout.expert_dataset`; returns the first and last losses."""
-    obs, actions, returns = data["obs"], data["actions"], data["returns"]
+def update_normalisers(agent, obs: torch.Tensor, returns: torch.Tensor) -> None:
+    """Fold new samples into the observation and value normalisers (where the agent uses them)."""
     if agent.cfg.normalize_obs:
         agent.norm.update(obs)
     if agent.cfg.normalize_value:
         agent.value_norm.update(returns.reshape(-1, 1))
+
+
+def fit_to_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, batch: int, generator: torch.Generator) -> dict:
+    """Fit the actor's mean to `data["actions"]` and the critic to `data["returns"]` on
+    `data["obs"]` with the normalisers as they stand; returns the first and last losses."""
+    obs, actions, returns = data["obs"], data["actions"], data["returns"]
     z = agent._normalise(obs)
     targets = agent.value_norm(returns.reshape(-1, 1)).reshape(-1) if agent.cfg.normalize_value else returns
     params = [*agent.actor.parameters(), *agent.critic.parameters()]
@@ -26,7 +31,7 @@ def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: f
     for i in range(steps):
         idx = torch.randint(0, obs.shape[0], (min(batch, obs.shape[0]),), generator=generator).to(obs.device)
         bc = ((agent.actor.mean(z[idx]) - actions[idx]) ** 2).mean()
-        value = ((agent.critic(z[idx]) - targets[idx]) ** 2).mean()
+        value = ((agent.critic(z[idx]).reshape(-1) - targets[idx]) ** 2).mean()
         optimizer.zero_grad(set_to_none=True)
         (bc + value).backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
@@ -34,3 +39,9 @@ def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: f
         if i == 0 or i == steps - 1:
             history.append({"step": i + 1, "bc_loss": float(bc.detach()), "value_loss": float(value.detach())})
     return {"samples": int(obs.shape[0]), "steps": steps, "first": history[0], "last": history[-1]}
+
+
+def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, batch: int, generator: torch.Generator) -> dict:
+    """`data` from `expert_rollout.expert_dataset`; returns the first and last losses."""
+    update_normalisers(agent, data["obs"], data["returns"])
+    return fit_to_expert(agent, data, steps, lr, batch, generator)

@@ -261,6 +261,10 @@ class Trainer:
 
     # --- checkpoints ----------------------------------------------------------------------------
 
+    def save_latest(self) -> None:
+        """checkpoints/latest.pt as it stands (e.g. after imitation, before the first iteration)."""
+        self._save(self.out / "checkpoints" / "latest.pt")
+
     def _save(self, path: Path) -> None:
         """Rank 0 writes the learner; every rank writes its own worlds' state beside it."""
         if self.rank != 0:

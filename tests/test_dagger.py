@@ -1,0 +1,56 @@
+"""DAgger (ppo/dagger.py): the returns it fits the critic to, the share of steps the expert
+acts, and that the actor learns a closed-loop expert's task well enough to do it alone."""
+
+import numpy as np
+import torch
+
+from warp_nutbolt.point_mass_env import PointMassEnv
+from warp_nutbolt.ppo.agent import PPOAgent
+from warp_nutbolt.ppo.config import PPOConfig
+from warp_nutbolt.ppo.dagger import dagger, discounted_returns
+
+MAX_STEP = 0.1  # PointMassEnv's move per unit action
+
+
+class GoalSeeker:
+    """The point mass's expert: straight at the goal, full speed until one step away."""
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        return (obs[:, 4:6] / MAX_STEP).clamp(-1.0, 1.0)
+
+    def reset(self, mask=None) -> None:
+        pass
+
+
+def test_returns_are_cut_where_episodes_end():
+    g = np.random.default_rng(0)
+    rewards = g.normal(size=(6, 3))
+    dones = np.zeros((6, 3), dtype=bool)
+    dones[2, 0] = dones[4, 1] = True
+    gamma = 0.9
+    expected = np.zeros_like(rewards)
+    for n in range(3):
+        running = 0.0
+        for t in range(5, -1, -1):
+            running = rewards[t, n] + (0.0 if dones[t, n] else gamma * running)
+            expected[t, n] = running
+    got = discounted_returns(torch.tensor(rewards), torch.tensor(dones), gamma).numpy()
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+
+
+def test_the_actor_does_the_experts_task_alone_after_dagger():
+    env = PointMassEnv(worlds=128, seed=0, episode_length=50)
+    agent = PPOAgent(PPOConfig(actor_hidden=(64, 64), critic_hidden=(64, 64)), env.obs_dim, env.action_dim, torch.device("cpu"))
+    g = torch.Generator().manual_seed(0)
+    records = dagger(agent, env, GoalSeeker(), rounds=3, steps_per_round=50, fit_steps=400, lr=3e-3, batch=1024, gamma=0.99, generator=g, betas=(0.5, 0.5))
+    first, last = records[0], records[-1]
+    # Round 1: each of 128 x 50 steps is the expert's with chance 0.5 (4 sigma: 0.5 +- 0.025).
+    assert abs(first["expert_step_share"] - 0.5) < 0.025
+    assert last["beta"] == 0.0 and last["expert_step_share"] == 0.0
+    assert last["episodes"] == 128  # one 50-step episode per world
+    assert last["success_rate"] >= 0.95, records
+    assert last["samples"] == 3 * 128 * 50  # the labels of every round are pooled
+    # The actor's mean is the expert's action on fresh states (both clipped to the action box).
+    obs = env.reset()
+    own = agent.act_deterministic(obs).clamp(-1.0, 1.0)
+    assert float((own - GoalSeeker().act(obs)).abs().mean()) < 0.1

@@ -1,0 +1,111 @@
+"""DAgger (Ross et al., 2011): the actor learns an expert's actions on the states its own
+actions lead to, not only on the expert's.
+
+Cloning the expert's own episodes (ppo/pretrain.py) gave a policy that drifted off within a few
+steps from the paper's start (docs/results.md): off the expert's path it had seen no states, and
+with the previous action in its observation it could copy that instead of reading the state. Here
+each round plays episodes in which every step's action comes from the expert with probability
+beta and from the actor's mean otherwise; every state is labelled with the expert's action, the
+labels of all rounds are pooled, and the actor is fitted to the pool (the critic to each round's
+discounted returns, so that PPO after it starts with a value to go on). Beta falls to 0, so
+the last rounds are the actor's own episodes and their success is the actor's.
+
+The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
+its action in states it did not choose.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import torch
+
+from warp_nutbolt.ppo.pretrain import fit_to_expert, update_normalisers
+
+DEFAULT_BETAS = (0.5, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05)
+"""Chance that a step's action is the expert's, per round; 0 after the last."""
+
+
+def discounted_returns(rewards: torch.Tensor, dones: torch.Tensor, gamma: float) -> torch.Tensor:
+    """[T, N] returns-to-go, cut where an episode ends (done at t: nothing after t counts) and at
+    the end of the rollout."""
+    out = torch.zeros_like(rewards)
+    running = torch.zeros_like(rewards[0])
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        running = rewards[t] + gamma * running * (~dones[t])
+        out[t] = running
+    return out
+
+
+def dagger(
+    agent,
+    env,
+    expert,
+    rounds: int,
+    steps_per_round: int,
+    fit_steps: int,
+    lr: float,
+    batch: int,
+    gamma: float,
+    generator: torch.Generator,
+    betas: tuple[float, ...] = DEFAULT_BETAS,
+    on_round: Callable[[dict], None] | None = None,
+) -> list[dict]:
+    """Run `rounds` rounds of `steps_per_round` steps of `env` (auto-resetting); returns one
+    record per round (its beta, the share of steps the expert acted, its episodes and their
+    success, the fit's losses)."""
+    dev = env.torch_device
+    pool_obs, pool_labels, pool_returns = [], [], []
+    records = []
+    for k in range(rounds):
+        beta = betas[k] if k < len(betas) else 0.0
+        start = time.perf_counter()
+        obs = env.reset()
+        with torch.inference_mode():
+            expert.reset()
+        obs_t, labels_t, rewards_t, dones_t = [], [], [], []
+        expert_steps, episodes, successes = 0, 0, 0
+        succeeded = torch.zeros(env.num_worlds, dtype=torch.bool, device=dev)
+        for _ in range(steps_per_round):
+            label = expert.act(obs)
+            own = agent.act_deterministic(obs)
+            by_expert = (torch.rand(env.num_worlds, generator=generator) < beta).to(dev)
+            expert_steps += int(by_expert.sum())
+            obs_t.append(obs.clone())
+            labels_t.append(label.clone())
+            obs, reward, terminated, truncated, extras = env.step(torch.where(by_expert[:, None], label, own).clamp(-1.0, 1.0))
+            done = terminated | truncated
+            if "success" in extras.metrics:
+                succeeded |= extras.metrics["success"] > 0
+            episodes += int(done.sum())
+            successes += int((succeeded & done).sum())
+            succeeded &= ~done
+            rewards_t.append(reward.clone())
+            dones_t.append(done.clone())
+            if bool(done.any()):
+                with torch.inference_mode():
+                    expert.reset(done)
+        round_obs = torch.cat(obs_t)
+        round_returns = discounted_returns(torch.stack(rewards_t), torch.stack(dones_t), gamma).reshape(-1)
+        update_normalisers(agent, round_obs, round_returns)
+        pool_obs.append(round_obs)
+        pool_labels.append(torch.cat(labels_t))
+        pool_returns.append(round_returns)
+        data = {"obs": torch.cat(pool_obs), "actions": torch.cat(pool_labels), "returns": torch.cat(pool_returns)}
+        fit = fit_to_expert(agent, data, fit_steps, lr, batch, generator)
+        rec = {
+            "round": k + 1,
+            "beta": beta,
+            "expert_step_share": expert_steps / (steps_per_round * env.num_worlds),
+            "episodes": episodes,
+            "successes": successes,
+            "success_rate": successes / episodes if episodes else None,
+            "samples": fit["samples"],
+            "fit": {"first": fit["first"], "last": fit["last"]},
+            "seconds": time.perf_counter() - start,
+        }
+        records.append(rec)
+        if on_round is not None:
+            on_round(rec)
+    return records
