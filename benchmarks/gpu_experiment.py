@@ -32,7 +32,10 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next: train-warm-1 eval-warm-1 diag-warm-1, then -2 ...: the learnable-gpu preset from the committed
+Next: train-dagger-rt-ir-0 eval-dagger-rt-ir-0 train-dagger-rt-ir-1 eval-dagger-rt-ir-1 ...: DAgger from
+the scripted expert (train --dagger, ppo/dagger.py), the imitated policy evaluated from the paper's
+start, then PPO from there; then the same for the other four variants (Table I). Before it, planned:
+train-warm-1 eval-warm-1 diag-warm-1, then -2 ...: the learnable-gpu preset from the committed
 iteration-311 policy at stage 1 (train --init-from, curriculum.start_stage); or train-judged-1 ...: the same preset afresh
 under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
 2026-12-17 run fell at stage 3"), now with half of each stage's starts from its new states
@@ -122,11 +125,24 @@ WARM = FINE + ["--init-from", str(WARM_POLICY), "--set", "curriculum.start_stage
 """The learnable-gpu preset from the committed iteration-311 weights, at stage 1 (docs/results.md)."""
 
 
-def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE) -> list[str]:
+DAGGER_ITERATIONS = (0, 100, 250, 400)
+"""Totals of the DAgger-started runs' steps: 0 is the imitated policy alone (evaluated before PPO
+moves it), then PPO from the paper's start (4096 worlds x 32 steps per iteration)."""
+DAGGER = [
+    "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24",
+    "--dagger", "16", "--dagger-worlds", "64", "--set", "ppo.init_log_std=-3.0",
+]  # fmt: skip
+"""2026-12-17 (fifth session): 16 DAgger rounds from the scripted expert (ppo/dagger.py; 8 of 16 of
+the actor's own episodes succeeded from the paper's start after 8 rounds on the CPU), at 1/480 s
+physics, then PPO with a narrow exploration (sigma 0.05: the expert itself failed in 16 of 16
+episodes under noise of 0.1 on its actions)."""
+
+
+def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
     if (run / "checkpoints" / "latest.pt").exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)
-    return CLI + ["train", "--variant", "rt-ir", "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
+    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
 
 
 STOP_GRACE_S = 45
@@ -187,6 +203,13 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"train-warm-{k + 1}", lambda total=total: learnable_cmd(scale, warm, total, WARM)))
         steps.append((f"eval-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}")))
         steps.append((f"diag-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}-start-1") + ["--start-turns", "1"]))
+    # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
+    # first (issue 18, item 1), then the other four variants at the same settings and totals.
+    for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):
+        run = runs / f"{v}-dagger"
+        for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
+            steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
+            steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}")))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
