@@ -154,8 +154,13 @@ EVAL_SEED = 100_000
 never meet (the runs up to 2026-12-15 evaluated on seeds 0-99, inside the training worlds' range)."""
 
 
-def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None) -> list[str]:
-    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", str(EVAL_SEED), "--device", scale.device, "--out", str(out)]
+DAGGER_EVAL_SEED = 700_000
+"""The DAgger-started policies' trials: seeds no run had touched when they were trained (a
+prototype's diagnostics on 2026-12-17 had looked at 100,000-100,015)."""
+
+
+def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed: int = EVAL_SEED) -> list[str]:
+    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", str(seed), "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
@@ -209,7 +214,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         run = runs / f"{v}-dagger"
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
-            steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}")))
+            steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
