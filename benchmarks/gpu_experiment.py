@@ -132,10 +132,10 @@ DAGGER = [
     "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24",
     "--dagger", "16", "--dagger-worlds", "64", "--set", "ppo.init_log_std=-3.0",
 ]  # fmt: skip
-"""2026-12-17 (fifth session): 16 DAgger rounds from the scripted expert (ppo/dagger.py; 8 of 16 of
-the actor's own episodes succeeded from the paper's start after 8 rounds on the CPU), at 1/480 s
-physics, then PPO with a narrow exploration (sigma 0.05: the expert itself failed in 16 of 16
-episodes under noise of 0.1 on its actions)."""
+"""2026-12-17 (fifth session): 16 DAgger rounds from the scripted expert (ppo/dagger.py; on the CPU
+the actor's own episodes from the paper's start succeeded in 1-10 of 16 per round, docs/results.md),
+at 1/480 s physics, then PPO with a narrow exploration (sigma 0.05: the expert itself failed in 16
+of 16 episodes under noise of 0.1 on its actions)."""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:

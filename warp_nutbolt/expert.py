@@ -13,8 +13,7 @@ pushes the hex corners round, the tool's orientation held fixed (no wrist travel
 turns the rest with the wrist and lifts the free nut to target C.
 
 Phases (one per world, in `phase`): APPROACH -> ORBIT -> CLEAR -> OVER -> DESCEND -> CLOSE ->
-TURN -> LIFT; a descent off the flats, or a turn whose pads lost the nut, goes back to OVER (what
-a policy that imitates the expert needs from it: DAgger asks it for actions in such states).
+TURN -> LIFT.
 """
 
 from __future__ import annotations
@@ -61,12 +60,6 @@ class ExpertPlan:
     rotation_gain: float = 0.7
     settle_tolerance: float = 0.001
     """Position error that ends the move phases [m]."""
-    realign_distance: float = 0.0025
-    realign_yaw: float = 0.06
-    """While descending around the nut, an xy error [m] or a pad yaw error [rad] beyond these sends
-    the tool back up to align again (the expert's own descents stay within 1 mm and 0.02 rad)."""
-    lost_height: float = 0.003
-    """While turning, the tool this far above the nut centre [m] has lost it: grasp again."""
 
 
 def _quat_apply(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
@@ -204,8 +197,6 @@ class PushUnscrewExpert:
         grip[m] = 1.0
         yaw_goal[m] = aligned_yaw[m]
         descended = m & ((tcp[:, 2] - nut[:, 2]).abs() < p.settle_tolerance)
-        # Off the flats (a cloned policy's lag, or a pad on a corner): back up and align again.
-        misaligned = m & (((tcp[:, :2] - nut[:, :2]).norm(dim=1) > p.realign_distance) | ((aligned_yaw - tool_yaw).abs() > p.realign_yaw))
 
         # CLOSE on the flats, then TURN the rest with the wrist, following the nut up.
         m = (ph == CLOSE) | (ph == TURN)
@@ -223,8 +214,6 @@ class PushUnscrewExpert:
         at_limit = self._field(obs, "arm_joints")[:, 5] <= self.wrist_stop
         yaw_rate[turning & ~at_limit] = p.turn_rate
         free = turning & (height >= self.separation_height + p.release_margin)
-        # The pads slid off the nut (the tool rose without it): open, over the nut, grasp again.
-        lost = turning & ~free & (tcp[:, 2] - nut[:, 2] > p.lost_height)
 
         # LIFT the free nut to target C and hold it there; a nut left behind is not chased.
         m = ph == LIFT
@@ -234,8 +223,7 @@ class PushUnscrewExpert:
         grip[m] = p.grip
         yaw_goal[m] = tool_yaw[m]
 
-        transitions = ((arrived, ORBIT), (pushed, CLEAR), (cleared, OVER), (over, DESCEND), (descended, CLOSE), (closed, TURN), (free, LIFT), (misaligned & ~descended, OVER), (lost, OVER))
-        for done, nxt in transitions:
+        for done, nxt in ((arrived, ORBIT), (pushed, CLEAR), (cleared, OVER), (over, DESCEND), (descended, CLOSE), (closed, TURN), (free, LIFT)):
             self.phase = torch.where(done, torch.full_like(ph, nxt), self.phase)
         self.hold_yaw = torch.where(self.phase == DESCEND, aligned_yaw, self.hold_yaw)
 
