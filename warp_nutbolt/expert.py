@@ -58,6 +58,14 @@ class ExpertPlan:
     (5 mm per step) the nut jumped in the pads on its way up."""
     position_gain: float = 0.7
     rotation_gain: float = 0.7
+    track_tolerance: float = 0.002
+    """The orbit advances only while the tool centre is this close to its orbit point [m]."""
+    orbit_from_tool: bool = False
+    """Aim the approach at the tool's own angle about the bolt and the orbit a fixed lead ahead of
+    it, instead of at a remembered angle that advances while the tool keeps up: the expert's
+    action is then a function of the observation, which a policy imitating it needs (DAgger,
+    ppo/dagger.py; docs/results.md). Off by default: the curriculum's states come from the
+    remembered-angle expert, as they did for every run so far."""
     settle_tolerance: float = 0.001
     """Position error that ends the move phases [m]."""
 
@@ -90,10 +98,11 @@ class PushUnscrewExpert:
         self.separation_height = nb.separation_height
         self.target_height = nb.separation_height + tc.reward.separation_band
         self.phase = torch.zeros(n, dtype=torch.long, device=dev)
+        self.orbit_angle = torch.zeros(n, device=dev)
         self.counter = torch.zeros(n, dtype=torch.long, device=dev)
         self.hold_yaw = torch.zeros(n, device=dev)
         self._fresh = torch.ones(n, dtype=torch.bool, device=dev)
-        """Worlds whose held yaw is taken from the next observation."""
+        """Worlds whose orbit start and held yaw are taken from the next observation."""
         # Turning the nut off (R_z > 0) runs joint 6 down toward its lower limit.
         self.wrist_stop = sc.robot.joint_lower[5] + tc.reward.wrist_flip_margin
 
@@ -144,10 +153,9 @@ class PushUnscrewExpert:
         axis = bolt[:, :2]
         height = nut[:, 2] - bolt[:, 2]
         f = self._fresh
-        self.hold_yaw = torch.where(f, tool_yaw, self.hold_yaw)
-        # The orbit's points are taken from where the tool is now, never from a remembered angle,
-        # so that the target is a function of the observation a cloned policy also sees.
         tool_angle = torch.atan2(tcp[:, 1] - axis[:, 1], tcp[:, 0] - axis[:, 0])
+        self.orbit_angle = torch.where(f, tool_angle, self.orbit_angle)
+        self.hold_yaw = torch.where(f, tool_yaw, self.hold_yaw)
         self._fresh = torch.zeros_like(f)
 
         ph = self.phase
@@ -156,8 +164,8 @@ class PushUnscrewExpert:
         yaw_rate = torch.zeros_like(opening)
         yaw_goal = self.hold_yaw.clone()
 
-        orbit_xy = self._orbit_point(axis, tool_angle, self.hold_yaw)
-        # APPROACH: onto the orbit at the tool's own angle, at the current height, then down to the nut.
+        orbit_xy = self._orbit_point(axis, tool_angle if p.orbit_from_tool else self.orbit_angle, self.hold_yaw)
+        # APPROACH: over the orbit's first point (or the tool's own angle) at the current height, then down to the nut.
         m = ph == APPROACH
         target[m, :2] = orbit_xy[m]
         xy_err = (tcp[:, :2] - orbit_xy).norm(dim=1)
@@ -165,11 +173,16 @@ class PushUnscrewExpert:
         target[down, 2] = nut[down, 2]
         arrived = down & ((tcp[:, 2] - nut[:, 2]).abs() < p.settle_tolerance)
 
-        # ORBIT: the closed block pushes the corners round, aimed a fixed angle ahead of the tool:
-        # moving `position_gain` of the way there each step, it goes round at `steps_per_turn`.
+        # ORBIT: the closed block pushes the corners round. The remembered point waits for a
+        # lagging tool; with orbit_from_tool the point is a fixed lead ahead of the tool, which
+        # moving `position_gain` of the way there each step goes round at `steps_per_turn`.
         m = ph == ORBIT
-        lead = 2.0 * math.pi / p.steps_per_turn / p.position_gain
-        orbit_xy = self._orbit_point(axis, tool_angle + lead, self.hold_yaw)
+        advance = m & (xy_err < p.track_tolerance)
+        self.orbit_angle = torch.where(advance, self.orbit_angle + 2.0 * math.pi / p.steps_per_turn, self.orbit_angle)
+        if p.orbit_from_tool:
+            orbit_xy = self._orbit_point(axis, tool_angle + 2.0 * math.pi / p.steps_per_turn / p.position_gain, self.hold_yaw)
+        else:
+            orbit_xy = self._orbit_point(axis, self.orbit_angle, self.hold_yaw)
         target[m, :2] = orbit_xy[m]
         target[m, 2] = nut[m, 2]
         grasp_height = self.separation_height - p.grasp_turns_left * self.lead_per_turn

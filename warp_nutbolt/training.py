@@ -97,11 +97,12 @@ def pretrain(trainer: Trainer, cfg: TrainConfig) -> None:
 
 
 def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
-    """DAgger from the scripted expert (ppo/dagger.py) in episodes from the paper's start, then
+    """DAgger from the scripted expert (ppo/dagger.py; its orbit aimed from where the tool is, so
+    that its action is a function of the observation) in episodes from the paper's start, then
     the iteration-0 checkpoint: the imitated policy, which PPO goes on from. Its env steps count
     as the run's transitions. dagger.json holds one record per round, rewritten after each."""
     from warp_nutbolt.env import UnscrewEnv
-    from warp_nutbolt.expert import PushUnscrewExpert
+    from warp_nutbolt.expert import ExpertPlan, PushUnscrewExpert
     from warp_nutbolt.ppo.dagger import dagger
     from warp_nutbolt.task_config import TaskConfig
 
@@ -120,7 +121,7 @@ def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
         print(f"warp-nutbolt: DAgger round {rec['round']}/{cfg.dagger_rounds}: beta {rec['beta']:.2f}, {rec['successes']}/{rec['episodes']} episodes succeeded, fit loss {rec['fit']['last']['bc_loss']:.4f}", flush=True)
 
     dagger(
-        trainer.agent, play, PushUnscrewExpert(play), cfg.dagger_rounds, tc.episode_length, cfg.pretrain_steps,
+        trainer.agent, play, PushUnscrewExpert(play, ExpertPlan(orbit_from_tool=True)), cfg.dagger_rounds, tc.episode_length, cfg.pretrain_steps,
         cfg.pretrain_lr, cfg.pretrain_batch, cfg.ppo.gamma, trainer.generator, cfg.dagger_betas, log,
     )  # fmt: skip
     trainer.transitions += cfg.dagger_rounds * tc.episode_length * cfg.dagger_worlds
