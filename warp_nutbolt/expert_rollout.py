@@ -14,6 +14,18 @@ import numpy as np
 import torch
 
 from warp_nutbolt.kernels.observations import obs_columns
+from warp_nutbolt.ppo.dagger import discounted_returns
+
+
+def paper_start_task(task_cfg, auto_reset: bool):
+    """`task_cfg` with every episode from the paper's start (curriculum off) and the paper's
+    700-step limit, whatever the training episodes' length: where the expert plays."""
+    from warp_nutbolt.task_config import TaskConfig
+
+    return dataclasses.replace(
+        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0), auto_reset=auto_reset,
+        episode_length=TaskConfig().episode_length, episode_length_range=None,
+    )  # fmt: skip
 
 
 def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, seed: int = 0) -> dict:
@@ -25,12 +37,8 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
     come back from its own mistakes, which cloning clean episodes did not."""
     from warp_nutbolt.env import UnscrewEnv
     from warp_nutbolt.expert import PushUnscrewExpert
-    from warp_nutbolt.task_config import TaskConfig
 
-    tc = dataclasses.replace(
-        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0), auto_reset=False,
-        episode_length=TaskConfig().episode_length, episode_length_range=None,
-    )  # fmt: skip
+    tc = paper_start_task(task_cfg, auto_reset=False)
     env = UnscrewEnv(dataclasses.replace(sim_cfg, worlds=episodes), tc)
     expert = PushUnscrewExpert(env)
     obs = env.reset()
@@ -79,11 +87,7 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
 def expert_dataset(rollout: dict, gamma: float, device) -> dict[str, torch.Tensor]:
     """Flat (observation, action, discounted return-to-go) samples of the expert's episodes; the
     return is cut at the episode's end (the expert's episodes run to the time limit)."""
-    r = rollout["rewards"].astype(np.float64)
-    ret = np.zeros_like(r)
-    running = np.zeros(r.shape[1])
-    for t in range(r.shape[0] - 1, -1, -1):
-        running = r[t] + gamma * running
-        ret[t] = running
+    r = torch.as_tensor(rollout["rewards"], dtype=torch.float64)
+    ret = discounted_returns(r, torch.zeros_like(r, dtype=torch.bool), gamma).numpy()
     flat = lambda a: torch.as_tensor(a.reshape(-1, *a.shape[2:]), dtype=torch.float32, device=device)  # noqa: E731
     return {"obs": flat(rollout["obs"]), "actions": flat(rollout["actions"]), "returns": flat(ret)}

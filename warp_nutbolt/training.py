@@ -103,14 +103,11 @@ def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
     as the run's transitions. dagger.json holds one record per round, rewritten after each."""
     from warp_nutbolt.env import UnscrewEnv
     from warp_nutbolt.expert import ExpertPlan, PushUnscrewExpert
+    from warp_nutbolt.expert_rollout import paper_start_task
     from warp_nutbolt.ppo.dagger import dagger
-    from warp_nutbolt.task_config import TaskConfig
 
     env = trainer.env
-    tc = dataclasses.replace(
-        env.task_cfg, curriculum=dataclasses.replace(env.task_cfg.curriculum, stages=(), start_stage=0), auto_reset=True,
-        episode_length=TaskConfig().episode_length, episode_length_range=None,
-    )  # fmt: skip
+    tc = paper_start_task(env.task_cfg, auto_reset=True)
     play = UnscrewEnv(dataclasses.replace(env.sim_cfg, worlds=cfg.dagger_worlds), tc)
     records = []
 
