@@ -54,3 +54,24 @@ def test_the_actor_does_the_experts_task_alone_after_dagger():
     obs = env.reset()
     own = agent.act_deterministic(obs).clamp(-1.0, 1.0)
     assert float((own - GoalSeeker().act(obs)).abs().mean()) < 0.1
+
+
+def test_keep_best_ends_as_the_actor_that_played_the_best_own_round():
+    env = PointMassEnv(worlds=64, seed=1, episode_length=50)
+    agent = PPOAgent(PPOConfig(actor_hidden=(32,), critic_hidden=(32,)), env.obs_dim, env.action_dim, torch.device("cpu"))
+    g = torch.Generator().manual_seed(1)
+    after_fit = []  # the agent after each round's fit: round k + 1 is played by after_fit[k]
+    records = dagger(
+        agent, env, GoalSeeker(), rounds=5, steps_per_round=50, fit_steps=40, lr=3e-3, batch=256, gamma=0.99, generator=g,
+        betas=(0.5,), on_round=lambda rec: after_fit.append({k: v.clone() for k, v in agent.state_dict().items()}), keep_best=True,
+    )  # fmt: skip
+    own = [r for r in records if r["beta"] == 0.0]
+    kept = [r for r in records if r["kept"]]
+    assert len(own) == 4 and len(kept) == 1
+    best = max(r["success_rate"] for r in own)
+    assert kept[0]["success_rate"] == best
+    assert kept[0]["round"] == max(r["round"] for r in own if r["success_rate"] == best)  # the later one on a tie
+    played_by = after_fit[kept[0]["round"] - 2]
+    final = agent.state_dict()
+    assert all(torch.equal(final[k], played_by[k]) for k in final)
+    assert not all(torch.equal(final[k], after_fit[-1][k]) for k in final)  # not the last fit, which no round played

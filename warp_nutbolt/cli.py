@@ -161,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--dagger-worlds", type=_positive_int, default=None, metavar="N", help="worlds (700-step episodes) of each DAgger round (default 16)"
     )
     train.add_argument(
+        "--dagger-keep",
+        choices=("best", "last"),
+        default=None,
+        help="the policy DAgger ends with: best, the actor whose own episodes (beta 0) succeeded most often (default), "
+        "or last, the last round's fit",
+    )
+    train.add_argument(
         "--cuda-graph",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -282,6 +289,7 @@ def _train_config(args):
                 ("--pretrain-expert", args.pretrain_expert),
                 ("--dagger", args.dagger),
                 ("--dagger-worlds", args.dagger_worlds),
+                ("--dagger-keep", args.dagger_keep),
                 ("--init-from", args.init_from),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
@@ -319,9 +327,11 @@ def _train_config(args):
             if not isinstance(group, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
         group[path[-1]] = value
-    if args.dagger_worlds is not None and args.dagger is None:
-        raise ConfigError("--dagger-worlds sizes the DAgger rounds; give --dagger ROUNDS too")
-    base.update({k: v for k, v in (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds)) if v is not None})
+    for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep)):
+        if value is not None and args.dagger is None:
+            raise ConfigError(f"{flag} shapes the DAgger rounds; give --dagger ROUNDS too")
+    keep_best = None if args.dagger_keep is None else args.dagger_keep == "best"
+    base.update({k: v for k, v in (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds), ("dagger_keep_best", keep_best)) if v is not None})
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))

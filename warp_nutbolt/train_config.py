@@ -47,6 +47,9 @@ class TrainConfig:
     """Worlds of each DAgger round, one episode of the paper's 700 steps each."""
     dagger_betas: tuple[float, ...] = DEFAULT_BETAS
     """Per round, the chance that a step's action is the expert's; 0 after the last."""
+    dagger_keep_best: bool = True
+    """End DAgger as the actor whose own episodes (the beta-0 rounds) succeeded most often, not as
+    the last round's fit (ppo/dagger.py)."""
     init_from: str | None = None
     """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
     the optimiser, the random streams and the curriculum are the run's own (beyond the paper:

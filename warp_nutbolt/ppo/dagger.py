@@ -10,12 +10,18 @@ labels of all rounds are pooled, and the actor is fitted to the pool (the critic
 discounted returns, so that PPO after it starts with a value to go on). Beta falls to 0, so
 the last rounds are the actor's own episodes and their success is the actor's.
 
+The actor that played a beta-0 round is the one fitted after the round before; the fits do not
+improve it monotonically (on the nut, the actor's own episodes went 2, 10, 2, 1, 6 of 16 in five
+rounds, docs/results.md). With `keep_best` the learner ends as the actor whose own episodes
+succeeded most often (the later one on a tie), not as the last fit, which no round has played.
+
 The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
 its action in states it did not choose.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable
 
@@ -51,16 +57,19 @@ def dagger(
     generator: torch.Generator,
     betas: tuple[float, ...] = DEFAULT_BETAS,
     on_round: Callable[[dict], None] | None = None,
+    keep_best: bool = False,
 ) -> list[dict]:
     """Run `rounds` rounds of `steps_per_round` steps of `env` (auto-resetting); returns one
     record per round (its beta, the share of steps the expert acted, its episodes and their
-    success, the fit's losses)."""
+    success, the fit's losses, and `kept`: whether the agent ends as the actor that played it)."""
     dev = env.torch_device
     pool_obs, pool_labels, pool_returns = [], [], []
     records = []
+    best = None  # (success rate, record, the agent's state that played it)
     for k in range(rounds):
         beta = betas[k] if k < len(betas) else 0.0
         start = time.perf_counter()
+        playing = copy.deepcopy(agent.state_dict()) if keep_best and beta == 0.0 else None
         obs = env.reset()
         with torch.inference_mode():
             expert.reset()
@@ -104,8 +113,16 @@ def dagger(
             "samples": fit["samples"],
             "fit": {"first": fit["first"], "last": fit["last"]},
             "seconds": time.perf_counter() - start,
+            "kept": False,
         }
+        if playing is not None and episodes and (best is None or rec["success_rate"] >= best[0]):
+            if best is not None:
+                best[1]["kept"] = False
+            best = (rec["success_rate"], rec, playing)
+            rec["kept"] = True
         records.append(rec)
         if on_round is not None:
             on_round(rec)
+    if best is not None:
+        agent.load_state_dict(best[2])
     return records
