@@ -258,3 +258,27 @@ def test_value_normalisation_scales_the_targets_and_maps_values_back():
     assert float(agent._denormalise_value(torch.tensor([1.0]))) == pytest.approx(mean + std, rel=1e-5)
     # The stored targets were standardised in place: |mean| small against 1.
     assert abs(float(st.returns.mean())) < 1.0 and float(st.returns.std()) < 3.0
+
+
+@pytest.mark.parametrize("frozen", [False, True])
+def test_a_frozen_observation_normaliser_keeps_the_rollouts_log_probs(frozen):
+    """The update re-evaluates the rollout's actions with the normaliser as it then is: unfrozen,
+    observations off its running mean move it and so the policy (log-probs differ); frozen
+    (ppo.freeze_obs_norm) the update sees the policy that acted, to float precision."""
+    from warp_nutbolt.ppo.agent import PPOAgent
+
+    cfg = PPOConfig(actor_hidden=(8,), critic_hidden=(8,), init_log_std=-3.0, freeze_obs_norm=frozen)
+    agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
+    g = torch.Generator().manual_seed(0)
+    agent.norm.update(torch.randn(1000, 3, generator=g))  # as after imitation
+    before = {k: v.clone() for k, v in agent.norm.state_dict().items()}
+    shifted = [3.0 + torch.randn(16, 3, generator=g) for _ in range(8)]
+    acted = [agent.act(obs)[:2] for obs in shifted]
+    with torch.no_grad():
+        again = [agent.actor.distribution(agent._normalise(obs)).log_prob(a).sum(-1) for obs, (a, _) in zip(shifted, acted)]
+    gap = max(float((lp - lp2).abs().max()) for (_, lp), lp2 in zip(acted, again))
+    unchanged = all(torch.equal(before[k], v) for k, v in agent.norm.state_dict().items())
+    if frozen:
+        assert unchanged and gap < 1e-5
+    else:
+        assert not unchanged and gap > 1e-3  # an untrained 8-unit actor; a fitted one moves far more

@@ -161,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--dagger-worlds", type=_positive_int, default=None, metavar="N", help="worlds (700-step episodes) of each DAgger round (default 16)"
     )
     train.add_argument(
+        "--dagger-expert",
+        choices=("step", "smooth"),
+        default=None,
+        help="the expert DAgger imitates: step, its alignment over the nut a switch from hovering to descending "
+        "(default), or smooth, descending as it aligns (expert.ExpertPlan.smooth_alignment)",
+    )
+    train.add_argument(
         "--dagger-keep",
         choices=("best", "last"),
         default=None,
@@ -290,6 +297,7 @@ def _train_config(args):
                 ("--dagger", args.dagger),
                 ("--dagger-worlds", args.dagger_worlds),
                 ("--dagger-keep", args.dagger_keep),
+                ("--dagger-expert", args.dagger_expert),
                 ("--init-from", args.init_from),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
@@ -327,11 +335,13 @@ def _train_config(args):
             if not isinstance(group, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
         group[path[-1]] = value
-    for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep)):
+    for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep), ("--dagger-expert", args.dagger_expert)):
         if value is not None and args.dagger is None:
             raise ConfigError(f"{flag} shapes the DAgger rounds; give --dagger ROUNDS too")
     keep_best = None if args.dagger_keep is None else args.dagger_keep == "best"
-    base.update({k: v for k, v in (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds), ("dagger_keep_best", keep_best)) if v is not None})
+    smooth = None if args.dagger_expert is None else args.dagger_expert == "smooth"
+    dagger_fields = (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds), ("dagger_keep_best", keep_best), ("dagger_smooth_expert", smooth))
+    base.update({k: v for k, v in dagger_fields if v is not None})
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, rollout_steps=args.rollout_steps))

@@ -66,6 +66,17 @@ class ExpertPlan:
     action is then a function of the observation, which a policy imitating it needs (DAgger,
     ppo/dagger.py; docs/results.md). Off by default: the curriculum's states come from the
     remembered-angle expert, as they did for every run so far."""
+    smooth_alignment: bool = False
+    """Over the nut and around it, give actions that change continuously with the state: turn the
+    pads toward the flats at a rate that falls smoothly to zero halfway between two of them, and
+    lower the tool by how well it is aligned (over the axis, facing the flats, the fingers open)
+    instead of switching from hovering to descending once it is. An imitating policy fits a
+    switch or a jump with the average of both sides, and hovered where the two met (DAgger,
+    docs/results.md). Off by default, as `orbit_from_tool`."""
+    yaw_tolerance: float = 0.02
+    """Pads' angle to the flats that counts as aligned [rad]."""
+    open_width: float = 0.016
+    """Finger opening that clears the nut's corners on the way down [m]."""
     settle_tolerance: float = 0.001
     """Position error that ends the move phases [m]."""
 
@@ -195,18 +206,27 @@ class PushUnscrewExpert:
 
         # OVER: open, over the axis, pads turned to face two flats (hex: every 60 deg).
         flats = nut_yaw + 0.5 * math.pi
-        aligned_yaw = tool_yaw + _wrap(6.0 * (flats - tool_yaw)) / 6.0
+        yaw_offset = _wrap(6.0 * (flats - tool_yaw)) / 6.0
+        over_xy = (tcp[:, :2] - nut[:, :2]).norm(dim=1)
+        # Misalignment in tolerances: <= 1 aligned; the smooth descent hovers from 2 up.
+        misaligned = torch.maximum(torch.maximum(over_xy / p.settle_tolerance, yaw_offset.abs() / p.yaw_tolerance), 1.0 + (p.open_width - opening) / 0.002)
+        # sin(6x) / 6 is the offset to the nearest flat near one, and 0, not a jump, between two.
+        aligned_yaw = tool_yaw + (torch.sin(6.0 * (flats - tool_yaw)) / 6.0 if p.smooth_alignment else yaw_offset)
+        hover = p.clear_height * ((misaligned - 1.0).clamp(0.0, 1.0) if p.smooth_alignment else torch.ones_like(opening))
         m = ph == OVER
         target[m, :2] = nut[m, :2]
-        target[m, 2] = nut[m, 2] + p.clear_height
+        target[m, 2] = nut[m, 2] + hover[m]
         grip[m] = 1.0
         yaw_goal[m] = aligned_yaw[m]
-        over = m & ((tcp[:, :2] - nut[:, :2]).norm(dim=1) < p.settle_tolerance) & ((aligned_yaw - tool_yaw).abs() < 0.02) & (opening > 0.016)
+        if p.smooth_alignment:
+            over = m & (misaligned <= 1.0)
+        else:
+            over = m & (over_xy < p.settle_tolerance) & ((aligned_yaw - tool_yaw).abs() < p.yaw_tolerance) & (opening > p.open_width)
 
-        # DESCEND around the nut with open fingers.
+        # DESCEND around the nut with open fingers (smooth: as low as the alignment allows).
         m = ph == DESCEND
         target[m, :2] = nut[m, :2]
-        target[m, 2] = nut[m, 2]
+        target[m, 2] = nut[m, 2] + (hover[m] if p.smooth_alignment else 0.0)
         grip[m] = 1.0
         yaw_goal[m] = aligned_yaw[m]
         descended = m & ((tcp[:, 2] - nut[:, 2]).abs() < p.settle_tolerance)

@@ -47,6 +47,9 @@ class TrainConfig:
     """Worlds of each DAgger round, one episode of the paper's 700 steps each."""
     dagger_betas: tuple[float, ...] = DEFAULT_BETAS
     """Per round, the chance that a step's action is the expert's; 0 after the last."""
+    dagger_smooth_expert: bool = False
+    """DAgger's expert aligns over the nut with actions continuous in the state
+    (expert.ExpertPlan.smooth_alignment), not with a switch."""
     dagger_keep_best: bool = True
     """End DAgger as the actor whose own episodes (the beta-0 rounds) succeeded most often, not as
     the last round's fit (ppo/dagger.py)."""

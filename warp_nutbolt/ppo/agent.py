@@ -103,7 +103,7 @@ class PPOAgent(nn.Module):
     @torch.inference_mode()
     def act(self, obs: torch.Tensor, update_norm: bool = True):
         """Sample actions; returns (actions, log_probs, values)."""
-        if update_norm and self.cfg.normalize_obs:
+        if update_norm and self.cfg.normalize_obs and not self.cfg.freeze_obs_norm:
             self.norm.update(obs, self.reducer)
         z = self._normalise(obs)
         dist = self.actor.distribution(z)
