@@ -75,3 +75,33 @@ def test_keep_best_ends_as_the_actor_that_played_the_best_own_round():
     final = agent.state_dict()
     assert all(torch.equal(final[k], played_by[k]) for k in final)
     assert not all(torch.equal(final[k], after_fit[-1][k]) for k in final)  # not the last fit, which no round played
+
+
+
+class StandStill:
+    """An expert that never moves: whatever moves is the noise."""
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.zeros(obs.shape[0], 2)
+
+    def reset(self, mask=None) -> None:
+        pass
+
+
+def test_action_noise_perturbs_the_executed_actions_not_the_labels():
+    """With action_noise the executed actions are the chosen ones plus N(0, sigma^2) per component
+    (mean and spread of 128 x 20 x 2 draws within 4 sigma of their standard errors), and the labels
+    stay the expert's: fitted to them, the actor's mean is the expert's 0."""
+    sigma, worlds, steps = 0.2, 128, 20
+    env = PointMassEnv(worlds=worlds, seed=2, episode_length=steps)
+    agent = PPOAgent(PPOConfig(actor_hidden=(16,), critic_hidden=(16,)), env.obs_dim, env.action_dim, torch.device("cpu"))
+    executed = []
+    step = env.step
+    env.step = lambda action: executed.append(action.clone()) or step(action)
+    g = torch.Generator().manual_seed(2)
+    dagger(agent, env, StandStill(), rounds=1, steps_per_round=steps, fit_steps=200, lr=3e-3, batch=512, gamma=0.99, generator=g, betas=(1.0,), action_noise=sigma)
+    noise = torch.cat(executed).reshape(-1)  # the expert's 0 plus the noise (clipping at 5 sigma: negligible)
+    n = noise.numel()
+    assert abs(float(noise.mean())) < 4 * sigma / n**0.5
+    assert abs(float(noise.std()) - sigma) < 4 * sigma / (2 * n) ** 0.5
+    assert float(agent.act_deterministic(env.reset()).abs().max()) < 0.05

@@ -168,6 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(default), or smooth, descending as it aligns (expert.ExpertPlan.smooth_alignment)",
     )
     train.add_argument(
+        "--dagger-noise",
+        type=_nonnegative_float,
+        default=None,
+        metavar="SIGMA",
+        help="Gaussian noise of this standard deviation on every action of the DAgger episodes, the labels the "
+        "expert's clean actions (DART; default 0)",
+    )
+    train.add_argument(
         "--dagger-keep",
         choices=("best", "last"),
         default=None,
@@ -298,6 +306,7 @@ def _train_config(args):
                 ("--dagger-worlds", args.dagger_worlds),
                 ("--dagger-keep", args.dagger_keep),
                 ("--dagger-expert", args.dagger_expert),
+                ("--dagger-noise", args.dagger_noise),
                 ("--init-from", args.init_from),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
@@ -335,12 +344,12 @@ def _train_config(args):
             if not isinstance(group, dict):
                 raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
         group[path[-1]] = value
-    for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep), ("--dagger-expert", args.dagger_expert)):
+    for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep), ("--dagger-expert", args.dagger_expert), ("--dagger-noise", args.dagger_noise)):
         if value is not None and args.dagger is None:
             raise ConfigError(f"{flag} shapes the DAgger rounds; give --dagger ROUNDS too")
     keep_best = None if args.dagger_keep is None else args.dagger_keep == "best"
     smooth = None if args.dagger_expert is None else args.dagger_expert == "smooth"
-    dagger_fields = (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds), ("dagger_keep_best", keep_best), ("dagger_smooth_expert", smooth))
+    dagger_fields = (("dagger_rounds", args.dagger), ("dagger_worlds", args.dagger_worlds), ("dagger_keep_best", keep_best), ("dagger_smooth_expert", smooth), ("dagger_action_noise", args.dagger_noise))
     base.update({k: v for k, v in dagger_fields if v is not None})
     cfg = TrainConfig(env_overrides=env, **base)
     if args.rollout_steps is not None:

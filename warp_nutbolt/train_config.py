@@ -50,6 +50,9 @@ class TrainConfig:
     dagger_smooth_expert: bool = False
     """DAgger's expert aligns over the nut with actions continuous in the state
     (expert.ExpertPlan.smooth_alignment), not with a switch."""
+    dagger_action_noise: float = 0.0
+    """Standard deviation of Gaussian noise on every action DAgger's episodes execute; the labels
+    stay the expert's (DART)."""
     dagger_keep_best: bool = True
     """End DAgger as the actor whose own episodes (the beta-0 rounds) succeeded most often, not as
     the last round's fit (ppo/dagger.py)."""
@@ -70,8 +73,8 @@ class TrainConfig:
             raise ConfigError("pretrain_expert_episodes must be >= 0, pretrain_steps >= 1 and pretrain_lr > 0")
         if self.pretrain_expert_episodes and self.task != "nut":
             raise ConfigError("pretrain_expert_episodes needs task='nut' (the expert plays the nut task)")
-        if self.dagger_rounds < 0 or self.dagger_worlds < 1 or not all(0.0 <= b <= 1.0 for b in self.dagger_betas):
-            raise ConfigError("dagger_rounds must be >= 0, dagger_worlds >= 1 and every dagger_betas value in [0, 1]")
+        if self.dagger_rounds < 0 or self.dagger_worlds < 1 or not all(0.0 <= b <= 1.0 for b in self.dagger_betas) or not self.dagger_action_noise >= 0.0:
+            raise ConfigError("dagger_rounds must be >= 0, dagger_worlds >= 1, every dagger_betas value in [0, 1] and dagger_action_noise >= 0")
         if self.dagger_rounds and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes):
             raise ConfigError("dagger_rounds needs task='nut' (the expert plays the nut task), learner='ours' and no --pretrain-expert (DAgger replaces it)")
         if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes or self.dagger_rounds):

@@ -114,12 +114,12 @@ def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
     def log(rec: dict) -> None:
         records.append(rec)
         if trainer.rank == 0:
-            write_text_atomic(trainer.out / "dagger.json", json.dumps({"betas": list(cfg.dagger_betas), "worlds": cfg.dagger_worlds, "keep": "best" if cfg.dagger_keep_best else "last", "expert": "smooth" if cfg.dagger_smooth_expert else "step", "rounds": records}, indent=2) + "\n")
+            write_text_atomic(trainer.out / "dagger.json", json.dumps({"betas": list(cfg.dagger_betas), "worlds": cfg.dagger_worlds, "keep": "best" if cfg.dagger_keep_best else "last", "expert": "smooth" if cfg.dagger_smooth_expert else "step", "action_noise": cfg.dagger_action_noise, "rounds": records}, indent=2) + "\n")
         print(f"warp-nutbolt: DAgger round {rec['round']}/{cfg.dagger_rounds}: beta {rec['beta']:.2f}, {rec['successes']}/{rec['episodes']} episodes succeeded, fit loss {rec['fit']['last']['bc_loss']:.4f}", flush=True)
 
     dagger(
         trainer.agent, play, PushUnscrewExpert(play, ExpertPlan(orbit_from_tool=True, smooth_alignment=cfg.dagger_smooth_expert)), cfg.dagger_rounds, tc.episode_length, cfg.pretrain_steps,
-        cfg.pretrain_lr, cfg.pretrain_batch, cfg.ppo.gamma, trainer.generator, cfg.dagger_betas, log, cfg.dagger_keep_best,
+        cfg.pretrain_lr, cfg.pretrain_batch, cfg.ppo.gamma, trainer.generator, cfg.dagger_betas, log, cfg.dagger_keep_best, cfg.dagger_action_noise,
     )  # fmt: skip
     trainer.transitions += cfg.dagger_rounds * tc.episode_length * cfg.dagger_worlds
     trainer.save_latest()

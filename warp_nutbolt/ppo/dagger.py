@@ -15,6 +15,12 @@ improve it monotonically (on the nut, the actor's own episodes went 2, 10, 2, 1,
 rounds, docs/results.md). With `keep_best` the learner ends as the actor whose own episodes
 succeeded most often (the later one on a tie), not as the last fit, which no round has played.
 
+With `action_noise` every executed action (the expert's or the actor's) gets Gaussian noise of
+that standard deviation, while the labels stay the expert's clean actions (DART, Laskey et al.
+2017): the pool then holds the states a perturbed policy reaches and how to come back from them.
+The imitated policy alone lost its successes under noise of 0.01 (docs/results.md), and PPO
+explores with noise.
+
 The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
 its action in states it did not choose.
 """
@@ -58,6 +64,7 @@ def dagger(
     betas: tuple[float, ...] = DEFAULT_BETAS,
     on_round: Callable[[dict], None] | None = None,
     keep_best: bool = False,
+    action_noise: float = 0.0,
 ) -> list[dict]:
     """Run `rounds` rounds of `steps_per_round` steps of `env` (auto-resetting); returns one
     record per round (its beta, the share of steps the expert acted, its episodes and their
@@ -83,7 +90,10 @@ def dagger(
             expert_steps += int(by_expert.sum())
             obs_t.append(obs.clone())
             labels_t.append(label.clone())
-            obs, reward, terminated, truncated, extras = env.step(torch.where(by_expert[:, None], label, own).clamp(-1.0, 1.0))
+            action = torch.where(by_expert[:, None], label, own)
+            if action_noise:
+                action = action + action_noise * torch.randn(action.shape, generator=generator).to(dev)
+            obs, reward, terminated, truncated, extras = env.step(action.clamp(-1.0, 1.0))
             done = terminated | truncated
             if "success" in extras.metrics:
                 succeeded |= extras.metrics["success"] > 0
