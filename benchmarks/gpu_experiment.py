@@ -130,12 +130,19 @@ DAGGER_ITERATIONS = (0, 100, 250, 400)
 moves it), then PPO from the paper's start (4096 worlds x 32 steps per iteration)."""
 DAGGER = [
     "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24",
-    "--dagger", "16", "--dagger-worlds", "64", "--set", "ppo.init_log_std=-3.0",
+    "--dagger", "16", "--dagger-worlds", "64", "--set", "ppo.init_log_std=-3.9",
+    "--set", "ppo.freeze_obs_norm=true", "--set", "ppo.learning_rate=1e-5",
 ]  # fmt: skip
 """2026-12-17 (fifth session): 16 DAgger rounds from the scripted expert (ppo/dagger.py; on the CPU
 the actor's own episodes from the paper's start succeeded in 1-10 of 16 per round, docs/results.md),
-at 1/480 s physics, then PPO with a narrow exploration (sigma 0.05: the expert itself failed in 16
-of 16 episodes under noise of 0.1 on its actions)."""
+at 1/480 s physics, ending as the best actor of its own rounds, then PPO with a narrow exploration
+(sigma 0.02). Sixth session: the CPU policy lost every success under noise of 0.05 and of 0.01;
+PPO from it at learning rate 5e-4 moved it by a KL of 28 in its first iteration, and the
+observation normaliser's drift alone read as a KL of 0.15 an iteration, so PPO starts at 1e-5 with
+the normaliser frozen."""
+DAGGER_DART = DAGGER + ["--dagger-expert", "smooth", "--dagger-noise", "0.02"]
+"""The same with the smooth expert (continuous actions over the nut) and DART's noise of 0.02 on the
+executed actions, PPO's own exploration."""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
@@ -215,6 +222,10 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
+        run = runs / f"{v}-dart"
+        for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
+            steps.append((f"train-dart-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER_DART, v)))
+            steps.append((f"eval-dart-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dart-{k}", seed=DAGGER_EVAL_SEED)))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
