@@ -140,9 +140,10 @@ at 1/480 s physics, ending as the best actor of its own rounds, then PPO with a 
 PPO from it at learning rate 5e-4 moved it by a KL of 28 in its first iteration, and the
 observation normaliser's drift alone read as a KL of 0.15 an iteration, so PPO starts at 1e-5 with
 the normaliser frozen."""
-DAGGER_DART = DAGGER + ["--dagger-expert", "smooth", "--dagger-noise", "0.02"]
-"""The same with the smooth expert (continuous actions over the nut) and DART's noise of 0.02 on the
-executed actions, PPO's own exploration."""
+DAGGER_DART = DAGGER + ["--dagger-noise", "0.02"]
+"""The same with DART's noise of 0.02 on the executed actions (PPO's own exploration), the labels
+clean. (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
+of 16 in rounds 8 and 9, against 2 and 10 with the step expert; docs/results.md.)"""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
