@@ -104,6 +104,11 @@ def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
     assert record["init_from"] == str(source)
     assert record["init_from_source"] == {"checkpoint": str(source), "variant": "rt-ir", "iteration": 2, "transitions": full["transitions"]}
     assert len(second.run(progress=False)) == 1
+    # --init-log-std replaces only the exploration's width.
+    narrow = make_trainer(nut_config(iterations=1, seed=9, init_from=str(source), init_from_log_std=-4.5), tmp_path / "n")
+    assert torch.equal(narrow.agent.actor.log_std.detach().cpu(), torch.full_like(full["agent"]["actor.log_std"], -4.5))
+    for name, value in narrow.agent.state_dict().items():
+        assert name == "actor.log_std" or torch.equal(value.cpu(), full["agent"][name]), name
     # It resumes from its own checkpoint, like any run.
     import dataclasses
 

@@ -143,6 +143,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="start a new run from this checkpoint's actor, critic and normalisers (its optimiser, random streams and curriculum are the new run's own)",
     )
     train.add_argument(
+        "--init-log-std",
+        type=float,
+        default=None,
+        metavar="LOG_STD",
+        help="with --init-from: start the policy's exploration at this log standard deviation (e.g. -4.6 for 0.01), not the checkpoint's",
+    )
+    train.add_argument(
         "--pretrain-expert",
         type=int,
         default=None,
@@ -308,6 +315,7 @@ def _train_config(args):
                 ("--dagger-expert", args.dagger_expert),
                 ("--dagger-noise", args.dagger_noise),
                 ("--init-from", args.init_from),
+                ("--init-log-std", args.init_log_std),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
@@ -361,7 +369,9 @@ def _train_config(args):
     if args.init_from is not None:
         if not args.init_from.is_file():
             raise ConfigError(f"--init-from {args.init_from}: no such checkpoint; pass DIR/checkpoints/latest.pt of a training run")
-        cfg = dataclasses.replace(cfg, init_from=str(args.init_from))
+        cfg = dataclasses.replace(cfg, init_from=str(args.init_from), init_from_log_std=args.init_log_std)
+    elif args.init_log_std is not None:
+        raise ConfigError("--init-log-std sets the exploration of a policy loaded by --init-from; give --init-from CHECKPOINT too")
     if ppo_settings:
         from warp_nutbolt.ppo.config import PPOConfig
 

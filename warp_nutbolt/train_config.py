@@ -60,6 +60,9 @@ class TrainConfig:
     """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
     the optimiser, the random streams and the curriculum are the run's own (beyond the paper:
     continue a learner under another curriculum, e.g. `curriculum.start_stage`)."""
+    init_from_log_std: float | None = None
+    """With `init_from`: the policy's log standard deviation starts here, not at the checkpoint's
+    (the imitated policy loses its successes under wide exploration noise, docs/results.md)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -77,6 +80,8 @@ class TrainConfig:
             raise ConfigError("dagger_rounds must be >= 0, dagger_worlds >= 1, every dagger_betas value in [0, 1] and dagger_action_noise >= 0")
         if self.dagger_rounds and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes):
             raise ConfigError("dagger_rounds needs task='nut' (the expert plays the nut task), learner='ours' and no --pretrain-expert (DAgger replaces it)")
+        if self.init_from_log_std is not None and self.init_from is None:
+            raise ConfigError("init_from_log_std sets the exploration of a policy loaded by init_from; give init_from too")
         if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes or self.dagger_rounds):
             raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training or DAgger (it replaces the first learner)")
         if self.iterations < (0 if self.dagger_rounds else 1):

@@ -49,7 +49,7 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
     if not resume:
         record = config_record(cfg, env)
         if cfg.init_from is not None:
-            record["init_from_source"] = start_from(trainer, Path(cfg.init_from))
+            record["init_from_source"] = start_from(trainer, Path(cfg.init_from), cfg.init_from_log_std)
         if reducer.rank == 0:
             write_text_atomic(Path(out) / "config.json", json.dumps(record, indent=2) + "\n")
         if cfg.pretrain_expert_episodes:
@@ -59,7 +59,7 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
     return trainer
 
 
-def start_from(trainer: Trainer, checkpoint: Path) -> dict:
+def start_from(trainer: Trainer, checkpoint: Path, log_std: float | None = None) -> dict:
     """Load an earlier run's learner into this one (TrainConfig.init_from); what it was, for
     config.json: its variant, iteration and transitions, so that a run's total can be counted."""
     from warp_nutbolt.checkpoint import load_checkpoint
@@ -73,6 +73,11 @@ def start_from(trainer: Trainer, checkpoint: Path) -> dict:
         trainer.agent.load_state_dict(state["agent"])
     except RuntimeError as err:  # torch names every mismatched tensor
         raise ConfigError(f"--init-from {checkpoint}: its networks differ from this run's ppo settings ({str(err).splitlines()[0]}); give the same actor_hidden / critic_hidden") from None
+    if log_std is not None:
+        import torch
+
+        with torch.no_grad():
+            trainer.agent.actor.log_std.fill_(log_std)
     return {
         "checkpoint": str(checkpoint),
         "variant": state.get("config", {}).get("variant"),

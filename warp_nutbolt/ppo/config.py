@@ -46,9 +46,8 @@ class PPOConfig:
     freeze_obs_norm: bool = False
     """Rollouts leave the observation normaliser as the run starts (from imitation or
     `--init-from`). The log-probabilities PPO compares are taken at the rollout and again at the
-    update; for a narrow policy (sigma 0.05) the normaliser's drift between the two alone read as
-    an approximate KL of 0.15, and the KL schedule cut the learning rate to its floor
-    (docs/results.md)."""
+    update; for a narrow policy the normaliser's drift between the two alone reads as a large KL,
+    and the KL schedule cuts the learning rate to its floor (docs/results.md)."""
     cuda_graph: bool = True
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
     effect on the CPU or with several ranks. On the H100 it cut the update from 0.091 s to 0.038 s

@@ -11,14 +11,13 @@ discounted returns, so that PPO after it starts with a value to go on). Beta fal
 the last rounds are the actor's own episodes and their success is the actor's.
 
 The actor that played a beta-0 round is the one fitted after the round before; the fits do not
-improve it monotonically (on the nut, the actor's own episodes went 2, 10, 2, 1, 6 of 16 in five
-rounds, docs/results.md). With `keep_best` the learner ends as the actor whose own episodes
+improve it monotonically (on the nut, docs/results.md). With `keep_best` the learner ends as the actor whose own episodes
 succeeded most often (the later one on a tie), not as the last fit, which no round has played.
 
 With `action_noise` every executed action (the expert's or the actor's) gets Gaussian noise of
 that standard deviation, while the labels stay the expert's clean actions (DART, Laskey et al.
 2017): the pool then holds the states a perturbed policy reaches and how to come back from them.
-The imitated policy alone lost its successes under noise of 0.01 (docs/results.md), and PPO
+The imitated policy loses its successes under exploration noise (docs/results.md), and PPO
 explores with noise.
 
 The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
