@@ -21,23 +21,17 @@ import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import load_checkpoint
-from warp_nutbolt.env import make_env
 from warp_nutbolt.expert import PHASE_NAMES, ExpertPlan, PushUnscrewExpert
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.recorder import evaluation_overrides
-from warp_nutbolt.train_config import TrainConfig
+from warp_nutbolt.recorder import policy_env
 
 POLICY_STEPS = 700
 
 
-def play(cfg: TrainConfig, state: dict | None, seed: int, trials: int, smooth: bool) -> dict:
-    """The mean of the agent in `state` (or, with `state` None, the expert itself) from the paper's start."""
-    env = make_env(device="cpu", worlds=trials, variant=cfg.variant, seed=seed, **evaluation_overrides(cfg.env_overrides, POLICY_STEPS))
+def play(checkpoint: Path, state: dict, seed: int, trials: int, smooth: bool, policy_acts: bool = True) -> dict:
+    """The checkpoint's mean action (or, with `policy_acts` off, the expert itself) from the
+    paper's start in the checkpoint's evaluation env."""
+    env, policy, _ = policy_env(checkpoint, state, trials, seed, episode_length=POLICY_STEPS)
     expert = PushUnscrewExpert(env, ExpertPlan(orbit_from_tool=True, smooth_alignment=smooth))
-    agent = None
-    if state is not None:
-        agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
-        agent.load_state_dict(state["agent"])
     obs = env.reset()
     with torch.inference_mode():
         expert.reset()
@@ -48,7 +42,7 @@ def play(cfg: TrainConfig, state: dict | None, seed: int, trials: int, smooth: b
     for _ in range(POLICY_STEPS):
         label = expert.act(obs).clamp(-1.0, 1.0)
         phase = expert.phase.clone()
-        action = label if agent is None else agent.act_deterministic(obs, batch_invariant=True).clamp(-1.0, 1.0)
+        action = policy(obs).clamp(-1.0, 1.0) if policy_acts else label
         steps[torch.arange(trials), phase] += 1
         squared.index_add_(0, phase, ((action - label) ** 2).double())
         obs, _, _, _, extras = env.step(action)
@@ -77,11 +71,10 @@ def main() -> None:
     if args.trials < 1:
         ap.error("--trials must be >= 1")
     state = load_checkpoint(args.checkpoint)
-    cfg = TrainConfig.from_dict(state["config"])
     out = {"checkpoint": str(args.checkpoint), "seed": args.seed, "smooth_expert": args.smooth}
-    out["policy"] = play(cfg, state, args.seed, args.trials, args.smooth)
+    out["policy"] = play(args.checkpoint, state, args.seed, args.trials, args.smooth)
     if args.expert_too:
-        out["expert"] = play(cfg, None, args.seed, args.trials, args.smooth)
+        out["expert"] = play(args.checkpoint, state, args.seed, args.trials, args.smooth, policy_acts=False)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out, json.dumps(out, indent=2) + "\n")
     print(json.dumps({k: {"successes": v["successes"], "steps": v["mean_steps_per_phase"]} for k, v in out.items() if isinstance(v, dict)}))

@@ -21,47 +21,30 @@ from pathlib import Path
 import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.checkpoint import load_checkpoint
 from warp_nutbolt.env import make_env
 from warp_nutbolt.expert import ExpertPlan, PushUnscrewExpert
+from warp_nutbolt.recorder import policy_env
 
 POLICY_STEPS = 700
 EXPERT_PHYSICS = {"physics_dt": 1.0 / 480.0, "substeps": 24}
 """The expert plays at the step the DAgger policies train at."""
 
 
-def controller(args):
-    """(env overrides, variant, a function of the env giving obs -> action)."""
+def controller(args, state: dict | None):
+    """A fresh env of `--trials` worlds from the paper's start, and the controller's action there."""
     if args.expert:
-        plan = ExpertPlan(orbit_from_tool=True, smooth_alignment=args.smooth)
-
-        def make(env):
-            expert = PushUnscrewExpert(env, plan)
-            with torch.inference_mode():
-                expert.reset()
-            return expert.act
-
-        return dict(EXPERT_PHYSICS), "rt-ir", make
-    from warp_nutbolt.checkpoint import load_checkpoint
-    from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.recorder import evaluation_overrides
-    from warp_nutbolt.train_config import TrainConfig
-
-    state = load_checkpoint(args.checkpoint)
-    cfg = TrainConfig.from_dict(state["config"])
-
-    def make(env):
-        agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
-        agent.load_state_dict(state["agent"])
-        return lambda obs: agent.act_deterministic(obs, batch_invariant=True)
-
-    return evaluation_overrides(cfg.env_overrides, POLICY_STEPS), cfg.variant, make
+        env = make_env(device="cpu", worlds=args.trials, variant="rt-ir", seed=args.seed, auto_reset=False, episode_length=POLICY_STEPS, **EXPERT_PHYSICS)
+        expert = PushUnscrewExpert(env, ExpertPlan(orbit_from_tool=True, smooth_alignment=args.smooth))
+        with torch.inference_mode():
+            expert.reset()
+        return env, expert.act
+    env, act, _ = policy_env(args.checkpoint, state, args.trials, args.seed, episode_length=POLICY_STEPS)
+    return env, act
 
 
-def play(args, sigma: float) -> dict:
-    overrides, variant, make = controller(args)
-    overrides.update(auto_reset=False, episode_length=POLICY_STEPS)
-    env = make_env(device="cpu", worlds=args.trials, variant=variant, seed=args.seed, **overrides)
-    act = make(env)
+def play(args, state: dict | None, sigma: float) -> dict:
+    env, act = controller(args, state)
     noise = torch.Generator().manual_seed(args.seed)
     obs = env.reset()
     success = torch.zeros(args.trials, dtype=torch.bool)
@@ -93,9 +76,10 @@ def main() -> None:
         ap.error(f"--checkpoint {args.checkpoint}: no such file")
     if args.trials < 1 or any(not s >= 0.0 for s in args.sigma):
         ap.error("--trials must be >= 1 and every --sigma >= 0")
+    state = None if args.expert else load_checkpoint(args.checkpoint)
     rows = []
     for sigma in args.sigma:
-        rows.append(play(args, sigma))
+        rows.append(play(args, state, sigma))
         print(json.dumps(rows[-1]), flush=True)
     who = {"expert": {"smooth_alignment": args.smooth, "orbit_from_tool": True}} if args.expert else {"checkpoint": str(args.checkpoint)}
     args.out.parent.mkdir(parents=True, exist_ok=True)

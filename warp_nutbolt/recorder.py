@@ -118,23 +118,14 @@ def evaluation_overrides(env_overrides: dict, episode_length: int | None, start_
     return overrides
 
 
-def record_policy(
-    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    state: dict | None = None, start_turns: float | None = None,
-) -> Path:
-    """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
-    starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
-    than the one trained for (the remaining-time input and r_TL then use it). Every trial has
-    the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
-    by default the config's (the range's upper end when `train` set it). `state`: the
-    checkpoint already loaded (eval has read it to tell the task). `start_turns`: see
-    `evaluation_overrides`."""
-    from warp_nutbolt.checkpoint import load_checkpoint
+def policy_env(checkpoint: Path, state: dict, trials: int, seed: int, device: str = "cpu", episode_length: int | None = None, start_turns: float | None = None):
+    """The evaluation env of a loaded checkpoint (`trials` worlds, trial i seeded `seed + i`,
+    `evaluation_overrides`) and its policy's mean action there; returns (env, act, train config).
+    Refuses a policy that observes another layout than this version's variant."""
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.train_config import TrainConfig
 
-    state = state if state is not None else load_checkpoint(checkpoint)
     cfg = TrainConfig.from_dict(state["config"])
     overrides = evaluation_overrides(cfg.env_overrides, episode_length, start_turns)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
@@ -147,10 +138,25 @@ def record_policy(
         )
     agent.load_state_dict(state["agent"])
     # batch_invariant: trial i acts exactly as it would alone.
-    return _record_env(
-        env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), out, seed, steps, "policy",
-        checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns,
-    )  # fmt: skip
+    return env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), cfg
+
+
+def record_policy(
+    checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
+    state: dict | None = None, start_turns: float | None = None,
+) -> Path:
+    """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
+    starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
+    than the one trained for (the remaining-time input and r_TL then use it). Every trial has
+    the same limit: a policy trained on a range of limits is evaluated at `episode_length`,
+    by default the config's (the range's upper end when `train` set it). `state`: the
+    checkpoint already loaded (eval has read it to tell the task). `start_turns`: see
+    `evaluation_overrides`."""
+    from warp_nutbolt.checkpoint import load_checkpoint
+
+    state = state if state is not None else load_checkpoint(checkpoint)
+    env, act, cfg = policy_env(checkpoint, state, trials, seed, device, episode_length, start_turns)
+    return _record_env(env, act, out, seed, steps, "policy", checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns)
 
 
 def record_expert(
