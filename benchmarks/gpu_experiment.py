@@ -138,7 +138,7 @@ the actor's own episodes from the paper's start succeeded in 1-10 of 16 per roun
 at 1/480 s physics, ending as the best actor of its own rounds, then PPO with a narrow exploration
 (sigma 0.02). Sixth session: the CPU policy lost every success under noise of 0.05 and of 0.01;
 PPO from it at learning rate 5e-4 moved it by a KL of 28 in its first iteration, and the
-observation normaliser's drift alone read as a KL of 0.15 an iteration, so PPO starts at 1e-5 with
+observation normaliser's drift alone read as a KL of up to 0.28 an iteration, so PPO starts at 1e-5 with
 the normaliser frozen."""
 DAGGER_DART = DAGGER + ["--dagger-noise", "0.02"]
 """The same with DART's noise of 0.02 on the executed actions (PPO's own exploration), the labels

@@ -77,7 +77,6 @@ def test_keep_best_ends_as_the_actor_that_played_the_best_own_round():
     assert not all(torch.equal(final[k], after_fit[-1][k]) for k in final)  # not the last fit, which no round played
 
 
-
 class StandStill:
     """An expert that never moves: whatever moves is the noise."""
 

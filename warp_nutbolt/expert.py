@@ -77,6 +77,9 @@ class ExpertPlan:
     """Pads' angle to the flats that counts as aligned [rad]."""
     open_width: float = 0.016
     """Finger opening that clears the nut's corners on the way down [m]."""
+    open_tolerance: float = 0.002
+    """With `smooth_alignment`: the opening short of `open_width` that counts as one tolerance of
+    misalignment [m]."""
     settle_tolerance: float = 0.001
     """Position error that ends the move phases [m]."""
 
@@ -206,27 +209,32 @@ class PushUnscrewExpert:
 
         # OVER: open, over the axis, pads turned to face two flats (hex: every 60 deg).
         flats = nut_yaw + 0.5 * math.pi
-        yaw_offset = _wrap(6.0 * (flats - tool_yaw)) / 6.0
         over_xy = (tcp[:, :2] - nut[:, :2]).norm(dim=1)
-        # Misalignment in tolerances: <= 1 aligned; the smooth descent hovers from 2 up.
-        misaligned = torch.maximum(torch.maximum(over_xy / p.settle_tolerance, yaw_offset.abs() / p.yaw_tolerance), 1.0 + (p.open_width - opening) / 0.002)
-        # sin(6x) / 6 is the offset to the nearest flat near one, and 0, not a jump, between two.
-        aligned_yaw = tool_yaw + (torch.sin(6.0 * (flats - tool_yaw)) / 6.0 if p.smooth_alignment else yaw_offset)
-        hover = p.clear_height * ((misaligned - 1.0).clamp(0.0, 1.0) if p.smooth_alignment else torch.ones_like(opening))
+        if p.smooth_alignment:
+            # Misalignment in tolerances: <= 1 aligned, hovering from 2 up. sin(6x) / 6 is the
+            # offset to the nearest flat near one, and 0, not a jump, halfway between two.
+            yaw_offset = _wrap(6.0 * (flats - tool_yaw)) / 6.0
+            misaligned = torch.maximum(torch.maximum(over_xy / p.settle_tolerance, yaw_offset.abs() / p.yaw_tolerance), 1.0 + (p.open_width - opening) / p.open_tolerance)
+            aligned_yaw = tool_yaw + torch.sin(6.0 * (flats - tool_yaw)) / 6.0
+            hover = p.clear_height * (misaligned - 1.0).clamp(0.0, 1.0)
+            ready = misaligned <= 1.0
+            descend_hover = hover
+        else:
+            aligned_yaw = tool_yaw + _wrap(6.0 * (flats - tool_yaw)) / 6.0
+            hover = torch.full_like(opening, p.clear_height)
+            ready = (over_xy < p.settle_tolerance) & ((aligned_yaw - tool_yaw).abs() < p.yaw_tolerance) & (opening > p.open_width)
+            descend_hover = torch.zeros_like(opening)
         m = ph == OVER
         target[m, :2] = nut[m, :2]
         target[m, 2] = nut[m, 2] + hover[m]
         grip[m] = 1.0
         yaw_goal[m] = aligned_yaw[m]
-        if p.smooth_alignment:
-            over = m & (misaligned <= 1.0)
-        else:
-            over = m & (over_xy < p.settle_tolerance) & ((aligned_yaw - tool_yaw).abs() < p.yaw_tolerance) & (opening > p.open_width)
+        over = m & ready
 
         # DESCEND around the nut with open fingers (smooth: as low as the alignment allows).
         m = ph == DESCEND
         target[m, :2] = nut[m, :2]
-        target[m, 2] = nut[m, 2] + (hover[m] if p.smooth_alignment else 0.0)
+        target[m, 2] = nut[m, 2] + descend_hover[m]
         grip[m] = 1.0
         yaw_goal[m] = aligned_yaw[m]
         descended = m & ((tcp[:, 2] - nut[:, 2]).abs() < p.settle_tolerance)

@@ -71,7 +71,7 @@ def dagger(
     dev = env.torch_device
     pool_obs, pool_labels, pool_returns = [], [], []
     records = []
-    best = None  # (success rate, record, the agent's state that played it)
+    best, best_state = None, None  # the kept round's record, and the agent's state that played it
     for k in range(rounds):
         beta = betas[k] if k < len(betas) else 0.0
         start = time.perf_counter()
@@ -124,14 +124,14 @@ def dagger(
             "seconds": time.perf_counter() - start,
             "kept": False,
         }
-        if playing is not None and episodes and (best is None or rec["success_rate"] >= best[0]):
+        if playing is not None and episodes and (best is None or rec["success_rate"] >= best["success_rate"]):
             if best is not None:
-                best[1]["kept"] = False
-            best = (rec["success_rate"], rec, playing)
+                best["kept"] = False
+            best, best_state = rec, playing
             rec["kept"] = True
         records.append(rec)
         if on_round is not None:
             on_round(rec)
-    if best is not None:
-        agent.load_state_dict(best[2])
+    if best_state is not None:
+        agent.load_state_dict(best_state)
     return records
