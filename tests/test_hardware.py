@@ -173,6 +173,23 @@ def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
     assert not out.exists() and not out.with_suffix(".json").exists()
 
 
+def test_a_joint_held_at_its_limit_in_float32_exports_at_the_limit(demo_episode, tmp_path):
+    """The simulator stores 2 pi as float32 (6.2831855, 2.4e-7 rad beyond it): a wrist held at
+    its limit is exported at the limit, not refused."""
+    from warp_nutbolt.episode_file import read_episode, write_episode
+
+    ep = read_episode(demo_episode)
+    arrays = dict(ep.arrays)
+    targets = arrays["targets"] = arrays["targets"].copy()
+    assert float(np.float32(-2 * np.pi)) < -2 * np.pi
+    targets[0, :, 5] = np.float32(-2 * np.pi)  # the wrist held at its lower limit throughout
+    held = write_episode(tmp_path / "held.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    out = tmp_path / "held.csv"
+    assert main(["export-trajectory", str(held), str(out), *DEMO_LIMITS]) == 0
+    wrist = np.loadtxt(out, delimiter=",", skiprows=1)[:, 6]
+    assert wrist.min() == -2 * np.pi
+
+
 class FakeRTDE:
     """Stands in for ur_rtde's RTDEControlInterface and records what it is asked to do."""
 

@@ -41,6 +41,19 @@ def clip_targets(targets: np.ndarray, limit: float) -> tuple[np.ndarray, dict]:
     return out, {"clipped_steps_per_joint": clipped.tolist(), "max_excess_rad_per_joint": excess.tolist(), "clipped_steps": int(clipped.sum())}
 
 
+FLOAT32_SLACK_RAD = 1e-6
+"""The simulator holds a joint at its limit in float32, which lies up to 2.4e-7 rad beyond the
+float64 limit (2 pi rounds to 6.2831855): a target within this of a limit is the limit."""
+
+
+def onto_the_limits(arm: np.ndarray, limits: MotionLimits) -> np.ndarray:
+    """Arm targets [F, 6] with those within FLOAT32_SLACK_RAD beyond a joint limit set onto it;
+    farther beyond stays, for the check to refuse."""
+    lower, upper = np.asarray(limits.joint_lower), np.asarray(limits.joint_upper)
+    arm = np.where((arm < lower) & (arm >= lower - FLOAT32_SLACK_RAD), lower, arm)
+    return np.where((arm > upper) & (arm <= upper + FLOAT32_SLACK_RAD), upper, arm)
+
+
 def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> np.ndarray:
     """Jerk-limited samples [S, 1 + D] (time, positions) through waypoints [F, D] at `rate`
     (D = 7: six joints and the gripper opening, whose end stops hold it in [0, gripper_max])."""
@@ -92,7 +105,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
     if not 0 <= trial < ep.trials:
         raise ConfigError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
     targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
-    arm, clip_stats = clip_targets(targets[:, :6], limits.clip_per_step)
+    arm, clip_stats = clip_targets(onto_the_limits(targets[:, :6], limits), limits.clip_per_step)
     gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers
     samples = upsample(np.concatenate([arm, gripper], axis=1), ep.metadata["policy_dt"], rate, limits)
     result = check_trajectory(samples, rate, limits)

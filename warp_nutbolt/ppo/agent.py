@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from warp_nutbolt.ppo.anchor import PolicyAnchor
 from warp_nutbolt.ppo.config import PPOConfig
 from warp_nutbolt.ppo.cuda_graph import GraphedStep
 from warp_nutbolt.ppo.distributed import Reducer
@@ -15,7 +16,7 @@ from warp_nutbolt.ppo.kl_schedule import KLAdaptiveLR
 from warp_nutbolt.ppo.networks import Actor, Critic, RunningNorm, batch_invariant_forward
 from warp_nutbolt.ppo.storage import RolloutStorage
 
-STAT_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac")
+STAT_NAMES = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "anchor_kl")
 """What each minibatch step returns, averaged over the update."""
 
 
@@ -32,6 +33,7 @@ class FlatBatch:
     returns: torch.Tensor
     z: torch.Tensor
     advantages: torch.Tensor
+    anchor_mean: torch.Tensor
 
     @classmethod
     def of(cls, st: RolloutStorage) -> FlatBatch:
@@ -44,6 +46,7 @@ class FlatBatch:
             st.returns.flatten(0, 1),
             torch.empty_like(obs),
             torch.empty_like(st.advantages.flatten(0, 1)),
+            torch.empty_like(st.actions.flatten(0, 1)),
         )
 
 
@@ -69,6 +72,10 @@ class PPOAgent(nn.Module):
         self.optimizer = torch.optim.Adam(self._params, lr=cfg.learning_rate, **self._adam_mode)
         self.schedule = KLAdaptiveLR(cfg.learning_rate, threshold=cfg.kl_threshold, min_lr=cfg.min_lr, max_lr=cfg.max_lr)
         self._flat: tuple[RolloutStorage, FlatBatch, GraphedStep | None] | None = None
+        self.anchor: PolicyAnchor | None = None
+        """With `anchor_coef`: the actor as the first update found it (Trainer saves and restores it)."""
+        self._actor_weight = torch.ones((), device=device)
+        """1, or 0 while the critic warms up; in device memory, as a captured step reads it."""
         self.graph_warmup = 3
         """Eager minibatch steps before the capture (a test sets it past the run: no capture)."""
         self.set_lr(cfg.learning_rate)
@@ -165,7 +172,14 @@ class PPOAgent(nn.Module):
             value_loss = torch.max((v - returns) ** 2, (v_clipped - returns) ** 2).mean()
         else:
             value_loss = ((v - returns) ** 2).mean()
-        loss = policy_loss + c.value_coef * value_loss - c.entropy_coef * entropy
+        actor_loss = policy_loss - c.entropy_coef * entropy
+        if c.anchor_coef > 0:
+            anchor_kl = self.anchor.kl_to(b.anchor_mean[idx], dist)
+            actor_loss = actor_loss + c.anchor_coef * anchor_kl
+        else:
+            anchor_kl = torch.zeros((), device=z.device)
+        # Weighted 0 while the critic warms up: from a fresh Adam the actor's step is then exactly 0.
+        loss = self._actor_weight * actor_loss + c.value_coef * value_loss
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self._average_gradients()
@@ -174,13 +188,24 @@ class PPOAgent(nn.Module):
         with torch.no_grad():
             kl = ((ratio - 1) - log_ratio).mean()
             clip_frac = ((ratio - 1).abs() > c.clip).float().mean()
-            return torch.stack([policy_loss.detach(), value_loss.detach(), entropy.detach(), kl, clip_frac])
+            return torch.stack([policy_loss.detach(), value_loss.detach(), entropy.detach(), kl, clip_frac, anchor_kl.detach()])
 
     def update(
-        self, storage: RolloutStorage, last_values: torch.Tensor, bootstrap_truncation: bool, generator: torch.Generator
+        self,
+        storage: RolloutStorage,
+        last_values: torch.Tensor,
+        bootstrap_truncation: bool,
+        generator: torch.Generator,
+        fit_actor: bool = True,
     ) -> dict:
-        """GAE, then `epochs` x `minibatches` clipped-surrogate steps; returns the update's statistics."""
+        """GAE, then `epochs` x `minibatches` clipped-surrogate steps; returns the update's
+        statistics. Without `fit_actor` only the critic learns (at `critic_warmup_lr`) and the
+        KL schedule holds its rate."""
         c = self.cfg
+        if c.anchor_coef > 0 and self.anchor is None:
+            self.anchor = PolicyAnchor(self.actor)
+        self._actor_weight.fill_(1.0 if fit_actor else 0.0)
+        self.set_lr(self.schedule.lr if fit_actor else c.critic_warmup_lr)
         adv, ret = compute_gae(
             storage.rewards, storage.values, storage.terminated, storage.truncated,
             storage.final_values, last_values, c.gamma, c.lam, bootstrap_truncation,
@@ -199,6 +224,8 @@ class PPOAgent(nn.Module):
         std = torch.sqrt(torch.clamp((m[2] - m[0] * mean**2) / (m[0] - 1), min=0.0))
         batch.advantages.copy_((advantages - mean) / (std + 1e-8))
         batch.z.copy_(self._normalise(batch.obs))
+        if c.anchor_coef > 0:
+            batch.anchor_mean.copy_(self.anchor.mean(batch.z))
 
         returns, old_v = batch.returns, batch.old_v
         var_r = returns.var()
@@ -222,9 +249,10 @@ class PPOAgent(nn.Module):
                 epoch_sums, count = epoch_sums + stats, count + 1
             sums, updates = sums + epoch_sums, updates + count
             # SKRL's rule: one learning-rate step per epoch, from the epoch's mean KL.
-            self.set_lr(self.schedule.update(float(self.reducer.mean_(epoch_sums[STAT_NAMES.index("approx_kl")] / count))))
+            if fit_actor:
+                self.set_lr(self.schedule.update(float(self.reducer.mean_(epoch_sums[STAT_NAMES.index("approx_kl")] / count))))
         means = self.reducer.mean_(sums.to(torch.float64))
         stats = dict(zip(STAT_NAMES, (means / updates).tolist()))  # one all-reduce, one host sync
         stats["explained_variance"] = explained_variance
-        stats["lr"] = self.schedule.lr
+        stats["lr"] = self.schedule.lr if fit_actor else c.critic_warmup_lr
         return stats

@@ -48,6 +48,16 @@ class PPOConfig:
     `--init-from`). The log-probabilities PPO compares are taken at the rollout and again at the
     update; for a narrow policy the normaliser's drift between the two alone reads as a large KL,
     and the KL schedule cuts the learning rate to its floor (docs/results.md)."""
+    critic_warmup_iterations: int = 0
+    """The run's first N iterations fit only the critic, at `critic_warmup_lr`: the actor, its
+    exploration and the KL schedule stay as they are. For PPO after imitation, whose critic knows
+    nothing of the imitated policy's returns: its advantages would be noise that walks a narrow
+    policy off its successes (docs/results.md)."""
+    critic_warmup_lr: float = 5e-4
+    anchor_coef: float = 0.0
+    """Weight of KL(pi_anchor || pi) in the loss, pi_anchor the actor as the run's first PPO
+    iteration found it (after imitation or `--init-from`; kept in the checkpoints): PPO
+    regularised toward the imitated policy, as DAPG's behaviour-cloning term does. 0: off."""
     cuda_graph: bool = True
     """On CUDA, replay each minibatch step as a CUDA graph (same math, far fewer launches); no
     effect on the CPU or with several ranks. On the H100 it cut the update from 0.091 s to 0.038 s
@@ -64,6 +74,8 @@ class PPOConfig:
                 raise ConfigError(f"ppo.{name}={getattr(self, name)!r} must lie in (0, 1]")
         if any(not -1.0 <= m <= 1.0 for m in self.init_action_mean):
             raise ConfigError(f"ppo.init_action_mean={list(self.init_action_mean)!r} must lie in [-1, 1] (actions are clipped there)")
+        if self.critic_warmup_iterations < 0 or self.critic_warmup_lr <= 0 or self.anchor_coef < 0:
+            raise ConfigError("ppo.critic_warmup_iterations and ppo.anchor_coef must be >= 0, ppo.critic_warmup_lr > 0")
         if self.learning_rate <= 0 or not self.min_lr <= self.learning_rate <= self.max_lr:
             raise ConfigError("ppo.learning_rate must be positive and within [ppo.min_lr, ppo.max_lr]")
 

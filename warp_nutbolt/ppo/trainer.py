@@ -21,6 +21,7 @@ import torch
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import load_resumable, save_checkpoint
 from warp_nutbolt.ppo.agent import PPOAgent
+from warp_nutbolt.ppo.anchor import PolicyAnchor
 from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
 from warp_nutbolt.ppo.distributed import Reducer
 from warp_nutbolt.ppo.run_summary import read_metrics
@@ -185,7 +186,8 @@ class Trainer:
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
         rollout_s = time.perf_counter() - start
-        stats = self.agent.update(st, last_values, self.loop.bootstrap_truncation, self.generator)
+        fit_actor = self.iteration >= self.ppo.critic_warmup_iterations
+        stats = self.agent.update(st, last_values, self.loop.bootstrap_truncation, self.generator, fit_actor)
         if self.device.type == "cuda":
             torch.cuda.synchronize(self.device)
         wall = time.perf_counter() - start
@@ -277,6 +279,7 @@ class Trainer:
             "agent": self.agent.state_dict(),
             "optimizer": self.agent.optimizer.state_dict(),
             "lr": self.agent.schedule.lr,
+            "anchor": self.agent.anchor.state() if self.agent.anchor is not None else None,
             "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
             "generator": self.generator.get_state(),
@@ -294,6 +297,8 @@ class Trainer:
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
         self.agent.load_state_dict(state["agent"])
         self.agent.load_optimizer(state["optimizer"], state["lr"])
+        if state.get("anchor") is not None:
+            self.agent.anchor = PolicyAnchor.from_state(self.agent.actor, state["anchor"])
         torch.set_rng_state(state["torch_rng"])
         if state["cuda_rng"] is not None:
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
