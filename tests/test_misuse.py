@@ -245,6 +245,7 @@ def test_ctrl_c_stops_after_the_iteration_with_a_checkpoint(tmp_path):
         (["--dagger", "2", "--pretrain-expert", "2"], "DAgger replaces it"),
         (["--dagger", "2", "--learner", "skrl"], "learner='ours'"),
         (["--dagger", "2", "--gpus", "2"], "--dagger runs in one process"),
+        (["--stagger-episodes", "--task", "point-mass"], "stagger_episodes needs task='nut'"),
     ],
 )
 def test_dagger_flags_out_of_place_are_refused(tmp_path, capsys, extra, message):

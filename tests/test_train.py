@@ -146,6 +146,27 @@ def test_peb_bootstraps_from_the_true_final_observation(tmp_path):
     assert st.truncated.any()
 
 
+def test_staggered_episodes_end_where_their_drawn_start_says(tmp_path):
+    """With stagger_episodes each world's first episode starts s ~ U{0..8} steps into its 9-step
+    limit (NumPy's draw from the run's seed and rank): it observes (9 - s) / 9 of its time left
+    and is truncated after 9 - s steps."""
+    import numpy as np
+
+    from kernels.observations import obs_columns
+
+    trainer = make_trainer(nut_config(worlds=4, stagger_episodes=True), tmp_path)
+    s = np.random.default_rng([4, 0]).integers(0, 9, size=4)
+    assert len(set(s.tolist())) > 1
+    np.testing.assert_array_equal(trainer.env.step_count.numpy(), s)
+    column = obs_columns(True)["remaining_time"][0]
+    np.testing.assert_allclose(trainer.obs[:, column].numpy(), (9 - s) / 9, rtol=1e-6)
+    first_end = np.full(4, -1)
+    for k in range(9):
+        _, _, _, truncated, _ = trainer.env.step(torch.zeros(4, trainer.env.action_dim))
+        first_end[(first_end < 0) & truncated.numpy()] = k + 1
+    np.testing.assert_array_equal(first_end, 9 - s)
+
+
 def test_train_cli_writes_the_run(tmp_path, capsys):
     out = tmp_path / "run"
     args = [

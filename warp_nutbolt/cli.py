@@ -196,6 +196,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="on CUDA, replay each minibatch step as a CUDA graph (ppo.cuda_graph, default on; "
         "--no-cuda-graph runs it eagerly; see docs/performance.md)",
     )
+    train.add_argument(
+        "--stagger-episodes",
+        action="store_true",
+        default=None,
+        help="start PPO's first episodes at random steps into their time limit, so that the worlds do not all reset "
+        "together (each iteration's batch then spans the task's phases)",
+    )
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument(
         "--gpus",
@@ -316,6 +323,7 @@ def _train_config(args):
                 ("--dagger-noise", args.dagger_noise),
                 ("--init-from", args.init_from),
                 ("--init-log-std", args.init_log_std),
+                ("--stagger-episodes", args.stagger_episodes),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
@@ -366,6 +374,8 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
     if args.pretrain_expert is not None:
         cfg = dataclasses.replace(cfg, pretrain_expert_episodes=args.pretrain_expert)
+    if args.stagger_episodes:
+        cfg = dataclasses.replace(cfg, stagger_episodes=True)
     if args.init_from is not None:
         if not args.init_from.is_file():
             raise ConfigError(f"--init-from {args.init_from}: no such checkpoint; pass DIR/checkpoints/latest.pt of a training run")

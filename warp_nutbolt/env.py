@@ -457,6 +457,16 @@ class UnscrewEnv:
             self._reset_flagged()
         return self.obs_t
 
+    def stagger_episodes(self, rng: np.random.Generator) -> torch.Tensor:
+        """Reset every world, then start its episode `rng.integers(0, limit)` steps into its time
+        limit (the episode then lasts the rest of it); return the observation, whose remaining
+        time says so."""
+        self.reset()
+        self.step_count.assign(rng.integers(0, self.episode_len.numpy()).astype(np.int32))
+        with wp.ScopedDevice(self.device):
+            self._observe(self.done)
+        return self.obs_t
+
     def step(self, actions: torch.Tensor):
         """Advance every world one policy step; return (obs, reward, terminated, truncated, extras:
         a StepExtras, ppo/vec_env.py)."""

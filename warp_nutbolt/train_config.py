@@ -56,6 +56,11 @@ class TrainConfig:
     dagger_keep_best: bool = True
     """End DAgger as the actor whose own episodes (the beta-0 rounds) succeeded most often, not as
     the last round's fit (ppo/dagger.py)."""
+    stagger_episodes: bool = False
+    """PPO's first episodes start a uniform 0 .. limit - 1 steps into their time limit (as rsl_rl's
+    `init_at_random_ep_len`), so that the worlds' episodes end at different iterations. Without it
+    every world resets together and each iteration's batch holds one 32-step window of the same
+    phase in all worlds (docs/results.md). The stagger is seen in RT I's remaining-time input."""
     init_from: str | None = None
     """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
     the optimiser, the random streams and the curriculum are the run's own (beyond the paper:
@@ -84,6 +89,8 @@ class TrainConfig:
             raise ConfigError("init_from_log_std sets the exploration of a policy loaded by init_from; give init_from too")
         if self.init_from is not None and (self.task != "nut" or self.learner != "ours" or self.pretrain_expert_episodes or self.dagger_rounds):
             raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training or DAgger (it replaces the first learner)")
+        if self.stagger_episodes and (self.task != "nut" or self.learner != "ours"):
+            raise ConfigError("stagger_episodes needs task='nut' and learner='ours'")
         if self.iterations < (0 if self.dagger_rounds else 1):
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1 (0 only after DAgger rounds: the imitated policy alone)")
 

@@ -10,6 +10,8 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.ppo.distributed import from_environment
 from warp_nutbolt.ppo.trainer import Trainer
@@ -56,6 +58,8 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
             pretrain(trainer, cfg)
         if cfg.dagger_rounds:
             imitate_expert(trainer, cfg)
+        if cfg.stagger_episodes:
+            trainer.obs = env.stagger_episodes(np.random.default_rng([cfg.seed, reducer.rank]))
     return trainer
 
 
