@@ -145,6 +145,18 @@ DAGGER_DART = DAGGER + ["--dagger-noise", "0.02"]
 clean. (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
 of 16 in rounds 8 and 9, against 2 and 10 with the step expert; docs/results.md.)"""
 
+ANCHORED_ITERATIONS = (100, 250, 400)
+ANCHORED = [
+    "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24", "--init-log-std", "-3.9",
+    "--set", "ppo.freeze_obs_norm=true", "--set", "ppo.learning_rate=1e-5",
+    "--set", "ppo.critic_warmup_iterations=20", "--set", "ppo.anchor_coef=1.0",
+]  # fmt: skip
+"""Seventh session: PPO from the DAgger run's imitated policy (`--init-from`, a run of its own,
+so the imitation is shared), its critic fitted alone for the first 20 iterations (2.6M
+transitions at 4096 worlds) and the actor held near the imitated one by KL(imitated || policy)
+at weight 1 (ppo/anchor.py). On the CPU, PPO without either walked the policy off its successes
+(docs/results.md)."""
+
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
     if (run / "checkpoints" / "latest.pt").exists():
@@ -223,6 +235,11 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
+        anchored = runs / f"{v}-anchored"
+        for k, total in enumerate(ANCHORED_ITERATIONS if scale is not SMOKE else (1, 2)):
+            start = ["--init-from", str(run / "checkpoints" / "latest.pt")]
+            steps.append((f"train-anchored-{v}-{k + 1}", lambda v=v, run=anchored, total=total, start=start: learnable_cmd(scale, run, total, ANCHORED + start, v)))
+            steps.append((f"eval-anchored-{v}-{k + 1}", eval_cmd(scale, anchored, evals / f"{v}-anchored-{k + 1}", seed=DAGGER_EVAL_SEED)))
         run = runs / f"{v}-dart"
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dart-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER_DART, v)))

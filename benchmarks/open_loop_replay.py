@@ -29,6 +29,7 @@ from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import table_one, wilson_interval
+from warp_nutbolt.hardware.check import TrajectoryError
 from warp_nutbolt.hardware.export import export_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.hardware.replay import replay_trajectories
@@ -76,15 +77,25 @@ def main() -> None:
     # of the commands cannot reproduce.
     command_error = np.abs(ep["joint_q"][:, :, :6] - ep["targets"][:, :, :6]).max(axis=1)  # [trials, 6]
     limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
-    paths, clipped = [], []
+    paths, clipped, refused = {}, {}, {}
     for k in range(args.trials):
-        path, _ = export_trajectory(episode, args.out / "trajectories" / f"trial-{k}.csv", trial=k, rate=args.rate, limits=limits)
-        paths.append(path)
-        clipped.append(json.loads(path.with_suffix(".json").read_text())["clipping"]["clipped_steps"])
+        # A trial the exporter refuses (its jerk-limited plan leaves a joint's range) is one the
+        # real arm would not run: it counts as an open-loop failure, with the reason.
+        try:
+            path, _ = export_trajectory(episode, args.out / "trajectories" / f"trial-{k}.csv", trial=k, rate=args.rate, limits=limits)
+        except TrajectoryError as err:
+            refused[k] = str(err)
+            continue
+        paths[k] = path
+        clipped[k] = json.loads(path.with_suffix(".json").read_text())["clipping"]["clipped_steps"]
     exported_s = time.perf_counter() - started
-    reports = replay_trajectories(paths)
+    reports = dict(zip(paths, replay_trajectories(list(paths.values())))) if paths else {}
     trials = []
-    for k, (report, closed) in enumerate(zip(reports, closed_loop)):
+    for k, closed in enumerate(closed_loop[: args.trials]):
+        if k in refused:
+            trials.append({"trial": k, "closed_loop_success": bool(closed["success"]), "open_loop_success": False, "open_loop_separated": False, "export_refused": refused[k], "closed_loop_command_error_max_rad": command_error[k].tolist()})
+            continue
+        report = reports[k]
         trials.append({
             "trial": k,
             "closed_loop_success": bool(closed["success"]),
@@ -112,6 +123,7 @@ def main() -> None:
         "open_loop_success_wilson95": list(wilson_interval(opened, n)),
         "open_loop_successes_of_closed_loop_successes": both,
         "open_loop_separated": sum(t["open_loop_separated"] for t in trials),
+        "export_refused": len(refused),
         "closed_loop_trials_with_a_joint_0.3_rad_off_its_command": int((command_error[:n].max(axis=1) > 0.3).sum()),
         "closed_loop_command_error_max_rad": command_error[:n].max(axis=0).tolist(),
         "export_s": round(exported_s, 1),

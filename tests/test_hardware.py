@@ -304,3 +304,26 @@ def test_open_loop_replay_reports_each_trial_as_replay_trajectory_does(demo_epis
     assert result["open_loop_successes"] == int(trial["open_loop_success"])
     # The demo's scripted targets are followed closely: no joint more than 0.3 rad off its command.
     assert result["closed_loop_trials_with_a_joint_0.3_rad_off_its_command"] == 0
+
+
+def test_open_loop_replay_counts_a_refused_export_as_a_failure(demo_episode, tmp_path, monkeypatch):
+    """A trial whose trajectory the exporter refuses is one the real arm would not run: the
+    benchmark reports it as an open-loop failure with the reason, and replays nothing for it."""
+    import runpy
+    import sys
+
+    from warp_nutbolt.episode_file import read_episode, write_episode
+
+    ep = read_episode(demo_episode)
+    arrays = dict(ep.arrays)
+    arrays["targets"] = arrays["targets"].copy()
+    arrays["targets"][0, :, 2] = np.linspace(2.9, 3.4, ep.frames)  # the elbow past its +-pi range
+    bad = write_episode(tmp_path / "bad.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    out = tmp_path / "open-loop"
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "open_loop_replay.py"
+    monkeypatch.setattr(sys, "argv", ["open_loop_replay.py", "--episode", str(bad), "--trials", "1", "--out", str(out), *DEMO_LIMITS])
+    runpy.run_path(str(script), run_name="__main__")
+    result = json.loads((out / "open_loop.json").read_text())
+    assert result["export_refused"] == 1 and result["open_loop_successes"] == 0
+    assert "joint 3 leaves its range" in result["per_trial"][0]["export_refused"]
+    assert not (out / "trajectories" / "trial-0.csv").exists()
