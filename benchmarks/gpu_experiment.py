@@ -149,13 +149,15 @@ ANCHORED_ITERATIONS = (100, 250, 400)
 ANCHORED = [
     "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24", "--init-log-std", "-3.9",
     "--set", "ppo.freeze_obs_norm=true", "--set", "ppo.learning_rate=1e-5",
-    "--set", "ppo.critic_warmup_iterations=20", "--set", "ppo.anchor_coef=1.0",
+    "--set", "ppo.critic_warmup_iterations=20", "--set", "ppo.anchor_coef=1.0", "--stagger-episodes",
 ]  # fmt: skip
 """Seventh session: PPO from the DAgger run's imitated policy (`--init-from`, a run of its own,
 so the imitation is shared), its critic fitted alone for the first 20 iterations (2.6M
 transitions at 4096 worlds) and the actor held near the imitated one by KL(imitated || policy)
-at weight 1 (ppo/anchor.py). On the CPU, PPO without either walked the policy off its successes
-(docs/results.md)."""
+at weight 1 (ppo/anchor.py), its first episodes staggered (`--stagger-episodes`: without it all
+worlds reset together, each iteration holds one phase of the task, and the CPU critic's explained
+variance fell below 0 at every phase change). On the CPU, PPO without these walked the policy off
+its successes (docs/results.md)."""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
