@@ -41,7 +41,7 @@ def fill(st: RolloutStorage, agent: PPOAgent, seed: int) -> torch.Tensor:
     return torch.zeros(WORLDS, device=st.obs.device)
 
 
-def run_updates(cfg: PPOConfig, start: dict, updates: int, warmup: int = 3, opt_state: dict | None = None):
+def run_updates(cfg: PPOConfig, start: dict, updates: int, warmup: int = 3, opt_state: dict | None = None, fit_actor_from: int = 0):
     dev = torch.device("cuda")
     torch.manual_seed(123)  # the rollouts' action noise, alike in every run
     agent = PPOAgent(cfg, OBS, ACT, dev)
@@ -53,7 +53,7 @@ def run_updates(cfg: PPOConfig, start: dict, updates: int, warmup: int = 3, opt_
     stats = []
     for k in range(updates):
         last = fill(st, agent, seed=k)
-        stats.append(agent.update(st, last, bootstrap_truncation=False, generator=torch.Generator().manual_seed(k)))
+        stats.append(agent.update(st, last, bootstrap_truncation=False, generator=torch.Generator().manual_seed(k), fit_actor=k >= fit_actor_from))
     torch.cuda.synchronize()
     return agent, stats
 
@@ -77,6 +77,20 @@ def test_replay_does_the_uncaptured_steps_math():
     graphed, sg = run_updates(CFG, start, updates=3)
     assert graphed._flat[2].graphs and not plain._flat[2].graphs  # captured once, replayed after
     check("graph vs the same steps uncaptured", max_differences(plain, graphed, sp, sg), 1e-5)
+
+
+@needs_cuda
+def test_replay_after_a_critic_warmup_with_the_anchor_does_the_uncaptured_steps_math():
+    """Captured during the warm-up (the actor's loss weighted 0, the warm-up's rate), replayed
+    after it: the replays must read the weight and the rate from device memory, and the anchor's
+    means from the batch."""
+    cfg = dataclasses.replace(CFG, anchor_coef=0.5, critic_warmup_lr=2e-3)
+    start = PPOAgent(cfg, OBS, ACT, torch.device("cuda")).state_dict()
+    plain, sp = run_updates(cfg, start, updates=4, warmup=NO_CAPTURE, fit_actor_from=2)
+    graphed, sg = run_updates(cfg, start, updates=4, fit_actor_from=2)
+    assert graphed._flat[2].graphs
+    assert [s["lr"] for s in sg[:2]] == [2e-3, 2e-3] and sg[3]["anchor_kl"] > 0
+    check("graph vs uncaptured, critic warm-up then the anchored actor", max_differences(plain, graphed, sp, sg), 1e-5)
 
 
 @needs_cuda
