@@ -32,7 +32,10 @@ builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most 
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next: train-dagger-rt-ir-0 eval-dagger-rt-ir-0 train-dagger-rt-ir-1 eval-dagger-rt-ir-1 ...: DAgger from
+Next (seventh session): train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
+eval-dart-anchored-rt-ir-1 ...: DAgger with DART noise (on the CPU its policy reached C in 100 of
+100 held-out trials), then PPO from it with staggered episodes, critic warm-up and the anchor
+(ANCHORED; on the CPU it took the 54% DAgger policy to 77%). Before it: train-dagger-rt-ir-0 eval-dagger-rt-ir-0 train-dagger-rt-ir-1 eval-dagger-rt-ir-1 ...: DAgger from
 the scripted expert (train --dagger, ppo/dagger.py), the imitated policy evaluated from the paper's
 start, then PPO from there; then the same for the other four variants (Table I). Before it, planned:
 train-warm-1 eval-warm-1 diag-warm-1, then -2 ...: the learnable-gpu preset from the committed
@@ -237,15 +240,17 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
-        anchored = runs / f"{v}-anchored"
-        for k, total in enumerate(ANCHORED_ITERATIONS if scale is not SMOKE else (1, 2)):
-            start = ["--init-from", str(run / "checkpoints" / "latest.pt")]
-            steps.append((f"train-anchored-{v}-{k + 1}", lambda v=v, run=anchored, total=total, start=start: learnable_cmd(scale, run, total, ANCHORED + start, v)))
-            steps.append((f"eval-anchored-{v}-{k + 1}", eval_cmd(scale, anchored, evals / f"{v}-anchored-{k + 1}", seed=DAGGER_EVAL_SEED)))
         run = runs / f"{v}-dart"
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dart-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER_DART, v)))
             steps.append((f"eval-dart-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dart-{k}", seed=DAGGER_EVAL_SEED)))
+        # PPO from each imitation's policy, a run of its own (ANCHORED): -anchored from DAgger, -dart-anchored from DART.
+        for source, name in ((runs / f"{v}-dagger", "anchored"), (runs / f"{v}-dart", "dart-anchored")):
+            anchored = runs / f"{v}-{name}"
+            for k, total in enumerate(ANCHORED_ITERATIONS if scale is not SMOKE else (1, 2)):
+                start = ["--init-from", str(source / "checkpoints" / "latest.pt")]
+                steps.append((f"train-{name}-{v}-{k + 1}", lambda v=v, run=anchored, total=total, start=start: learnable_cmd(scale, run, total, ANCHORED + start, v)))
+                steps.append((f"eval-{name}-{v}-{k + 1}", eval_cmd(scale, anchored, evals / f"{v}-{name}-{k + 1}", seed=DAGGER_EVAL_SEED)))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
