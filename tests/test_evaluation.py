@@ -70,7 +70,7 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     a, b = (tmp_path / "a" / "eval.json").read_bytes(), (tmp_path / "b" / "eval.json").read_bytes()
     assert a == b
     result = json.loads(a)
-    assert result["trials"] == 3 and len(result["per_trial"]) == 3 and result["variant"] == "rt-ir"
+    assert result["trials"] == 3 and len(result["per_trial"]) == 3 and result["variant"] == "rt-ir" and result["thread"] == "helix"
     for f in ("table.md", "distances.png", "per_step.csv", "episodes.npz"):
         assert (tmp_path / "a" / f).stat().st_size > 0, f
     assert len((tmp_path / "a" / "per_step.csv").read_text().splitlines()) == 1 + 3 * 9

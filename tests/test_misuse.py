@@ -51,6 +51,14 @@ def test_a_checkpoint_carrying_a_pickled_payload_is_refused_unrun(tmp_path, caps
     assert not marker.exists() and not (tmp_path / "ev").exists()
 
 
+def test_eval_on_the_sdf_thread_without_cuda_is_refused_before_loading(tmp_path, capsys):
+    ckpt = tmp_path / "any.pt"
+    ckpt.write_bytes(b"not read: the thread is checked first")
+    line = misuse(["eval", "--checkpoint", str(ckpt), "--thread", "sdf", "--trials", "1", "--out", str(tmp_path / "ev")], capsys)
+    assert "thread='sdf' needs CUDA" in line and "device='cuda'" in line
+    assert not (tmp_path / "ev").exists()
+
+
 @pytest.mark.parametrize(
     "content, message",
     [(b"\x00not a zip\xff" * 50, "not a readable checkpoint"), (None, "not a warp-nutbolt checkpoint")],

@@ -259,6 +259,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--device", type=_device, default="cpu")
     ev.add_argument("--steps", type=_positive_int, default=None, help="policy steps per trial (default: the episode length)")
     ev.add_argument(
+        "--thread", choices=THREAD_MODELS, default=None,
+        help="thread model to evaluate on (default: the one the checkpoint trained on; sdf needs CUDA): a policy's transfer",
+    )  # fmt: skip
+    ev.add_argument(
         "--episode-length",
         type=_positive_int,
         default=None,
@@ -628,6 +632,10 @@ def main(argv: list[str] | None = None) -> int:
             device = args.device
             if args.checkpoint is not None and not args.checkpoint.is_file():
                 raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
+            if args.thread is not None:
+                from warp_nutbolt.config import validate
+
+                validate(SimConfig(device=device, thread=args.thread))  # sdf on the CPU: say so before loading anything
         elif args.command in SYSID_COMMANDS:
             device = args.device
             check_sysid_args(args)
@@ -701,6 +709,7 @@ def main(argv: list[str] | None = None) -> int:
                 episode_length=args.episode_length,
                 expert=args.expert,
                 start_turns=args.start_turns,
+                thread=args.thread,
             )
             # "start" only where trials have a start state to name (not the point-mass task).
             result = {k: r[k] for k in ("variant", "start", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase") if k in r} | {

@@ -16,32 +16,34 @@ LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingert
 
 def evaluate(
     checkpoint: Path | None, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None,
-    episode_length: int | None = None, expert: bool = False, start_turns: float | None = None,
+    episode_length: int | None = None, expert: bool = False, start_turns: float | None = None, thread: str | None = None,
 ) -> dict:  # fmt: skip
     """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions
     of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None).
     From the paper's start state, or with `start_turns` from the expert's own states with at
-    most that many turns to go (`recorder.evaluation_overrides`)."""
+    most that many turns to go (`recorder.evaluation_overrides`). `thread`: the thread model to
+    play on instead of the checkpoint's (the expert's default: helix)."""
     from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
     if expert:
         episode_path = record_expert(
-            out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, start_turns=start_turns
+            out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, start_turns=start_turns,
+            thread=thread or "helix",
         )
     else:
         from warp_nutbolt.checkpoint import load_checkpoint
 
         state = load_checkpoint(checkpoint)
         if state["config"].get("task") == "point-mass":
-            if start_turns is not None:
-                raise ConfigError("--start-turns needs a nut-and-bolt checkpoint; the point-mass task has no turns")
+            if start_turns is not None or thread is not None:
+                raise ConfigError("--start-turns and --thread need a nut-and-bolt checkpoint; the point-mass task has no thread")
             from warp_nutbolt.point_mass_eval import evaluate_point_mass
 
             return evaluate_point_mass(state, checkpoint, out, trials, seed, device, episode_length)
         episode_path = record_policy(
             checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, state=state,
-            start_turns=start_turns,
+            start_turns=start_turns, thread=thread,
         )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
@@ -49,7 +51,7 @@ def evaluate(
     start = "paper" if start_turns is None else {"expert_states_max_turns_to_go": float(start_turns)}
     result = {
         **source, "variant": ep.metadata["variant"], "seed": seed, "start": start, "episode_length": length,
-        "time_limit_s": length * ep.metadata["policy_dt"], **table_one(ep),
+        "time_limit_s": length * ep.metadata["policy_dt"], "thread": ep.metadata["sim_config"]["thread"], **table_one(ep),
     }  # fmt: skip
     if start_turns is not None:
         result["by_start_state"] = outcomes_by_start_state(result["per_trial"])

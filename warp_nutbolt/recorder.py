@@ -118,9 +118,13 @@ def evaluation_overrides(env_overrides: dict, episode_length: int | None, start_
     return overrides
 
 
-def policy_env(checkpoint: Path, state: dict, trials: int, seed: int, device: str = "cpu", episode_length: int | None = None, start_turns: float | None = None):
+def policy_env(
+    checkpoint: Path, state: dict, trials: int, seed: int, device: str = "cpu", episode_length: int | None = None,
+    start_turns: float | None = None, thread: str | None = None,
+):  # fmt: skip
     """The evaluation env of a loaded checkpoint (`trials` worlds, trial i seeded `seed + i`,
-    `evaluation_overrides`) and its policy's mean action there; returns (env, act, train config).
+    `evaluation_overrides`, on `thread` or the run's thread model) and its policy's mean action
+    there; returns (env, act, train config).
     Refuses a policy that observes another layout than this version's variant."""
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
@@ -128,7 +132,7 @@ def policy_env(checkpoint: Path, state: dict, trials: int, seed: int, device: st
 
     cfg = TrainConfig.from_dict(state["config"])
     overrides = evaluation_overrides(cfg.env_overrides, episode_length, start_turns)
-    env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=cfg.thread, seed=seed, **overrides)
+    env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=thread or cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     saved_dim = state["agent"]["norm.mean"].shape[0]
     if saved_dim != env.obs_dim:
@@ -143,7 +147,7 @@ def policy_env(checkpoint: Path, state: dict, trials: int, seed: int, device: st
 
 def record_policy(
     checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    state: dict | None = None, start_turns: float | None = None,
+    state: dict | None = None, start_turns: float | None = None, thread: str | None = None,
 ) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
     starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
@@ -155,7 +159,7 @@ def record_policy(
     from warp_nutbolt.checkpoint import load_checkpoint
 
     state = state if state is not None else load_checkpoint(checkpoint)
-    env, act, cfg = policy_env(checkpoint, state, trials, seed, device, episode_length, start_turns)
+    env, act, cfg = policy_env(checkpoint, state, trials, seed, device, episode_length, start_turns, thread)
     return _record_env(env, act, out, seed, steps, "policy", checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns)
 
 
