@@ -30,6 +30,9 @@ setup restores them onto a fresh machine, so a training continues with --resume 
 On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
 builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
+Carry it with a staging call that has room under the 64 MiB a call carries (the tree is about
+19 MB): with the last staged part (46 MB) it does not fit, with the 44 MB part it does; then
+gpu_call_setup.sh finds /tmp/wcache filled and skips it.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Next (seventh session): train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
