@@ -30,9 +30,12 @@ setup restores them onto a fresh machine, so a training continues with --resume 
 On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
 builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
   mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
-Carry it with a staging call that has room under the 64 MiB a call carries (the tree is about
-19 MB): with the last staged part (46 MB) it does not fit, with the 44 MB part it does; then
-gpu_call_setup.sh finds /tmp/wcache filled and skips it.
+Carry it with a staging call that has room under the 64 MiB a call carries (the tracked tree
+is 22.9 MB since 2026-12-18, and every part travels with it); gpu_call_setup.sh then finds
+/tmp/wcache filled and skips it. On 2026-12-18 prepare.sh's 46 MiB parts no longer fitted beside
+the tree, so .gpu-carry holds five, each with 8 MB or more to spare: p1a with the cache (27 MB),
+p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.py and
+warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Next (seventh session): train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
