@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from warp_nutbolt.cli import main
+from warp_nutbolt.episode_file import read_episode, write_episode
 from warp_nutbolt.hardware.check import COLUMNS, check_trajectory, read_trajectory_csv
 from warp_nutbolt.hardware.export import clip_targets, upsample
 from warp_nutbolt.hardware.limits import MotionLimits
@@ -153,20 +154,28 @@ def test_replay_rebuilds_the_episodes_physics_step():
     assert episode_sim_config({}, "cpu", "helix") == SimConfig(worlds=1, device="cpu", thread="helix")
 
 
-def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
-    from warp_nutbolt.episode_file import read_episode, write_episode
+def with_targets(episode: Path, out: Path, joint: int, values) -> Path:
+    """A copy of `episode` at `out` whose trial 0 commands `values` (one per frame, or one for
+    all) for arm joint `joint` (0-based)."""
+    ep = read_episode(episode)
+    arrays = dict(ep.arrays)
+    arrays["targets"] = arrays["targets"].copy()
+    arrays["targets"][0, :, joint] = values
+    return write_episode(out, {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
 
+
+def elbow_past_its_range(episode: Path, out: Path) -> Path:
+    """The elbow's targets run from 2.9 to 3.4 rad, past its +-pi range."""
+    return with_targets(episode, out, 2, np.linspace(2.9, 3.4, read_episode(episode).frames))
+
+
+def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
     out = tmp_path / "x.csv"
     with pytest.raises(SystemExit) as info:
         main(["export-trajectory", str(demo_episode), str(out), "--trial", "3"])
     assert info.value.code == 2
     assert "--trial 3 is not in" in capsys.readouterr().err
-    # A hand-made episode whose elbow targets run past the elbow's +-pi range.
-    ep = read_episode(demo_episode)
-    arrays = dict(ep.arrays)
-    arrays["targets"] = arrays["targets"].copy()
-    arrays["targets"][0, :, 2] = np.linspace(2.9, 3.4, ep.frames)
-    bad = write_episode(tmp_path / "bad.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    bad = elbow_past_its_range(demo_episode, tmp_path / "bad.npz")
     assert main(["export-trajectory", str(bad), str(out)]) == 1
     err = capsys.readouterr().err
     assert "refusing to write" in err and "joint 3 leaves its range" in err
@@ -176,14 +185,8 @@ def test_export_refuses_a_failing_trajectory(demo_episode, tmp_path, capsys):
 def test_a_joint_held_at_its_limit_in_float32_exports_at_the_limit(demo_episode, tmp_path):
     """The simulator stores 2 pi as float32 (6.2831855, 2.4e-7 rad beyond it): a wrist held at
     its limit is exported at the limit, not refused."""
-    from warp_nutbolt.episode_file import read_episode, write_episode
-
-    ep = read_episode(demo_episode)
-    arrays = dict(ep.arrays)
-    targets = arrays["targets"] = arrays["targets"].copy()
     assert float(np.float32(-2 * np.pi)) < -2 * np.pi
-    targets[0, :, 5] = np.float32(-2 * np.pi)  # the wrist held at its lower limit throughout
-    held = write_episode(tmp_path / "held.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    held = with_targets(demo_episode, tmp_path / "held.npz", 5, np.float32(-2 * np.pi))  # the wrist held at its lower limit throughout
     out = tmp_path / "held.csv"
     assert main(["export-trajectory", str(held), str(out), *DEMO_LIMITS]) == 0
     wrist = np.loadtxt(out, delimiter=",", skiprows=1)[:, 6]
@@ -312,13 +315,7 @@ def test_open_loop_replay_counts_a_refused_export_as_a_failure(demo_episode, tmp
     import runpy
     import sys
 
-    from warp_nutbolt.episode_file import read_episode, write_episode
-
-    ep = read_episode(demo_episode)
-    arrays = dict(ep.arrays)
-    arrays["targets"] = arrays["targets"].copy()
-    arrays["targets"][0, :, 2] = np.linspace(2.9, 3.4, ep.frames)  # the elbow past its +-pi range
-    bad = write_episode(tmp_path / "bad.npz", {k: v for k, v in ep.metadata.items() if k not in ("format", "version")}, arrays)
+    bad = elbow_past_its_range(demo_episode, tmp_path / "bad.npz")
     out = tmp_path / "open-loop"
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "open_loop_replay.py"
     monkeypatch.setattr(sys, "argv", ["open_loop_replay.py", "--episode", str(bad), "--trials", "1", "--out", str(out), *DEMO_LIMITS])
