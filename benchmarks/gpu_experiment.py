@@ -38,7 +38,10 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next (seventh session): train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
+Eighth session (2026-12-19): the staging parts are rebuilt on each fresh machine by prepare.sh and
+benchmarks/gpu_restage.py (which also sizes them to the tree); first eval-cpu-dart-helix
+eval-cpu-dart-sdf (the CPU's DART policy on the GPU, on both threads), then the DART steps below.
+Planned in the seventh session: train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
 eval-dart-anchored-rt-ir-1 ...: DAgger with DART noise (on the CPU its policy reached C in 100 of
 100 held-out trials), then PPO from it with staggered episodes, critic warm-up and the anchor
 (ANCHORED; on the CPU it took the 54% DAgger policy to 77%). Before it: train-dagger-rt-ir-0 eval-dagger-rt-ir-0 train-dagger-rt-ir-1 eval-dagger-rt-ir-1 ...: DAgger from
@@ -149,9 +152,10 @@ at 1/480 s physics, ending as the best actor of its own rounds, then PPO with a 
 PPO from it at learning rate 5e-4 moved it by a KL of 28 in its first iteration, and the
 observation normaliser's drift alone read as a KL of up to 0.28 an iteration, so PPO starts at 1e-5 with
 the normaliser frozen."""
-DAGGER_DART = DAGGER + ["--dagger-noise", "0.02"]
+DAGGER_DART = DAGGER + ["--dagger-noise", "0.02", "--dagger", "9"]
 """The same with DART's noise of 0.02 on the executed actions (PPO's own exploration), the labels
-clean. (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
+clean, in 9 rounds as on the CPU, where its policy reached C in 100 of 100 held-out trials (a round
+is one 700-step episode whatever the worlds, and a DAgger run cannot resume across calls). (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
 of 16 in rounds 8 and 9, against 2 and 10 with the step expert; docs/results.md.)"""
 
 ANCHORED_ITERATIONS = (100, 250, 400)
@@ -188,6 +192,11 @@ never meet (the runs up to 2026-12-15 evaluated on seeds 0-99, inside the traini
 DAGGER_EVAL_SEED = 700_000
 """The DAgger-started policies' trials: seeds no run had touched when they were trained (a
 prototype's diagnostics on 2026-12-17 had looked at 100,000-100,015)."""
+
+
+CPU_DART_POLICY = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-18/dart-9-rounds/policies/rt-ir-dart-9-best.pt"
+"""DAgger with DART noise 0.02, 9 rounds of 16 worlds on the CPU (2026-12-18): reached C in 100 of
+100 held-out trials there."""
 
 
 def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed: int = EVAL_SEED) -> list[str]:
@@ -239,6 +248,10 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"train-warm-{k + 1}", lambda total=total: learnable_cmd(scale, warm, total, WARM)))
         steps.append((f"eval-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}")))
         steps.append((f"diag-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}-start-1") + ["--start-turns", "1"]))
+    # 2026-12-19: the CPU's DART policy (100 of 100 on the CPU's helix) on the GPU, on the same
+    # thread model and seeds (do the two devices agree?) and on the sdf thread (issue 18, item 4).
+    for thread in ("helix", "sdf"):
+        steps.append((f"eval-cpu-dart-{thread}", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", thread, "--out", str(evals / f"cpu-dart-{thread}")]))
     # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
     # first (issue 18, item 1), then the other four variants at the same settings and totals.
     for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):

@@ -1,0 +1,105 @@
+"""Re-split ../shared/gpu/prepare.sh's staging parts so that each fits beside our tree in one call.
+
+A device call carries at most 64 MiB: the working tree (tracked and untracked, not ignored) plus
+the paths named in `carry`. prepare.sh packs its parts to 46 MiB, which no longer fits beside a
+tree of more than 18 MiB. This script pools every file of .gpu-carry/p*/ (and, with --cache, the
+Warp kernel cache that benchmarks/cuda_kernel_cache.py packs), cuts warp.so's compressed stream
+into pieces that install.py joins again in name order, and first-fits all of it into parts
+.gpu-carry/s1 .. sN that leave --spare MB of the 64 MiB free beside the tree. install.py rides in
+the last part. Then, one call per part, back to back:
+
+    parts s1 .. sN-1:  mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry/sK/unpack_cache.sh
+    last part sN:      cp .gpu-carry/sN/* /tmp/stage/ && python3 .gpu-carry/sN/install.py && ...
+
+(`unpack_cache.sh` is in every part: it unpacks the kernel cache into /tmp/wcache/1.19.0 if this
+part brought it, and does nothing otherwise.)
+
+Usage: python benchmarks/gpu_restage.py [--cache /tmp/warp_cuda_cache_sm90.tar.xz] [--spare 8]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+from pathlib import Path
+
+CARRY_LIMIT = 64 * 1024 * 1024
+"""Bytes one device call carries, tree included."""
+
+CACHE_NAME = "warp_cuda_cache_sm90.tar.xz"
+UNPACK_CACHE = f"""#!/usr/bin/env bash
+# Unpacks the Warp kernel cache if this part carried it (benchmarks/gpu_restage.py).
+if [ -f /tmp/stage/{CACHE_NAME} ]; then
+  mkdir -p /tmp/wcache/1.19.0 && tar xJf /tmp/stage/{CACHE_NAME} -C /tmp/wcache/1.19.0 && rm /tmp/stage/{CACHE_NAME}
+fi
+"""
+
+
+def tree_bytes(root: Path) -> int:
+    """What the device tool copies of the working tree: tracked files and untracked, unignored ones."""
+    names = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=root, capture_output=True, check=True).stdout
+    return sum((root / n).stat().st_size for n in names.decode().split("\0") if n and (root / n).is_file())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--carry", type=Path, default=Path(".gpu-carry"), help="prepare.sh's output folder")
+    ap.add_argument("--cache", type=Path, default=None, help="the kernel cache archive to carry too")
+    ap.add_argument("--spare", type=float, default=8.0, help="MB to leave free in every call")
+    args = ap.parse_args()
+    root = Path(subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True).stdout.strip())
+    carry = root / args.carry if not args.carry.is_absolute() else args.carry
+    sources = sorted(carry.glob("p[0-9]*/*"))
+    if not sources:
+        raise SystemExit(f"no staging parts under {carry}: run `bash ../shared/gpu/prepare.sh` first")
+    tree = tree_bytes(root)
+    limit = CARRY_LIMIT - tree - int(args.spare * 1e6)
+    if limit < 8e6:
+        raise SystemExit(f"the tree is {tree / 1e6:.1f} MB: too little of the 64 MiB is left for parts; make the tree smaller")
+    pool = carry / "_pool"
+    shutil.rmtree(pool, ignore_errors=True)
+    pool.mkdir()
+    # warp.so's compressed stream, joined and cut again; install.py reads warpso.part* in name order.
+    stream = b"".join(p.read_bytes() for p in sorted(carry.glob("p[0-9]*/warpso.part*"), key=lambda p: p.name))
+    piece = limit // 2
+    for k in range(0, len(stream), piece):
+        (pool / f"warpso.part{k // piece:02d}").write_bytes(stream[k : k + piece])
+    for p in sources:
+        if not p.name.startswith("warpso.part"):
+            shutil.move(str(p), pool / p.name)
+    if args.cache is not None:
+        shutil.copy(args.cache, pool / CACHE_NAME)
+    for old in list(carry.glob("p[0-9]*")) + list(carry.glob("s[0-9]*")):
+        shutil.rmtree(old)
+    files = sorted((p for p in pool.iterdir() if p.name != "install.py"), key=lambda p: -p.stat().st_size)
+    parts: list[list[Path]] = []
+    sizes: list[int] = []
+    for f in files:
+        s = f.stat().st_size
+        if s > limit:
+            raise SystemExit(f"{f.name} is {s / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold")
+        for i, used in enumerate(sizes):
+            if used + s <= limit:
+                parts[i].append(f)
+                sizes[i] += s
+                break
+        else:
+            parts.append([f])
+            sizes.append(s)
+    smallest = sizes.index(min(sizes))
+    parts.append(parts.pop(smallest))  # the smallest last: it travels with the experiment
+    parts[-1].append(pool / "install.py")
+    for i, members in enumerate(parts, 1):
+        d = carry / f"s{i}"
+        d.mkdir()
+        for f in members:
+            shutil.move(str(f), d / f.name)
+        (d / "unpack_cache.sh").write_text(UNPACK_CACHE)
+        print(f"s{i}: {sum(f.stat().st_size for f in d.iterdir()) / 1e6:.1f} MB: {', '.join(sorted(f.name for f in d.iterdir()))}")
+    pool.rmdir()
+    print(f"tree {tree / 1e6:.1f} MB; each part at most {limit / 1e6:.1f} MB; carry .gpu-carry/s1 .. s{len(parts)} in consecutive calls")
+
+
+if __name__ == "__main__":
+    main()
