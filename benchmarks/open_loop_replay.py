@@ -30,7 +30,7 @@ from warp_nutbolt.config import SimConfig
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import table_one, wilson_interval
 from warp_nutbolt.hardware.check import TrajectoryError
-from warp_nutbolt.hardware.export import export_trajectory
+from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD, export_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.hardware.replay import replay_trajectories
 
@@ -59,9 +59,12 @@ def main() -> None:
     ap.add_argument("--acceleration", type=float, default=defaults.acceleration)
     ap.add_argument("--jerk", type=float, default=defaults.jerk)
     ap.add_argument("--clip-per-step", type=float, default=defaults.clip_per_step)
+    ap.add_argument("--lookahead", type=int, default=DEFAULT_LOOKAHEAD, help="waypoints the export aims beyond the one due (0: the former plan)")
     args = ap.parse_args()
     if args.trials < 1:
         ap.error("--trials must be at least 1")
+    if args.lookahead < 0:
+        ap.error("--lookahead must be 0 or more")
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     episode = args.episode
@@ -82,7 +85,7 @@ def main() -> None:
         # A trial the exporter refuses (its jerk-limited plan leaves a joint's range) is one the
         # real arm would not run: it counts as an open-loop failure, with the reason.
         try:
-            path, _ = export_trajectory(episode, args.out / "trajectories" / f"trial-{k}.csv", trial=k, rate=args.rate, limits=limits)
+            path, _ = export_trajectory(episode, args.out / "trajectories" / f"trial-{k}.csv", trial=k, rate=args.rate, limits=limits, lookahead=args.lookahead)
         except TrajectoryError as err:
             refused[k] = str(err)
             continue
@@ -118,6 +121,7 @@ def main() -> None:
         "trials": n,
         "rate_hz": args.rate,
         "limits": {"velocity": args.velocity, "acceleration": args.acceleration, "jerk": args.jerk, "clip_per_step": args.clip_per_step},
+        "lookahead_waypoints": args.lookahead,
         "closed_loop_successes": closed_n,
         "open_loop_successes": opened,
         "open_loop_success_wilson95": list(wilson_interval(opened, n)),

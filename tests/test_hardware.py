@@ -61,6 +61,28 @@ def test_gripper_column_keeps_to_its_range_and_speed():
     assert np.abs(np.diff(g)).max() <= lim.gripper_velocity / 480.0 * (1 + 1e-9)
 
 
+def test_a_turn_from_rest_follows_the_20_hz_path_without_a_run_up():
+    # The wrist at rest, then turned at 0.7 rad/s (0.035 rad a step, under the 0.05 clip) for 40
+    # steps, then held: the scripted expert's regrasp swing. Passing each waypoint at the next
+    # segment's speed, from rest 0.035 rad away, needs more room than 4 rad/s^2 gives: the former
+    # plan backed the wrist 0.06 rad the wrong way first, ran 0.31 rad behind, and overshot the end.
+    lim = MotionLimits()
+    waypoints = np.zeros((60, 7))
+    waypoints[:, 6] = 0.02  # gripper held
+    waypoints[:, 5] = -0.035 * np.clip(np.arange(60) - 5, 0, 40)
+
+    def path(samples):  # the 20 Hz commands, linear between waypoints, at the samples' times
+        return np.interp(samples[:, 0], 0.05 * np.arange(60), waypoints[:, 5])
+
+    samples = upsample(waypoints, 0.05, 480.0, lim)
+    assert check_trajectory(samples, 480.0, lim).ok
+    wrist = samples[:, 6]
+    assert wrist.max() <= 1e-12 and wrist.min() >= waypoints[-1, 5] - 1e-12  # never the wrong way, no overshoot
+    assert np.abs(wrist - path(samples)).max() < 0.035  # within one step's turn of the 20 Hz path
+    former = upsample(waypoints, 0.05, 480.0, lim, lookahead=0)
+    assert former[:, 6].max() > 0.05 and np.abs(former[:, 6] - path(former)).max() > 0.3
+
+
 def write_csv(path, data):
     path.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(f"{x:.9f}" for x in r) for r in data) + "\n")
 

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig
+from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD
 from warp_nutbolt.sysid.commands import SYSID_COMMANDS, add_sysid_parsers, check_sysid_args
 from warp_nutbolt.task_config import VARIANTS
 from warp_nutbolt.train_config import PRESETS as TRAIN_PRESETS
@@ -234,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
         ("clip-per-step", 0.05, "rad per 20 Hz step"),
     ):
         ex.add_argument(f"--{name}", type=float, default=default, help=f"joint bound [{unit}] (default {default})")
+    ex.add_argument("--lookahead", type=int, default=DEFAULT_LOOKAHEAD, help=f"20 Hz waypoints the plan aims beyond the one due (default {DEFAULT_LOOKAHEAD}; 0: pass each waypoint moving, the former plan)")
     ck = sub.add_parser("check-trajectory", help="check an exported trajectory; exits 1 naming the first violation")
     ck.add_argument("file", type=Path)
     pu = sub.add_parser("play-ur", help="stream a trajectory to a UR controller with ur_rtde servoJ (dry run unless --execute)")
@@ -558,7 +560,7 @@ def cmd_hardware(args) -> dict:
         limits = MotionLimits(
             velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step
         )
-        path, result = export_trajectory(args.episode, args.out, trial=args.trial, rate=args.rate, limits=limits)
+        path, result = export_trajectory(args.episode, args.out, trial=args.trial, rate=args.rate, limits=limits, lookahead=args.lookahead)
         return {"written_to": str(path), "samples": result.samples, "rate_hz": args.rate, "peaks": result.peaks}
     if args.command == "check-trajectory":
         data, rate, limits = load_checked(args.file)  # raises TrajectoryError on the first violation
@@ -662,6 +664,8 @@ def main(argv: list[str] | None = None) -> int:
                 args.rate <= 0 or min(args.velocity, args.acceleration, args.jerk, args.clip_per_step) <= 0
             ):
                 raise ConfigError("--rate, --velocity, --acceleration, --jerk and --clip-per-step must be positive")
+            if args.command == "export-trajectory" and args.lookahead < 0:
+                raise ConfigError(f"--lookahead {args.lookahead} is negative; give 0 or more waypoints")
             if args.command == "export-trajectory":
                 from warp_nutbolt.hardware.limits import UR5E
 

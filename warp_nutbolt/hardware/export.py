@@ -3,12 +3,16 @@
 1. Clip: consecutive arm targets may differ by at most `clip_per_step` per joint; a larger change
    is cut to that size and the clipped targets carry on from the cut value (the paper clipped
    large joint changes to avoid path-deviation safety stops).
-2. Up-sample with ruckig, online, at `rate`: every cycle the target is the next 20 Hz waypoint,
-   with the velocity of the segment after it, so the arm passes each waypoint moving, and ruckig
-   keeps velocity, acceleration and jerk within the limits, all joints and the gripper arriving
-   together. The gripper stops at each waypoint, and where a waypoint comes while it still
-   moves it may run past its range: it then stops at its end stop, as the Hand-E does. The
-   last waypoint is approached to rest.
+2. Up-sample with ruckig, online, at `rate`: every cycle the target is the waypoint `lookahead`
+   20 Hz steps beyond the one now due, to be reached at rest, and ruckig keeps velocity,
+   acceleration and jerk within the limits, all joints and the gripper arriving together. Retargeted
+   every cycle, the arm never stops on the way; aiming ahead makes up for the time the limits
+   take to reach a speed. (`lookahead=0` is the former plan: the waypoint now due, passed with the
+   velocity of the segment after it. From rest, arriving at speed a short way off needs a run-up,
+   so below the UR5e's own acceleration the arm first turned the wrong way: the wrist 0.06 rad
+   back before a reversal, then 0.3 rad behind the 20 Hz path, docs/results.md.) Where a waypoint
+   comes while the gripper still moves it may run past its range: it then stops at its end stop,
+   as the Hand-E does. The last waypoint is approached to rest.
 3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
    total opening [m]) and a JSON sidecar, both atomically.
 """
@@ -54,9 +58,18 @@ def onto_the_limits(arm: np.ndarray, limits: MotionLimits) -> np.ndarray:
     return np.where((arm > upper) & (arm <= upper + FLOAT32_SLACK_RAD), upper, arm)
 
 
-def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> np.ndarray:
+DEFAULT_LOOKAHEAD = 3
+"""Waypoints aimed beyond the one due. At the default limits the 20 Hz path of the scripted expert's
+trials was followed within 0.035 rad on every joint with 3 (0.069 with 2), against 0.31 rad on the
+wrist with the former plan (docs/results.md)."""
+
+
+def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0, lookahead: int = DEFAULT_LOOKAHEAD) -> np.ndarray:
     """Jerk-limited samples [S, 1 + D] (time, positions) through waypoints [F, D] at `rate`
-    (D = 7: six joints and the gripper opening, whose end stops hold it in [0, gripper_max])."""
+    (D = 7: six joints and the gripper opening, whose end stops hold it in [0, gripper_max]),
+    aiming `lookahead` waypoints beyond the one due (0: the former plan, module docstring)."""
+    if lookahead < 0:
+        raise ConfigError(f"lookahead {lookahead} is negative; give 0 or more waypoints")
     from ruckig import InputParameter, OutputParameter, Result, Ruckig
 
     dofs = waypoints.shape[1]
@@ -76,8 +89,12 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     end = last * waypoint_dt + max_settle_s
     while t < end:
         k = min(int(np.floor(t / waypoint_dt + 1e-9)) + 1, last)
-        inp.target_position = waypoints[k].tolist()
-        inp.target_velocity = np.clip(segment_v[k], -cap, cap).tolist() if k < last else [0.0] * dofs
+        if lookahead:
+            inp.target_position = waypoints[min(k + lookahead, last)].tolist()
+            inp.target_velocity = [0.0] * dofs
+        else:
+            inp.target_position = waypoints[k].tolist()
+            inp.target_velocity = np.clip(segment_v[k], -cap, cap).tolist() if k < last else [0.0] * dofs
         inp.target_acceleration = [0.0] * dofs
         result = otg.update(inp, out)
         if result not in (Result.Working, Result.Finished):
@@ -98,7 +115,7 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     return np.asarray(rows)
 
 
-def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits()) -> tuple[Path, CheckResult]:
+def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits(), lookahead: int = DEFAULT_LOOKAHEAD) -> tuple[Path, CheckResult]:
     from warp_nutbolt.episode_file import read_episode
 
     ep = read_episode(episode_path)
@@ -107,7 +124,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
     targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
     arm, clip_stats = clip_targets(onto_the_limits(targets[:, :6], limits), limits.clip_per_step)
     gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers
-    samples = upsample(np.concatenate([arm, gripper], axis=1), ep.metadata["policy_dt"], rate, limits)
+    samples = upsample(np.concatenate([arm, gripper], axis=1), ep.metadata["policy_dt"], rate, limits, lookahead=lookahead)
     result = check_trajectory(samples, rate, limits)
     if not result.ok:
         raise TrajectoryError(f"refusing to write {out}: the trajectory fails its check: {result.violations[0]}")
@@ -126,6 +143,7 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
         "duration_s": float(samples[-1, 0]),
         "waypoint_dt_s": ep.metadata["policy_dt"],
         "limits": dataclasses.asdict(limits),
+        "lookahead_waypoints": lookahead,
         "clipping": clip_stats,
         "check": {"ok": result.ok, "violations": result.violations, "peaks": result.peaks},
         "start_nut_pose": ep["body_q"][trial, 0, nut].astype(float).tolist(),
