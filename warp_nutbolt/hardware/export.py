@@ -9,8 +9,8 @@
    every cycle, the arm never stops on the way; aiming ahead makes up for the time the limits
    take to reach a speed. (`lookahead=0` is the former plan: the waypoint now due, passed with the
    velocity of the segment after it. From rest, arriving at speed a short way off needs a run-up,
-   so below the UR5e's own acceleration the arm first turned the wrong way: the wrist 0.06 rad
-   back before a reversal, then 0.3 rad behind the 20 Hz path, docs/results.md.) Where a waypoint
+   so under tight acceleration bounds the arm first turned the wrong way, then lagged its 20 Hz
+   path: docs/results.md.) Where a waypoint
    comes while the gripper still moves it may run past its range: it then stops at its end stop,
    as the Hand-E does. The last waypoint is approached to rest.
 3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
@@ -59,9 +59,8 @@ def onto_the_limits(arm: np.ndarray, limits: MotionLimits) -> np.ndarray:
 
 
 DEFAULT_LOOKAHEAD = 3
-"""Waypoints aimed beyond the one due. At the default limits the 20 Hz path of the scripted expert's
-trials was followed within 0.035 rad on every joint with 3 (0.069 with 2), against 0.31 rad on the
-wrist with the former plan (docs/results.md)."""
+"""Waypoints aimed beyond the one due: fewer lag the 20 Hz path, more cut its corners (the
+comparison at the default limits is in docs/results.md)."""
 
 
 def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0, lookahead: int = DEFAULT_LOOKAHEAD) -> np.ndarray:
