@@ -38,9 +38,16 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Eighth session (2026-12-19): the staging parts are rebuilt on each fresh machine by prepare.sh and
-benchmarks/gpu_restage.py (which also sizes them to the tree); first eval-cpu-dart-helix
-eval-cpu-dart-sdf (the CPU's DART policy on the GPU, on both threads), then the DART steps below.
+Next (planned in the eighth session, 2026-12-19, when no machine started): on a fresh checkout,
+`bash ../shared/gpu/prepare.sh`, `python benchmarks/cuda_kernel_cache.py --out /tmp/warp_cuda_cache_sm90.tar.xz`
+and `python benchmarks/gpu_restage.py --cache /tmp/warp_cuda_cache_sm90.tar.xz` give .gpu-carry/s1 .. s4
+(36 MB each beside the 23 MB tree). Calls s1-s3: `mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ &&
+bash .gpu-carry/sK/unpack_cache.sh`; call s4: `T0=$(date +%s); cp .gpu-carry/s4/* /tmp/stage/ && bash
+.gpu-carry/s4/unpack_cache.sh && python3 .gpu-carry/s4/install.py && source benchmarks/gpu_call_setup.sh &&
+python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget $((565 - $(date +%s) + T0)) --only
+eval-cpu-dart-helix eval-cpu-dart-sdf train-dart-rt-ir-0 eval-dart-rt-ir-0; source benchmarks/gpu_call_save.sh`:
+the CPU's DART policy on the GPU on both threads (GPU/CPU agreement, the sdf transfer), then DART
+on the GPU. Then train-dart-anchored-rt-ir-1 eval-dart-anchored-rt-ir-1 and the other variants.
 Planned in the seventh session: train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
 eval-dart-anchored-rt-ir-1 ...: DAgger with DART noise (on the CPU its policy reached C in 100 of
 100 held-out trials), then PPO from it with staggered episodes, critic warm-up and the anchor
