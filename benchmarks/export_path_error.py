@@ -3,7 +3,7 @@
 Open loop, the real arm gets the exported file and no feedback; where the file leaves the path
 the simulated arm followed while the policy watched, the nut sees a different motion. For each
 trial of an episode file and each `--lookahead`, this exports the trial (`export_trajectory`'s
-clipping and up-sampling, without writing files), checks it, and takes the largest difference
+waypoints and up-sampling, without writing files), checks it, and takes the largest difference
 per joint between the file, sampled at the policy steps, and the episode's joint positions.
 
     python benchmarks/export_path_error.py --episode EVAL/episodes.npz --trials 20 --lookahead 0 1 2 3 4 --out OUT.json
@@ -21,17 +21,15 @@ import numpy as np
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.hardware.check import check_trajectory
-from warp_nutbolt.hardware.export import clip_targets, onto_the_limits, upsample
-from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.hardware.export import trial_waypoints, upsample
+from warp_nutbolt.hardware.limits import MotionLimits, add_motion_limit_arguments, motion_limits_from_arguments
 
 
 def path_error(episode, trial: int, limits: MotionLimits, rate: float, lookahead: int) -> tuple[np.ndarray, bool]:
     """Largest |file - closed-loop joints| per arm joint at the policy steps, and whether the file passes its check."""
-    targets = episode["targets"][trial].astype(np.float64)
-    arm, _ = clip_targets(onto_the_limits(targets[:, :6], limits), limits.clip_per_step)
-    gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)
+    waypoints, _ = trial_waypoints(episode, trial, limits)
     dt = episode.metadata["policy_dt"]
-    samples = upsample(np.concatenate([arm, gripper], axis=1), dt, rate, limits, lookahead=lookahead)
+    samples = upsample(waypoints, dt, rate, limits, lookahead=lookahead)
     joints = episode["joint_q"][trial][:, :6].astype(np.float64)
     at_steps = np.minimum(np.round(np.arange(len(joints)) * dt * rate).astype(int), len(samples) - 1)
     return np.abs(samples[at_steps, 1:7] - joints).max(axis=0), check_trajectory(samples, rate, limits).ok
@@ -43,11 +41,7 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--lookahead", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--rate", type=float, default=480.0)
-    defaults = MotionLimits()
-    ap.add_argument("--velocity", type=float, default=defaults.velocity)
-    ap.add_argument("--acceleration", type=float, default=defaults.acceleration)
-    ap.add_argument("--jerk", type=float, default=defaults.jerk)
-    ap.add_argument("--clip-per-step", type=float, default=defaults.clip_per_step)
+    add_motion_limit_arguments(ap)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     if not args.episode.is_file():
@@ -56,7 +50,7 @@ def main() -> None:
         ap.error("--lookahead values must be 0 or more")
     episode = read_episode(args.episode)
     trials = min(args.trials, episode.trials)
-    limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
+    limits = motion_limits_from_arguments(args)
     rows = []
     for lookahead in args.lookahead:
         errors, passed = zip(*(path_error(episode, k, limits, args.rate, lookahead) for k in range(trials)))

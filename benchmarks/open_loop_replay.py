@@ -31,7 +31,7 @@ from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import table_one, wilson_interval
 from warp_nutbolt.hardware.check import TrajectoryError
 from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD, export_trajectory
-from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.hardware.limits import add_motion_limit_arguments, motion_limits_from_arguments
 from warp_nutbolt.hardware.replay import replay_trajectories
 
 
@@ -54,11 +54,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=300_000, help="--expert: seed of trial 0")
     ap.add_argument("--physics-dt", type=Fraction, default=Fraction(1, 480), help="--expert: physics step [s], e.g. 1/480")
     ap.add_argument("--rate", type=float, default=480.0)
-    defaults = MotionLimits()
-    ap.add_argument("--velocity", type=float, default=defaults.velocity)
-    ap.add_argument("--acceleration", type=float, default=defaults.acceleration)
-    ap.add_argument("--jerk", type=float, default=defaults.jerk)
-    ap.add_argument("--clip-per-step", type=float, default=defaults.clip_per_step)
+    add_motion_limit_arguments(ap)
     ap.add_argument("--lookahead", type=int, default=DEFAULT_LOOKAHEAD, help="waypoints the export aims beyond the one due (0: the former plan)")
     args = ap.parse_args()
     if args.trials < 1:
@@ -79,7 +75,7 @@ def main() -> None:
     # How far each joint was from its command in the closed-loop episode: what an open-loop replay
     # of the commands cannot reproduce.
     command_error = np.abs(ep["joint_q"][:, :, :6] - ep["targets"][:, :, :6]).max(axis=1)  # [trials, 6]
-    limits = MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
+    limits = motion_limits_from_arguments(args)
     paths, clipped, refused = {}, {}, {}
     for k in range(args.trials):
         # A trial the exporter refuses (its jerk-limited plan leaves a joint's range) is one the

@@ -114,16 +114,23 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     return np.asarray(rows)
 
 
+def trial_waypoints(ep, trial: int, limits: MotionLimits) -> tuple[np.ndarray, dict]:
+    """One trial's 20 Hz waypoints [F+1, 7] as the arm gets them (arm targets onto the limits and
+    clipped, then the gripper's total opening), and the clipping statistics."""
+    targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
+    arm, clip_stats = clip_targets(onto_the_limits(targets[:, :6], limits), limits.clip_per_step)
+    gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers
+    return np.concatenate([arm, gripper], axis=1), clip_stats
+
+
 def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits(), lookahead: int = DEFAULT_LOOKAHEAD) -> tuple[Path, CheckResult]:
     from warp_nutbolt.episode_file import read_episode
 
     ep = read_episode(episode_path)
     if not 0 <= trial < ep.trials:
         raise ConfigError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
-    targets = ep["targets"][trial].astype(np.float64)  # [F+1, 7]: arm joints, finger opening
-    arm, clip_stats = clip_targets(onto_the_limits(targets[:, :6], limits), limits.clip_per_step)
-    gripper = np.clip(2.0 * targets[:, 6:7], 0.0, limits.gripper_max)  # total opening of both fingers
-    samples = upsample(np.concatenate([arm, gripper], axis=1), ep.metadata["policy_dt"], rate, limits, lookahead=lookahead)
+    waypoints, clip_stats = trial_waypoints(ep, trial, limits)
+    samples = upsample(waypoints, ep.metadata["policy_dt"], rate, limits, lookahead=lookahead)
     result = check_trajectory(samples, rate, limits)
     if not result.ok:
         raise TrajectoryError(f"refusing to write {out}: the trajectory fails its check: {result.violations[0]}")

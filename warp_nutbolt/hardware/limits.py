@@ -90,3 +90,14 @@ def bounded(limits: MotionLimits, ceiling: MotionLimits = UR5E) -> MotionLimits:
         fields[name] = tuple(map(min, value, bound)) if isinstance(value, tuple) else min(value, bound)
     fields["joint_lower"] = tuple(map(max, limits.joint_lower, ceiling.joint_lower))
     return MotionLimits(**fields)
+
+
+def add_motion_limit_arguments(parser) -> None:
+    """--velocity, --acceleration, --jerk and --clip-per-step, defaulting to MotionLimits()."""
+    defaults = MotionLimits()
+    for name, default in (("velocity", defaults.velocity), ("acceleration", defaults.acceleration), ("jerk", defaults.jerk), ("clip-per-step", defaults.clip_per_step)):
+        parser.add_argument(f"--{name}", type=float, default=default)
+
+
+def motion_limits_from_arguments(args) -> MotionLimits:
+    return MotionLimits(velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step)
