@@ -13,8 +13,7 @@ from pathlib import Path
 
 import torch
 
-TIMING = ("transitions_per_s", "rollout_s", "update_s", "update_fraction")
-"""Machine-speed fields (ppo/trainer.py TIMING_FIELDS), left out."""
+from warp_nutbolt.ppo.trainer import TIMING_FIELDS as TIMING
 
 
 def _tensors(x, path=""):

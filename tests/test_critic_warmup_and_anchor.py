@@ -11,7 +11,7 @@ from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.anchor import PolicyAnchor
 from warp_nutbolt.ppo.config import PPOConfig
 from warp_nutbolt.ppo.storage import RolloutStorage
-from warp_nutbolt.ppo.trainer import TIMING_FIELDS
+from warp_nutbolt.ppo.trainer import without_timing
 from warp_nutbolt.train_config import TrainConfig
 from warp_nutbolt.training import make_trainer
 
@@ -90,10 +90,6 @@ def test_the_anchor_holds_the_actor_near_where_it_started():
     assert held < free / 3, (held, free)
 
 
-def strip(records):
-    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in records]
-
-
 def point_mass(iterations: int, **ppo) -> TrainConfig:
     cfg = PPOConfig(rollout_steps=10, epochs=2, minibatches=2, actor_hidden=(16,), critic_hidden=(16,), **ppo)
     return TrainConfig(task="point-mass", variant="ppo", worlds=8, iterations=iterations, seed=3, ppo=cfg)
@@ -116,7 +112,7 @@ def test_a_run_warms_its_critic_then_resumes_with_its_anchor_exactly(tmp_path):
     cfg = TrainConfig.from_dict(json.loads((tmp_path / "split" / "config.json").read_text()))
     resumed = make_trainer(dataclasses.replace(cfg, iterations=4), tmp_path / "split", resume=True)
     assert resumed.agent.anchor is not None  # the first update set it; the checkpoint kept it
-    assert strip(resumed.run(progress=False)) == strip(straight[2:])
+    assert without_timing(resumed.run(progress=False)) == without_timing(straight[2:])
 
 
 def test_settings_out_of_range_are_refused():

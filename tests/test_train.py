@@ -8,7 +8,7 @@ import torch
 from warp_nutbolt.cli import main
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.trainer import TIMING_FIELDS
+from warp_nutbolt.ppo.trainer import without_timing
 from warp_nutbolt.train_config import TrainConfig
 from warp_nutbolt.training import make_trainer
 
@@ -19,10 +19,6 @@ def nut_config(**kw):
     base = dict(task="nut", variant="rt-ir", worlds=2, iterations=2, seed=4, env_overrides={"episode_length": 9}, ppo=SMALL)
     base.update(kw)
     return TrainConfig(**base)
-
-
-def strip(records):
-    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in records]
 
 
 def test_ppo_learns_the_point_mass_task(tmp_path):
@@ -45,9 +41,9 @@ def test_ppo_learns_the_point_mass_task(tmp_path):
 def test_same_seed_same_metrics(tmp_path):
     a = make_trainer(nut_config(), tmp_path / "a").run(progress=False)
     b = make_trainer(nut_config(), tmp_path / "b").run(progress=False)
-    assert strip(a) == strip(b)
+    assert without_timing(a) == without_timing(b)
     c = make_trainer(nut_config(seed=5), tmp_path / "c").run(progress=False)
-    assert strip(a) != strip(c)
+    assert without_timing(a) != without_timing(c)
 
 
 def test_resume_continues_exactly(tmp_path):
@@ -60,7 +56,7 @@ def test_resume_continues_exactly(tmp_path):
     resumed = make_trainer(dataclasses.replace(cfg, iterations=3), tmp_path / "split", resume=True)
     assert resumed.iteration == 2
     rest = resumed.run(progress=False)
-    assert strip(rest) == strip(straight[2:])
+    assert without_timing(rest) == without_timing(straight[2:])
     lines = (tmp_path / "split" / "metrics.jsonl").read_text().splitlines()
     assert [json.loads(ln)["iteration"] for ln in lines] == [1, 2, 3]
 

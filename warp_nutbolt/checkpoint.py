@@ -72,6 +72,12 @@ def load_checkpoint(path: Path) -> dict:
     return state
 
 
+def policy_observation_size(state: dict) -> int:
+    """How many values the checkpoint's policy observes (its normaliser's length): a policy
+    loads only into an env of the same observation layout."""
+    return int(state["agent"]["norm.mean"].shape[0])
+
+
 def load_resumable(path: Path) -> dict:
     """The checkpoint at `path`, or, if that one is missing or unreadable, the one it replaced
     (saying so on stderr); CheckpointError naming both when neither loads."""

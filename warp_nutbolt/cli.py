@@ -14,6 +14,7 @@ from pathlib import Path
 
 from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig
 from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD
+from warp_nutbolt.hardware.limits import add_motion_limit_arguments
 from warp_nutbolt.sysid.commands import SYSID_COMMANDS, add_sysid_parsers, check_sysid_args
 from warp_nutbolt.task_config import VARIANTS
 from warp_nutbolt.train_config import PRESETS as TRAIN_PRESETS
@@ -228,13 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("out", type=Path, help="CSV to write; the JSON sidecar goes beside it")
     ex.add_argument("--trial", type=int, default=0)
     ex.add_argument("--rate", type=float, default=480.0, help="output rate [Hz] (480 as in the paper; 500 for e-Series servoJ)")
-    for name, default, unit in (
-        ("velocity", 1.0, "rad/s"),
-        ("acceleration", 4.0, "rad/s^2"),
-        ("jerk", 40.0, "rad/s^3"),
-        ("clip-per-step", 0.05, "rad per 20 Hz step"),
-    ):
-        ex.add_argument(f"--{name}", type=float, default=default, help=f"joint bound [{unit}] (default {default})")
+    add_motion_limit_arguments(ex)
     ex.add_argument("--lookahead", type=int, default=DEFAULT_LOOKAHEAD, help=f"20 Hz waypoints the plan aims beyond the one due (default {DEFAULT_LOOKAHEAD}; 0: pass each waypoint moving, the former plan)")
     ck = sub.add_parser("check-trajectory", help="check an exported trajectory; exits 1 naming the first violation")
     ck.add_argument("file", type=Path)
@@ -552,14 +547,12 @@ def cmd_record(args) -> dict:
 def cmd_hardware(args) -> dict:
     from warp_nutbolt.hardware.check import check_trajectory
     from warp_nutbolt.hardware.export import export_trajectory
-    from warp_nutbolt.hardware.limits import MotionLimits
+    from warp_nutbolt.hardware.limits import motion_limits_from_arguments
     from warp_nutbolt.hardware.play_ur import load_checked, play_ur
     from warp_nutbolt.hardware.replay import replay_trajectories
 
     if args.command == "export-trajectory":
-        limits = MotionLimits(
-            velocity=args.velocity, acceleration=args.acceleration, jerk=args.jerk, clip_per_step=args.clip_per_step
-        )
+        limits = motion_limits_from_arguments(args)
         path, result = export_trajectory(args.episode, args.out, trial=args.trial, rate=args.rate, limits=limits, lookahead=args.lookahead)
         return {"written_to": str(path), "samples": result.samples, "rate_hz": args.rate, "peaks": result.peaks}
     if args.command == "check-trajectory":

@@ -126,6 +126,7 @@ def policy_env(
     `evaluation_overrides`, on `thread` or the run's thread model) and its policy's mean action
     there; returns (env, act, train config).
     Refuses a policy that observes another layout than this version's variant."""
+    from warp_nutbolt.checkpoint import policy_observation_size
     from warp_nutbolt.env import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.train_config import TrainConfig
@@ -134,7 +135,7 @@ def policy_env(
     overrides = evaluation_overrides(cfg.env_overrides, episode_length, start_turns)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=thread or cfg.thread, seed=seed, **overrides)
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
-    saved_dim = state["agent"]["norm.mean"].shape[0]
+    saved_dim = policy_observation_size(state)
     if saved_dim != env.obs_dim:
         raise IncompatibleCheckpoint(
             f"{checkpoint}: the policy observes {saved_dim} values but this version's {cfg.variant} observation has "

@@ -66,11 +66,11 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
 def start_from(trainer: Trainer, checkpoint: Path, log_std: float | None = None) -> dict:
     """Load an earlier run's learner into this one (TrainConfig.init_from); what it was, for
     config.json: its variant, iteration and transitions, so that a run's total can be counted."""
-    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.checkpoint import load_checkpoint, policy_observation_size
     from warp_nutbolt.config import ConfigError
 
     state = load_checkpoint(checkpoint)
-    saved = state["agent"]["norm.mean"].shape[0]
+    saved = policy_observation_size(state)
     if saved != trainer.env.obs_dim:
         raise ConfigError(f"--init-from {checkpoint}: its policy observes {saved} values, this run's {trainer.env.obs_dim}; start from a run of a variant with the same observation")
     try:

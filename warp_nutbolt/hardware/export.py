@@ -63,6 +63,16 @@ DEFAULT_LOOKAHEAD = 3
 comparison at the default limits is in docs/results.md)."""
 
 
+def passing_velocities(waypoints: np.ndarray, waypoint_dt: float, cap: np.ndarray) -> np.ndarray:
+    """The former plan's velocity at each waypoint [F, D]: the next segment's, within `cap`, and
+    rest at the last."""
+    v = np.zeros_like(waypoints)
+    v[:-1] = np.clip(np.diff(waypoints, axis=0) / waypoint_dt, -cap, cap)
+    # The gripper stops at each waypoint: passing through with speed would overshoot its stops.
+    v[:, 6:] = 0.0
+    return v
+
+
 def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: MotionLimits, max_settle_s: float = 10.0, lookahead: int = DEFAULT_LOOKAHEAD) -> np.ndarray:
     """Jerk-limited samples [S, 1 + D] (time, positions) through waypoints [F, D] at `rate`
     (D = 7: six joints and the gripper opening, whose end stops hold it in [0, gripper_max]),
@@ -79,21 +89,15 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     inp.current_position = waypoints[0].tolist()
     inp.current_velocity = [0.0] * dofs
     inp.current_acceleration = [0.0] * dofs
-    segment_v = np.diff(waypoints, axis=0) / waypoint_dt
-    # The gripper stops at each waypoint: passing through with speed would overshoot its stops.
-    segment_v[:, 6:] = 0.0
-    cap = np.asarray(vel[:dofs])
+    # Each waypoint is reached at rest when aiming ahead, or passed at the next segment's speed.
+    pass_v = np.zeros_like(waypoints) if lookahead else passing_velocities(waypoints, waypoint_dt, np.asarray(vel[:dofs]))
     rows = [[0.0, *waypoints[0]]]
     t, last = 0.0, len(waypoints) - 1
     end = last * waypoint_dt + max_settle_s
     while t < end:
         k = min(int(np.floor(t / waypoint_dt + 1e-9)) + 1, last)
-        if lookahead:
-            inp.target_position = waypoints[min(k + lookahead, last)].tolist()
-            inp.target_velocity = [0.0] * dofs
-        else:
-            inp.target_position = waypoints[k].tolist()
-            inp.target_velocity = np.clip(segment_v[k], -cap, cap).tolist() if k < last else [0.0] * dofs
+        inp.target_position = waypoints[min(k + lookahead, last)].tolist()
+        inp.target_velocity = pass_v[k].tolist()
         inp.target_acceleration = [0.0] * dofs
         result = otg.update(inp, out)
         if result not in (Result.Working, Result.Finished):

@@ -95,8 +95,13 @@ def bounded(limits: MotionLimits, ceiling: MotionLimits = UR5E) -> MotionLimits:
 def add_motion_limit_arguments(parser) -> None:
     """--velocity, --acceleration, --jerk and --clip-per-step, defaulting to MotionLimits()."""
     defaults = MotionLimits()
-    for name, default in (("velocity", defaults.velocity), ("acceleration", defaults.acceleration), ("jerk", defaults.jerk), ("clip-per-step", defaults.clip_per_step)):
-        parser.add_argument(f"--{name}", type=float, default=default)
+    for name, default, unit in (
+        ("velocity", defaults.velocity, "rad/s"),
+        ("acceleration", defaults.acceleration, "rad/s^2"),
+        ("jerk", defaults.jerk, "rad/s^3"),
+        ("clip-per-step", defaults.clip_per_step, "rad per 20 Hz step"),
+    ):
+        parser.add_argument(f"--{name}", type=float, default=default, help=f"joint bound [{unit}] (default {default:g})")
 
 
 def motion_limits_from_arguments(args) -> MotionLimits:

@@ -18,10 +18,16 @@ class PolicyAnchor:
     exploration. Not a module of the agent: its tensors travel in the checkpoint beside it, so
     a checkpoint with one loads into a run without one and back."""
 
-    def __init__(self, actor: Actor):
-        self.params = {k: v.detach().clone() for k, v in actor.mean.named_parameters()}
-        self.log_std = actor.log_std.detach().clone()
+    def __init__(self, actor: Actor, state: dict | None = None):
+        """The actor's weights now, or those in `state` (a checkpoint's), on the actor's device."""
         self.actor = actor
+        if state is None:
+            self.params = {k: v.detach().clone() for k, v in actor.mean.named_parameters()}
+            self.log_std = actor.log_std.detach().clone()
+        else:
+            device = actor.log_std.device
+            self.params = {k: v.to(device) for k, v in state["params"].items()}
+            self.log_std = state["log_std"].to(device)
 
     @torch.no_grad()
     def mean(self, z: torch.Tensor) -> torch.Tensor:
@@ -34,11 +40,3 @@ class PolicyAnchor:
 
     def state(self) -> dict:
         return {"params": self.params, "log_std": self.log_std}
-
-    @classmethod
-    def from_state(cls, actor: Actor, state: dict) -> PolicyAnchor:
-        anchor = cls(actor)
-        device = actor.log_std.device
-        anchor.params = {k: v.to(device) for k, v in state["params"].items()}
-        anchor.log_std = state["log_std"].to(device)
-        return anchor

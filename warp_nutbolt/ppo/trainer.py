@@ -36,6 +36,11 @@ TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction"
 """Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
 
 
+def without_timing(records: list[dict]) -> list[dict]:
+    """Metrics records less their machine-speed fields: what two runs of one config share."""
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in records]
+
+
 class EpisodeTracker:
     """Per-world running episode sums on device, folded into per-iteration totals at episode ends."""
 
@@ -298,7 +303,7 @@ class Trainer:
         self.agent.load_state_dict(state["agent"])
         self.agent.load_optimizer(state["optimizer"], state["lr"])
         if state.get("anchor") is not None:
-            self.agent.anchor = PolicyAnchor.from_state(self.agent.actor, state["anchor"])
+            self.agent.anchor = PolicyAnchor(self.agent.actor, state["anchor"])
         torch.set_rng_state(state["torch_rng"])
         if state["cuda_rng"] is not None:
             torch.cuda.set_rng_state(state["cuda_rng"], self.device)
