@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("episode", type=Path)
     ex.add_argument("out", type=Path, help="CSV to write; the JSON sidecar goes beside it")
     ex.add_argument("--trial", type=int, default=0)
-    ex.add_argument("--rate", type=float, default=480.0, help="output rate [Hz] (480 as in the paper; 500 for e-Series servoJ)")
+    ex.add_argument("--rate", type=float, default=480.0, help="output rate [Hz] (480 as in the paper; 500 for e-Series servoJ; an episode recorded with the jerk-limited command profile exports at its physics rate)")
     add_motion_limit_arguments(ex)
     ex.add_argument("--lookahead", type=int, default=DEFAULT_LOOKAHEAD, help=f"20 Hz waypoints the plan aims beyond the one due (default {DEFAULT_LOOKAHEAD}; 0: pass each waypoint moving, the former plan)")
     ck = sub.add_parser("check-trajectory", help="check an exported trajectory; exits 1 naming the first violation")

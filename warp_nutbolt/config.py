@@ -19,6 +19,7 @@ from warp_nutbolt.thread_models import REGISTRY as THREAD_MODEL_REGISTRY
 
 THREAD_MODELS = tuple(THREAD_MODEL_REGISTRY)
 DEVICES = ("cpu", "cuda")
+COMMAND_PROFILES = ("min-jerk", "jerk-limited")
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,17 @@ class UR5eParams:
     """Joint upper limits [rad]."""
     velocity_limit: float = math.radians(180.0)
     """Per-joint speed limit [rad/s] (UR5e: 180 deg/s on every joint)."""
+    command_profile: str = "min-jerk"
+    """How each 20 Hz joint command becomes the physics steps' PD targets: "min-jerk" (a quintic
+    from rest to rest within the policy step, far beyond a real arm's acceleration) or
+    "jerk-limited" (tracked within profile_velocity, _acceleration and _jerk,
+    warp_nutbolt/jerk_limited.py: the targets export-trajectory then sends a real arm unchanged)."""
+    profile_velocity: float = 1.0
+    """Joint speed bound of the jerk-limited profile [rad/s] (export-trajectory's default)."""
+    profile_acceleration: float = 4.0
+    """Joint acceleration bound of the jerk-limited profile [rad/s^2] (export-trajectory's default)."""
+    profile_jerk: float = 40.0
+    """Joint jerk bound of the jerk-limited profile [rad/s^3] (export-trajectory's default)."""
     effort_limit: tuple[float, ...] = (150.0, 150.0, 150.0, 28.0, 28.0, 28.0)
     """Joint torque limits [N m]."""
     link_masses: tuple[float, ...] = (3.768, 7.958, 2.746, 1.269, 1.200, 0.315)
@@ -85,6 +97,11 @@ class HandEParams:
     """Maximum force of each finger [N]."""
     finger_speed: float = 0.15
     """Maximum finger speed [m/s]."""
+    finger_acceleration: float = 1.0
+    """Finger acceleration bound of the jerk-limited command profile [m/s^2] (half the exported
+    total opening's)."""
+    finger_jerk: float = 10.0
+    """Finger jerk bound of the jerk-limited command profile [m/s^3]."""
     finger_stiffness: float = 8000.0
     """Finger position-drive stiffness [N/m]; a target 12 mm inside the nut squeezes ~100 N."""
     finger_damping: float = 100.0
@@ -252,6 +269,14 @@ def validate(cfg: SimConfig) -> None:
             f"thread={cfg.thread!r} needs CUDA ({needs_cuda}; not {cfg.device!r}); "
             "use thread='helix', our thread model for CPU and CUDA, or device='cuda'"
         )
+    if cfg.robot.command_profile not in COMMAND_PROFILES:
+        raise ConfigError(f"robot.command_profile={cfg.robot.command_profile!r} is not a command profile; allowed: {', '.join(COMMAND_PROFILES)}")
+    bounds = {"robot.profile_velocity": cfg.robot.profile_velocity, "robot.profile_acceleration": cfg.robot.profile_acceleration,
+              "robot.profile_jerk": cfg.robot.profile_jerk, "gripper.finger_speed": cfg.gripper.finger_speed,
+              "gripper.finger_acceleration": cfg.gripper.finger_acceleration, "gripper.finger_jerk": cfg.gripper.finger_jerk}  # fmt: skip
+    for name, value in bounds.items():
+        if not value > 0.0:
+            raise ConfigError(f"{name}={value!r} must be positive")
     if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
     if cfg.substeps < 1:

@@ -43,6 +43,7 @@ from warp_nutbolt.kernels.episode import (
     finish_step_kernel,
     reset_worlds_kernel,
 )
+from warp_nutbolt.kernels.jerk_limited import ProfileSpec, rest_profile_kernel, track_profile_kernel
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
 from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, latch_progress_kernel, reward_kernel, weights_vec
 from warp_nutbolt.ppo.vec_env import StepExtras
@@ -152,6 +153,14 @@ class UnscrewEnv:
         c.link_row = self.link_row
         self.controller_spec = c
 
+        self.jerk_limited = robot.command_profile == "jerk-limited"
+        p = ProfileSpec()
+        p.dt = sc.physics_dt
+        p.arm = wp.vec3d(robot.profile_velocity, robot.profile_acceleration, robot.profile_jerk)
+        p.finger = wp.vec3d(grip.finger_speed, grip.finger_acceleration, grip.finger_jerk)
+        p.stroke = grip.stroke_per_finger
+        self.profile_spec = p
+
         o = ObsSpec()
         o.tcp_offset = c.tcp_offset
         o.bolt_local = wp.vec3(*[float(x) for x in bolt])
@@ -227,6 +236,8 @@ class UnscrewEnv:
         self.applied_action = wp.zeros((n, COMMANDS), dtype=float)
         self.command = wp.array(self.start_command, dtype=float)
         self.command_start = wp.array(self.start_command, dtype=float)
+        # (q, v, a) of each command's jerk-limited profile (robot.command_profile), at rest.
+        self.profile = wp.array(np.stack([self.start_command, np.zeros_like(self.start_command), np.zeros_like(self.start_command)], axis=-1), dtype=wp.vec3d)
         self.obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.final_obs = wp.zeros((n, self.obs_dim), dtype=float)
         self.reward = wp.zeros(n, dtype=float)
@@ -334,6 +345,8 @@ class UnscrewEnv:
                 sim.thread.thread_angle,
             ],
         )
+        if self.jerk_limited:
+            wp.launch(rest_profile_kernel, dim=self.num_worlds, inputs=[self.done, self.command], outputs=[self.profile])
         sim.after_reset(self.done)
         wp.launch(articulation_mask_kernel, dim=len(self.articulation_mask), inputs=[self.done, self.articulation_world], outputs=[self.articulation_mask])
         newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0, mask=self.articulation_mask)
@@ -346,6 +359,14 @@ class UnscrewEnv:
         )
 
     def _blend(self, k: int) -> None:
+        if self.jerk_limited:
+            wp.launch(
+                track_profile_kernel,
+                dim=self.num_worlds,
+                inputs=[self.profile_spec, self.command, self.idx["arm_coords"], self.idx["finger_coords"]],
+                outputs=[self.profile, self.sim.control.joint_target_q],
+            )
+            return
         s = float(k + 1) / self.sim_cfg.substeps
         wp.launch(
             blend_targets_kernel,
@@ -563,6 +584,8 @@ class UnscrewEnv:
         for name in ("command", "command_start", "applied_action", "step_count", "episode_len", "separated", "wrist_direction", "episode_index", "obs", "log", "progress_potential_last", "curriculum_turns",
                      "episode_stage_turns", "start_kind", "succeeded", "stage_log"):
             arrays[name] = getattr(self, name)
+        if self.jerk_limited:  # only then: checkpoints of min-jerk runs keep the arrays they had
+            arrays["profile"] = self.profile
         return arrays
 
     def time_task_kernels(self, steps: int) -> float:

@@ -15,6 +15,11 @@
    as the Hand-E does. The last waypoint is approached to rest.
 3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
    total opening [m]) and a JSON sidecar, both atomically.
+
+An episode recorded with `robot.command_profile = "jerk-limited"` is not re-planned: its arm
+already moved within speed, acceleration and jerk bounds at every physics step, so step 2 is
+the simulator's own profile recomputed (`profile_samples`), at the physics rate, and a real arm
+(or replay-trajectory) gets the targets the policy acted through in closed loop.
 """
 
 from __future__ import annotations
@@ -127,14 +132,58 @@ def trial_waypoints(ep, trial: int, limits: MotionLimits) -> tuple[np.ndarray, d
     return np.concatenate([arm, gripper], axis=1), clip_stats
 
 
+def profile_samples(ep, trial: int, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> tuple[np.ndarray, dict]:
+    """Samples [S, 8] of a trial whose arm followed the jerk-limited command profile
+    (robot.command_profile): the PD targets it had at every physics step, recomputed in float64
+    from its 20 Hz commands (warp_nutbolt/jerk_limited.py), then the profile settling on the last
+    command; and the clipping statistics. Refuses a rate other than the physics rate, and bounds
+    looser than `limits`: such a file would not be what the policy's simulation did."""
+    from warp_nutbolt.hardware.replay import episode_sim_config
+    from warp_nutbolt.jerk_limited import profile_targets
+
+    cfg = episode_sim_config(ep.metadata, "cpu", "helix")
+    robot, grip = cfg.robot, cfg.gripper
+    physics_rate = 1.0 / cfg.physics_dt
+    if abs(rate - physics_rate) > 1e-6 * physics_rate:
+        raise ConfigError(f"the episode's arm followed its jerk-limited profile at its physics rate, {physics_rate:g} Hz; export it with --rate {physics_rate:g}")
+    looser = [
+        f"--{flag} {given:g} < the profile's {trained:g}"
+        for flag, given, trained in (("velocity", limits.velocity, robot.profile_velocity), ("acceleration", limits.acceleration, robot.profile_acceleration),
+                                     ("jerk", limits.jerk, robot.profile_jerk), ("gripper speed", limits.gripper_velocity, 2.0 * grip.finger_speed))
+        if given < trained
+    ]  # fmt: skip
+    if looser:
+        raise ConfigError(f"the episode's arm moved within a looser profile than these limits ({'; '.join(looser)}): give at least the profile's bounds, or record with a tighter robot.profile_*")
+    waypoints, clip_stats = trial_waypoints(ep, trial, limits)
+    commands = np.concatenate([waypoints[:, :6], ep["targets"][trial][:, 6:7].astype(np.float64)], axis=1)  # the fingers in their own units
+    bounds = np.array([[robot.profile_velocity, robot.profile_acceleration, robot.profile_jerk]] * 6 + [[grip.finger_speed, grip.finger_acceleration, grip.finger_jerk]])
+    low = np.array([-np.inf] * 6 + [0.0])
+    high = np.array([np.inf] * 6 + [grip.stroke_per_finger])
+    start = commands[0].astype(np.float32).astype(np.float64)  # the profile starts at rest on the reset's float32 command
+    targets = profile_targets(commands[1:], start, bounds, cfg.substeps, cfg.physics_dt, low, high, settle_steps=int(max_settle_s * physics_rate))
+    positions = np.concatenate([start[None], targets], axis=0)
+    positions[:, 6] = np.clip(2.0 * positions[:, 6], 0.0, limits.gripper_max)  # total opening of both fingers
+    times = np.arange(len(positions)) * cfg.physics_dt
+    return np.concatenate([times[:, None], positions], axis=1), clip_stats
+
+
+def follows_profile(ep) -> bool:
+    """Whether the episode's arm followed the jerk-limited command profile (robot.command_profile)."""
+    return (ep.metadata.get("sim_config") or {}).get("robot", {}).get("command_profile") == "jerk-limited"
+
+
 def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits(), lookahead: int = DEFAULT_LOOKAHEAD) -> tuple[Path, CheckResult]:
     from warp_nutbolt.episode_file import read_episode
 
     ep = read_episode(episode_path)
     if not 0 <= trial < ep.trials:
         raise ConfigError(f"--trial {trial} is not in {episode_path} (it holds trials 0..{ep.trials - 1})")
-    waypoints, clip_stats = trial_waypoints(ep, trial, limits)
-    samples = upsample(waypoints, ep.metadata["policy_dt"], rate, limits, lookahead=lookahead)
+    profiled = follows_profile(ep)
+    if profiled:
+        samples, clip_stats = profile_samples(ep, trial, rate, limits)
+    else:
+        waypoints, clip_stats = trial_waypoints(ep, trial, limits)
+        samples = upsample(waypoints, ep.metadata["policy_dt"], rate, limits, lookahead=lookahead)
     result = check_trajectory(samples, rate, limits)
     if not result.ok:
         raise TrajectoryError(f"refusing to write {out}: the trajectory fails its check: {result.violations[0]}")
@@ -153,7 +202,8 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
         "duration_s": float(samples[-1, 0]),
         "waypoint_dt_s": ep.metadata["policy_dt"],
         "limits": dataclasses.asdict(limits),
-        "lookahead_waypoints": lookahead,
+        "planner": "the simulator's jerk-limited command profile" if profiled else "ruckig",
+        "lookahead_waypoints": None if profiled else lookahead,
         "clipping": clip_stats,
         "check": {"ok": result.ok, "violations": result.violations, "peaks": result.peaks},
         "start_nut_pose": ep["body_q"][trial, 0, nut].astype(float).tolist(),
