@@ -198,3 +198,14 @@ def test_export_of_a_profiled_episode_refuses_another_rate_or_looser_bounds(prof
             main(["export-trajectory", str(path), str(tmp_path / argv[0]), *argv[1:]])
         assert info.value.code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "480.csv").exists() and not (tmp_path / "slow.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("robot", "message"),
+    [({"command_profile": "smooth"}, "allowed: min-jerk, jerk-limited"), ({"profile_jerk": 0.0}, "robot.profile_jerk=0.0 must be positive")],
+)
+def test_a_bad_profile_setting_is_refused_by_name(robot, message):
+    from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
+
+    with pytest.raises(ConfigError, match=message):
+        config_from_dict(SimConfig, {"robot": robot})
