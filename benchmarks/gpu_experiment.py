@@ -1,7 +1,8 @@
 """The GPU experiment plan, resumable across device calls.
 
-Each step is one `warp-nutbolt` (or benchmark) command. Finished steps are listed in
-WORK/done.json, so a second call with the same --work continues where the first stopped; a
+Each step is one `warp-nutbolt` (or benchmark) command. Every step that ran is listed in
+WORK/done.json with its exit status, and a second call with the same --work skips those that
+exited 0, so it continues where the first stopped (and runs a failed step again); a
 training cut off by the deadline continues with `train --resume` (a checkpoint per iteration).
 At the end of every call the results so far are packed into OUT (episode files and TensorBoard
 events stay behind: they are large and can be regenerated from the checkpoints).
@@ -211,6 +212,13 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
+SDF_TRIANGLE_PAIRS = 131072
+SDF_COPY = (
+    "import torch; s = torch.load('{source}', weights_only=False); "
+    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}}}; torch.save(s, '{out}')"
+)
+
+
 def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     runs, evals, dev = work / "runs", work / "eval", scale.device
     steps: list[tuple[str, object]] = [
@@ -257,8 +265,13 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         steps.append((f"diag-warm-{k + 1}", eval_cmd(scale, warm, evals / f"rt-ir-warm-{k + 1}-start-1") + ["--start-turns", "1"]))
     # 2026-12-19: the CPU's DART policy (100 of 100 on the CPU's helix) on the GPU, on the same
     # thread model and seeds (do the two devices agree?) and on the sdf thread (issue 18, item 4).
-    for thread in ("helix", "sdf"):
-        steps.append((f"eval-cpu-dart-{thread}", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", thread, "--out", str(evals / f"cpu-dart-{thread}")]))
+    # On the sdf thread 100 worlds overflowed Newton's contact reduction at its default 16,384
+    # triangle pairs per world (docs/results/gpu-h200-2026-12-19/): the sdf evaluation runs a copy
+    # of the policy whose config asks for SDF_TRIANGLE_PAIRS.
+    sdf_policy = work / "cpu-dart-sdf.pt"
+    steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS)]))
+    for thread, policy in (("helix", CPU_DART_POLICY), ("sdf", sdf_policy)):
+        steps.append((f"eval-cpu-dart-{thread}", CLI + ["eval", "--checkpoint", str(policy), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", thread, "--out", str(evals / f"cpu-dart-{thread}")]))
     # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
     # first (issue 18, item 1), then the other four variants at the same settings and totals.
     for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):
@@ -327,8 +340,8 @@ def main() -> None:
         by_name = dict(steps)
         steps = [(name, by_name[name]) for name in args.only]
     for name, cmd in steps:
-        if name in done:
-            continue
+        if done.get(name, {}).get("rc") == 0:
+            continue  # a failed step runs again: what made it fail may have been mended since
         left = deadline - time.monotonic()
         if left < 20:
             print(f"stopping before {name}: {left:.0f} s left", flush=True)
