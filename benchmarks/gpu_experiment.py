@@ -39,7 +39,14 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Next (planned in the eighth session, 2026-12-19, when no machine started): on a fresh checkout,
+Run in the ninth session (2026-12-19, H200, after five failed starts, with 889 s left): the four
+staging calls below, then eval-cpu-dart-helix (100 of 100, as on the CPU) and eval-cpu-dart-sdf
+(refused: the contact reduction overflowed at 16,384 triangle pairs per world; now the step
+sdf-policy-copy comes first), train-dart-rt-ir-0 cut off after 39 s
+(docs/results/gpu-h200-2026-12-19/). Next: the same calls with `--only sdf-policy-copy
+eval-cpu-dart-sdf train-dart-rt-ir-0 eval-dart-rt-ir-0` (the sdf evaluation alone took more than
+300 s with the larger buffer).
+Planned in the eighth session (2026-12-19, when no machine started): on a fresh checkout,
 `bash ../shared/gpu/prepare.sh`, `python benchmarks/cuda_kernel_cache.py --out /tmp/warp_cuda_cache_sm90.tar.xz`
 and `python benchmarks/gpu_restage.py --cache /tmp/warp_cuda_cache_sm90.tar.xz` give .gpu-carry/s1 .. s4
 (36 MB each beside the 23 MB tree). Calls s1-s3: `mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ &&
