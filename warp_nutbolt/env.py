@@ -23,6 +23,7 @@ from newton.sensors import SensorContact
 from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
+from warp_nutbolt.jerk_limited import profile_bounds
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.curriculum_count import (
     ON_THREAD_KINDS,
@@ -154,11 +155,12 @@ class UnscrewEnv:
         self.controller_spec = c
 
         self.jerk_limited = robot.command_profile == "jerk-limited"
+        bounds, _, high = profile_bounds(sc)
         p = ProfileSpec()
         p.dt = sc.physics_dt
-        p.arm = wp.vec3d(robot.profile_velocity, robot.profile_acceleration, robot.profile_jerk)
-        p.finger = wp.vec3d(grip.finger_speed, grip.finger_acceleration, grip.finger_jerk)
-        p.stroke = grip.stroke_per_finger
+        p.arm = wp.vec3d(*bounds[0])
+        p.finger = wp.vec3d(*bounds[6])
+        p.stroke = float(high[6])
         self.profile_spec = p
 
         o = ObsSpec()

@@ -17,7 +17,7 @@ before it, and planning at the full bounds leaves no room to catch up, so the ta
 its command and circles it for ever. Step 3 applies the full bounds, so the targets meet them
 (the trajectory check's finite differences included) and keep a margin in the plan.
 
-The same law runs on the device as `kernels/jerk_limited.py` (float32); this float64 version is
+The same law runs on the device as `kernels/jerk_limited.py`, also in float64; this version is
 what `export-trajectory` writes, so that a real arm (and `replay-trajectory`) gets the targets
 the policy's own simulation had, within float32 rounding, instead of a re-planned path.
 """
@@ -36,6 +36,17 @@ CLOSING_STEPS = 3
 """Near its command the plan closes what is left of the distance (and of the speed) over this
 many physics steps at most: the stop law's infinite slope at zero would otherwise flip the jerk
 between its bounds every step, and the target would never come to rest."""
+
+
+def profile_bounds(cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A SimConfig's profile: bounds [7, 3] (speed, acceleration, jerk) for six joints and a
+    finger, and the end stops low [7], high [7] (the finger's travel; none for the joints). The
+    simulator's ProfileSpec and the exporter both read it from here."""
+    robot, grip = cfg.robot, cfg.gripper
+    bounds = np.array([[robot.profile_velocity, robot.profile_acceleration, robot.profile_jerk]] * 6 + [[grip.finger_speed, grip.finger_acceleration, grip.finger_jerk]])
+    low = np.array([-np.inf] * 6 + [0.0])
+    high = np.array([np.inf] * 6 + [grip.stroke_per_finger])
+    return bounds, low, high
 
 
 def stop_speed(distance: np.ndarray, acceleration: np.ndarray, jerk: np.ndarray) -> np.ndarray:

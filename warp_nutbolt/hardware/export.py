@@ -139,26 +139,23 @@ def profile_samples(ep, trial: int, rate: float, limits: MotionLimits, max_settl
     command; and the clipping statistics. Refuses a rate other than the physics rate, and bounds
     looser than `limits`: such a file would not be what the policy's simulation did."""
     from warp_nutbolt.hardware.replay import episode_sim_config
-    from warp_nutbolt.jerk_limited import profile_targets
+    from warp_nutbolt.jerk_limited import profile_bounds, profile_targets
 
     cfg = episode_sim_config(ep.metadata, "cpu", "helix")
-    robot, grip = cfg.robot, cfg.gripper
+    bounds, low, high = profile_bounds(cfg)
     physics_rate = 1.0 / cfg.physics_dt
     if abs(rate - physics_rate) > 1e-6 * physics_rate:
         raise ConfigError(f"the episode's arm followed its jerk-limited profile at its physics rate, {physics_rate:g} Hz; export it with --rate {physics_rate:g}")
     looser = [
         f"--{flag} {given:g} < the profile's {trained:g}"
-        for flag, given, trained in (("velocity", limits.velocity, robot.profile_velocity), ("acceleration", limits.acceleration, robot.profile_acceleration),
-                                     ("jerk", limits.jerk, robot.profile_jerk), ("gripper speed", limits.gripper_velocity, 2.0 * grip.finger_speed))
+        for flag, given, trained in (("velocity", limits.velocity, bounds[0, 0]), ("acceleration", limits.acceleration, bounds[0, 1]),
+                                     ("jerk", limits.jerk, bounds[0, 2]), ("gripper speed", limits.gripper_velocity, 2.0 * bounds[6, 0]))
         if given < trained
     ]  # fmt: skip
     if looser:
         raise ConfigError(f"the episode's arm moved within a looser profile than these limits ({'; '.join(looser)}): give at least the profile's bounds, or record with a tighter robot.profile_*")
     waypoints, clip_stats = trial_waypoints(ep, trial, limits)
     commands = np.concatenate([waypoints[:, :6], ep["targets"][trial][:, 6:7].astype(np.float64)], axis=1)  # the fingers in their own units
-    bounds = np.array([[robot.profile_velocity, robot.profile_acceleration, robot.profile_jerk]] * 6 + [[grip.finger_speed, grip.finger_acceleration, grip.finger_jerk]])
-    low = np.array([-np.inf] * 6 + [0.0])
-    high = np.array([np.inf] * 6 + [grip.stroke_per_finger])
     start = commands[0].astype(np.float32).astype(np.float64)  # the profile starts at rest on the reset's float32 command
     targets = profile_targets(commands[1:], start, bounds, cfg.substeps, cfg.physics_dt, low, high, settle_steps=int(max_settle_s * physics_rate))
     positions = np.concatenate([start[None], targets], axis=0)
