@@ -96,6 +96,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from warp_nutbolt.training import DAGGER_STATE
+
 VARIANTS = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
 # The paper's reward pays r_IM anywhere; gated on the boundary terms it cannot be farmed in the
 # air (docs/results.md, CPU run). Every variant trains on the same gated reward.
@@ -189,7 +191,9 @@ its successes (docs/results.md)."""
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
-    if (run / "checkpoints" / "latest.pt").exists():
+    # A run cut during its DAgger rounds continues them (training.DAGGER_STATE) on the same
+    # machine; the state is too large for resume.tar, so a fresh machine plays them again.
+    if (run / "checkpoints" / "latest.pt").exists() or (run / DAGGER_STATE).exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)
     return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]

@@ -104,3 +104,33 @@ def test_action_noise_perturbs_the_executed_actions_not_the_labels():
     assert abs(float(noise.mean())) < 4 * sigma / n**0.5
     assert abs(float(noise.std()) - sigma) < 4 * sigma / (2 * n) ** 0.5
     assert float(agent.act_deterministic(env.reset()).abs().max()) < 0.05
+
+
+def test_a_run_cut_after_a_round_continues_as_the_uncut_one(tmp_path):
+    """Resumed from the state saved after round 2 (through a weights-only file, into a fresh
+    agent, env and generator, as a new process has them), rounds 3-4 give the uncut run's
+    records and actor bit for bit, the kept round included."""
+    from warp_nutbolt.checkpoint import save_checkpoint
+    from warp_nutbolt.training import load_dagger_state
+
+    def setup(seed):
+        env = PointMassEnv(worlds=16, seed=3, episode_length=20)
+        torch.manual_seed(seed)
+        agent = PPOAgent(PPOConfig(actor_hidden=(16,), critic_hidden=(16,)), env.obs_dim, env.action_dim, torch.device("cpu"))
+        return env, agent, torch.Generator().manual_seed(seed)
+
+    kw = dict(steps_per_round=20, fit_steps=30, lr=3e-3, batch=128, gamma=0.99, betas=(0.5,), keep_best=True, action_noise=0.05)
+    env, agent, g = setup(3)
+    states = []
+    uncut = dagger(agent, env, GoalSeeker(), rounds=4, generator=g, on_state=states.append, **kw)
+    assert [len(s["records"]) for s in states] == [1, 2, 3, 4]
+    assert states[1]["pool"]["obs"].shape[0] == 2 * 16 * 20
+    save_checkpoint(tmp_path / "state.pt", states[1], keep_previous=False)
+
+    env2, agent2, g2 = setup(99)  # other weights and draws: the state must overwrite them
+    cut = dagger(agent2, env2, GoalSeeker(), rounds=4, generator=g2, resume=load_dagger_state(tmp_path / "state.pt"), **kw)
+    drop = lambda recs: [{k: v for k, v in r.items() if k != "seconds"} for r in recs]  # noqa: E731
+    assert drop(cut) == drop(uncut)
+    assert any(r["kept"] for r in uncut)
+    for name, value in agent.state_dict().items():
+        assert torch.equal(value, agent2.state_dict()[name]), name

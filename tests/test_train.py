@@ -304,3 +304,69 @@ def test_a_frozen_observation_normaliser_keeps_the_rollouts_log_probs(frozen):
         assert unchanged and gap < 1e-5
     else:
         assert not unchanged and gap > 1e-3  # an untrained 8-unit actor; a fitted one moves far more
+
+
+def test_dagger_cut_between_rounds_resumes_with_the_rounds_it_had(tmp_path, monkeypatch):
+    """`train --dagger` stopped during its second round (Ctrl-C) keeps the first round's state;
+    `train --resume` plays round 2 only and ends with the uncut run's imitated actor and records.
+    (Rounds of 9 steps instead of the paper's 700, to keep the test short.)"""
+    import dataclasses
+
+    from warp_nutbolt import expert_rollout
+    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.ppo import dagger as dagger_module
+    from warp_nutbolt.training import DAGGER_STATE
+
+    paper_start = expert_rollout.paper_start_task
+    monkeypatch.setattr(
+        expert_rollout,
+        "paper_start_task",
+        lambda cfg, auto_reset: dataclasses.replace(paper_start(cfg, auto_reset), episode_length=9),
+    )
+
+    flags = [
+        "--task",
+        "nut",
+        "--variant",
+        "rt-ir",
+        "--worlds",
+        "2",
+        "--iterations",
+        "0",
+        "--seed",
+        "4",
+        "--episode-length",
+        "9",
+        "--dagger",
+        "2",
+        "--dagger-worlds",
+        "2",
+        "--no-progress",
+    ]
+    assert main(["train", *flags, "--out", str(tmp_path / "uncut")]) == 0
+
+    fit, calls = dagger_module.fit_to_expert, []
+
+    def fit_then_stop(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return fit(*args, **kw)
+
+    monkeypatch.setattr(dagger_module, "fit_to_expert", fit_then_stop)
+    assert main(["train", *flags, "--out", str(tmp_path / "cut")]) != 0
+    cut = tmp_path / "cut"
+    assert (cut / DAGGER_STATE).is_file() and not (cut / "checkpoints" / "latest.pt").exists()
+    assert len(json.loads((cut / "dagger.json").read_text())["rounds"]) == 1
+    monkeypatch.setattr(dagger_module, "fit_to_expert", fit)
+    assert main(["train", "--resume", str(cut)]) == 0
+    assert not (cut / DAGGER_STATE).exists()
+
+    def rounds(run):
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in json.loads((run / "dagger.json").read_text())["rounds"]]
+
+    assert rounds(cut) == rounds(tmp_path / "uncut") and len(rounds(cut)) == 2
+    a, b = load_checkpoint(cut / "checkpoints" / "latest.pt"), load_checkpoint(tmp_path / "uncut" / "checkpoints" / "latest.pt")
+    assert a["transitions"] == b["transitions"] == 2 * 9 * 2
+    for name, value in a["agent"].items():
+        assert torch.equal(value, b["agent"][name]), name

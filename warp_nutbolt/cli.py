@@ -480,14 +480,18 @@ def cmd_train(args, cfg) -> dict:
 
     from warp_nutbolt.ppo.run_summary import read_metrics, summarize
     from warp_nutbolt.run_lock import run_lock
-    from warp_nutbolt.training import make_trainer
+    from warp_nutbolt.training import DAGGER_STATE, make_trainer
 
     out = args.resume if args.resume is not None else args.out
     # Under torchrun every rank writes into one directory; rank 0 holds it for all of them.
     lock = run_lock(out) if int(os.environ.get("RANK", "0")) == 0 else contextlib.nullcontext()
     with lock:
         resume = args.resume is not None
-        if resume and not _has_checkpoint(out):
+        if resume and not _has_checkpoint(out) and (out / DAGGER_STATE).is_file():
+            # Cut during its DAgger rounds: the saved config starts again and continues the rounds
+            # from their saved state (training.imitate_expert).
+            resume = False
+        elif resume and not _has_checkpoint(out):
             # Killed before its first checkpoint: nothing to continue, so begin the saved config again.
             print(f"warp-nutbolt: {out} has no checkpoint yet; restarting its saved config from iteration 0", file=sys.stderr)
             for name in ("metrics.jsonl", "pretrain.json", "dagger.json"):

@@ -13,10 +13,29 @@ from pathlib import Path
 import numpy as np
 
 from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.checkpoint import save_checkpoint
+from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.ppo.distributed import from_environment
 from warp_nutbolt.ppo.trainer import Trainer
 from warp_nutbolt.task_config import VARIANTS
 from warp_nutbolt.train_config import TrainConfig
+
+DAGGER_STATE = "dagger_state.pt"
+"""In a run's directory while its DAgger rounds are unfinished: the state after the last whole
+round (ppo/dagger.py), which `train --resume` continues from; removed once the imitated policy's
+checkpoint is written."""
+
+
+def load_dagger_state(path: Path) -> dict:
+    """A DAGGER_STATE file (tensors and plain data only), or ConfigError naming the fix."""
+    import torch
+
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError, ... by cause
+        raise ConfigError(
+            f"{path}: unreadable DAgger state ({type(err).__name__}); delete it to play the rounds again from the first"
+        ) from None
 
 
 def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
@@ -118,7 +137,11 @@ def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
     env = trainer.env
     tc = paper_start_task(env.task_cfg, auto_reset=True)
     play = UnscrewEnv(dataclasses.replace(env.sim_cfg, worlds=cfg.dagger_worlds), tc)
-    records = []
+    state_path = trainer.out / DAGGER_STATE
+    resume = load_dagger_state(state_path) if state_path.is_file() else None
+    records = [] if resume is None else list(resume["records"])
+    if resume is not None:
+        print(f"warp-nutbolt: continuing DAgger after round {len(records)} of {cfg.dagger_rounds} ({state_path})", flush=True)
 
     def log(rec: dict) -> None:
         records.append(rec)
@@ -126,9 +149,14 @@ def imitate_expert(trainer: Trainer, cfg: TrainConfig) -> None:
             write_text_atomic(trainer.out / "dagger.json", json.dumps({"betas": list(cfg.dagger_betas), "worlds": cfg.dagger_worlds, "keep": "best" if cfg.dagger_keep_best else "last", "expert": "smooth" if cfg.dagger_smooth_expert else "step", "action_noise": cfg.dagger_action_noise, "rounds": records}, indent=2) + "\n")
         print(f"warp-nutbolt: DAgger round {rec['round']}/{cfg.dagger_rounds}: beta {rec['beta']:.2f}, {rec['successes']}/{rec['episodes']} episodes succeeded, fit loss {rec['fit']['last']['bc_loss']:.4f}", flush=True)
 
+    def save_state(state: dict) -> None:
+        save_checkpoint(state_path, state, keep_previous=False)
+
     dagger(
         trainer.agent, play, PushUnscrewExpert(play, ExpertPlan(orbit_from_tool=True, smooth_alignment=cfg.dagger_smooth_expert)), cfg.dagger_rounds, tc.episode_length, cfg.pretrain_steps,
         cfg.pretrain_lr, cfg.pretrain_batch, cfg.ppo.gamma, trainer.generator, cfg.dagger_betas, log, cfg.dagger_keep_best, cfg.dagger_action_noise,
+        resume=resume, on_state=save_state,
     )  # fmt: skip
     trainer.transitions += cfg.dagger_rounds * tc.episode_length * cfg.dagger_worlds
     trainer.save_latest()
+    state_path.unlink(missing_ok=True)  # the checkpoint holds all the rounds gave

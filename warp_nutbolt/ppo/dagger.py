@@ -22,6 +22,12 @@ explores with noise.
 
 The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
 its action in states it did not choose.
+
+A run can be cut between rounds and continued: `on_state` is handed, after every round, all that
+the rounds after it depend on (`resume_state`), and `dagger(..., resume=that)` goes on from the next
+round as the uncut run would have (the same pool, records, kept actor, learner, random draws and
+env arrays). A round is one whole episode per world, so a device call's deadline falls inside
+one; the rounds before it are kept.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from collections.abc import Callable
 
 import torch
 
+from warp_nutbolt.checkpoint import assign_saved_arrays
 from warp_nutbolt.ppo.pretrain import fit_to_expert, update_normalisers
 
 DEFAULT_BETAS = (0.5, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05)
@@ -64,15 +71,30 @@ def dagger(
     on_round: Callable[[dict], None] | None = None,
     keep_best: bool = False,
     action_noise: float = 0.0,
+    resume: dict | None = None,
+    on_state: Callable[[dict], None] | None = None,
 ) -> list[dict]:
     """Run `rounds` rounds of `steps_per_round` steps of `env` (auto-resetting); returns one
     record per round (its beta, the share of steps the expert acted, its episodes and their
-    success, the fit's losses, and `kept`: whether the agent ends as the actor that played it)."""
+    success, the fit's losses, and `kept`: whether the agent ends as the actor that played it).
+    `resume`: a state `on_state` was handed; the rounds it holds are not played again."""
     dev = env.torch_device
     pool_obs, pool_labels, pool_returns = [], [], []
     records = []
     best, best_state = None, None  # the kept round's record, and the agent's state that played it
-    for k in range(rounds):
+    first = 0
+    if resume is not None:
+        first = len(resume["records"])
+        if first > rounds:
+            raise ValueError(f"the DAgger state to resume holds {first} rounds; this run has {rounds}")
+        records = [dict(r) for r in resume["records"]]
+        pool_obs, pool_labels, pool_returns = ([resume["pool"][key].to(dev)] for key in ("obs", "actions", "returns"))
+        kept = [r for r in records if r["kept"]]
+        best, best_state = (kept[0], resume["kept_agent"]) if kept else (None, None)
+        agent.load_state_dict(resume["agent"])
+        generator.set_state(resume["generator"])
+        assign_saved_arrays(env.state_arrays(), resume["env"])
+    for k in range(first, rounds):
         beta = betas[k] if k < len(betas) else 0.0
         start = time.perf_counter()
         playing = copy.deepcopy(agent.state_dict()) if keep_best and beta == 0.0 else None
@@ -132,6 +154,23 @@ def dagger(
         records.append(rec)
         if on_round is not None:
             on_round(rec)
+        if on_state is not None:
+            on_state(resume_state(agent, env, generator, records, data, best_state))
     if best_state is not None:
         agent.load_state_dict(best_state)
     return records
+
+
+def resume_state(
+    agent, env, generator: torch.Generator, records: list[dict], pool: dict[str, torch.Tensor], kept_agent: dict | None
+) -> dict:
+    """What `dagger(..., resume=)` continues from after the rounds in `records`: tensors on the
+    CPU and plain data, so that a weights-only load reads it."""
+    return {
+        "records": [dict(r) for r in records],
+        "pool": {k: v.detach().cpu() for k, v in pool.items()},
+        "kept_agent": None if kept_agent is None else {k: v.detach().cpu().clone() for k, v in kept_agent.items()},
+        "agent": {k: v.detach().cpu().clone() for k, v in agent.state_dict().items()},
+        "generator": generator.get_state(),
+        "env": {k: torch.from_numpy(a.numpy().copy()) for k, a in env.state_arrays().items()},
+    }
