@@ -26,12 +26,14 @@ import warp as wp
 
 def workloads() -> list[list[str]]:
     """CLI runs that load what benchmarks/gpu_experiment.py's steps load: train (whose env eval
-    also builds) with and without the learnable-gpu preset, bench and sysid."""
+    also builds) with and without the learnable-gpu preset, DAgger, bench and sysid."""
     out = tempfile.mkdtemp()
     return [
         ["train", "--variant", "rt-ir", "--device", "cpu", "--worlds", "2", "--iterations", "1", "--out", f"{out}/run", "--no-progress"],
         # the train-fine steps: the expert's state bank and its curriculum resets load more modules
         ["train", "--preset", "learnable-gpu", "--device", "cpu", "--worlds", "2", "--iterations", "1", "--out", f"{out}/fine", "--no-progress", "--set", "curriculum.expert_episodes=1"],
+        # the DAgger steps: the expert acting on the paper's start, the play env beside the learner's
+        ["train", "--variant", "rt-ir", "--device", "cpu", "--worlds", "2", "--iterations", "0", "--dagger", "1", "--dagger-worlds", "2", "--out", f"{out}/dagger", "--no-progress"],
         ["bench", "--device", "cpu", "--worlds", "2", "--thread", "helix", "--steps", "2", "--out", f"{out}/bench.json"],
         ["sysid", "--synthetic", "--particles", "2", "--iterations", "1", "--seconds", "0.5", "--device", "cpu", "--out", f"{out}/sysid"],
     ]
