@@ -39,6 +39,14 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:25 failed or was
+refused, 1,800 s of device time spent on them). Since then a DAgger run cut by a call's deadline
+continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
+too large for resume.tar, so a fresh machine plays them again), and .gpu-carry/s4 holds a kernel
+cache rebuilt with a DAgger workload (benchmarks/cuda_kernel_cache.py). Next, as planned below:
+the staging calls, then `--only train-dart-rt-ir-0 eval-dart-rt-ir-0 sdf-policy-copy
+eval-cpu-dart-sdf` in s4 and again in the call after it on the same machine; then
+benchmarks/dagger_curve.py on runs/rt-ir-dart for the curve and the time to 50% and 90%.
 Run in the ninth session (2026-12-19, H200, after five failed starts, with 889 s left): the four
 staging calls below, then eval-cpu-dart-helix (100 of 100, as on the CPU) and eval-cpu-dart-sdf
 (refused: the contact reduction overflowed at 16,384 triangle pairs per world; now the step
