@@ -39,8 +39,8 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:25 failed or was
-refused; they spent 1,501 of the 1,800 s, and 299 s were too few for the staging calls and a run). Since then a DAgger run cut by a call's deadline
+Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:46 failed or was
+refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another). Since then a DAgger run cut by a call's deadline
 continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
 too large for resume.tar, so a fresh machine plays them again), and .gpu-carry/s4 holds a kernel
 cache rebuilt with a DAgger workload (benchmarks/cuda_kernel_cache.py). Next, as planned below:
