@@ -40,8 +40,8 @@ warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:46 failed or was
-refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another). Since then a DAgger run cut by a call's deadline
-continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
+refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another).
+Since then a DAgger run cut by a call's deadline continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
 too large for resume.tar, so a fresh machine plays them again), and .gpu-carry/s4 holds a kernel
 cache rebuilt with a DAgger workload (benchmarks/cuda_kernel_cache.py). Next, as planned below:
 the staging calls, then `--only train-dart-rt-ir-0 eval-dart-rt-ir-0 sdf-policy-copy

@@ -318,31 +318,9 @@ def test_dagger_cut_between_rounds_resumes_with_the_rounds_it_had(tmp_path, monk
     from warp_nutbolt.training import DAGGER_STATE
 
     paper_start = expert_rollout.paper_start_task
-    monkeypatch.setattr(
-        expert_rollout,
-        "paper_start_task",
-        lambda cfg, auto_reset: dataclasses.replace(paper_start(cfg, auto_reset), episode_length=9),
-    )
+    monkeypatch.setattr(expert_rollout, "paper_start_task", lambda cfg, auto_reset: dataclasses.replace(paper_start(cfg, auto_reset), episode_length=9))
 
-    flags = [
-        "--task",
-        "nut",
-        "--variant",
-        "rt-ir",
-        "--worlds",
-        "2",
-        "--iterations",
-        "0",
-        "--seed",
-        "4",
-        "--episode-length",
-        "9",
-        "--dagger",
-        "2",
-        "--dagger-worlds",
-        "2",
-        "--no-progress",
-    ]
+    flags = ["--task", "nut", "--variant", "rt-ir", "--worlds", "2", "--iterations", "0", "--seed", "4", "--episode-length", "9", "--dagger", "2", "--dagger-worlds", "2", "--no-progress"]
     assert main(["train", *flags, "--out", str(tmp_path / "uncut")]) == 0
 
     fit, calls = dagger_module.fit_to_expert, []

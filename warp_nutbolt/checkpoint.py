@@ -95,6 +95,12 @@ def load_resumable(path: Path) -> dict:
         return state
 
 
+def saved_arrays(arrays: dict) -> dict:
+    """An env's live device arrays (its `state_arrays()`) as host tensors to save: copies, since
+    on the CPU `wp.array.numpy()` is a view of the live buffer. `assign_saved_arrays` restores them."""
+    return {k: torch.from_numpy(a.numpy().copy()) for k, a in arrays.items()}
+
+
 def assign_saved_arrays(arrays: dict, saved: dict) -> None:
     """Copy a checkpoint's saved tensors into an env's live device arrays (its `state_arrays()`),
     name by name and in place, so a captured graph keeps its pointers."""

@@ -487,17 +487,16 @@ def cmd_train(args, cfg) -> dict:
     lock = run_lock(out) if int(os.environ.get("RANK", "0")) == 0 else contextlib.nullcontext()
     with lock:
         resume = args.resume is not None
-        if resume and not _has_checkpoint(out) and (out / DAGGER_STATE).is_file():
-            # Cut during its DAgger rounds: the saved config starts again and continues the rounds
-            # from their saved state (training.imitate_expert).
+        if resume and not _has_checkpoint(out):
+            # Killed before its first checkpoint: the saved config starts again. Cut during its
+            # DAgger rounds, it continues them from their saved state (training.imitate_expert);
+            # else there is nothing to continue.
             resume = False
-        elif resume and not _has_checkpoint(out):
-            # Killed before its first checkpoint: nothing to continue, so begin the saved config again.
-            print(f"warp-nutbolt: {out} has no checkpoint yet; restarting its saved config from iteration 0", file=sys.stderr)
-            for name in ("metrics.jsonl", "pretrain.json", "dagger.json"):
-                (out / name).unlink(missing_ok=True)
-            shutil.rmtree(out / "tb", ignore_errors=True)
-            resume = False
+            if not (out / DAGGER_STATE).is_file():
+                print(f"warp-nutbolt: {out} has no checkpoint yet; restarting its saved config from iteration 0", file=sys.stderr)
+                for name in ("metrics.jsonl", "pretrain.json", "dagger.json"):
+                    (out / name).unlink(missing_ok=True)
+                shutil.rmtree(out / "tb", ignore_errors=True)
         elif not resume:
             _refuse_used_out(out)  # another run may have begun here since the first check
         if not args.no_progress and not resume:

@@ -33,9 +33,7 @@ def load_dagger_state(path: Path) -> dict:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError, ... by cause
-        raise ConfigError(
-            f"{path}: unreadable DAgger state ({type(err).__name__}); delete it to play the rounds again from the first"
-        ) from None
+        raise ConfigError(f"{path}: unreadable DAgger state ({type(err).__name__}); delete it to play the rounds again from the first") from None
 
 
 def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):

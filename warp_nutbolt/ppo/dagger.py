@@ -38,7 +38,7 @@ from collections.abc import Callable
 
 import torch
 
-from warp_nutbolt.checkpoint import assign_saved_arrays
+from warp_nutbolt.checkpoint import assign_saved_arrays, saved_arrays
 from warp_nutbolt.ppo.pretrain import fit_to_expert, update_normalisers
 
 DEFAULT_BETAS = (0.5, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05)
@@ -161,9 +161,7 @@ def dagger(
     return records
 
 
-def resume_state(
-    agent, env, generator: torch.Generator, records: list[dict], pool: dict[str, torch.Tensor], kept_agent: dict | None
-) -> dict:
+def resume_state(agent, env, generator: torch.Generator, records: list[dict], pool: dict[str, torch.Tensor], kept_agent: dict | None) -> dict:
     """What `dagger(..., resume=)` continues from after the rounds in `records`: tensors on the
     CPU and plain data, so that a weights-only load reads it."""
     return {
@@ -172,5 +170,5 @@ def resume_state(
         "kept_agent": None if kept_agent is None else {k: v.detach().cpu().clone() for k, v in kept_agent.items()},
         "agent": {k: v.detach().cpu().clone() for k, v in agent.state_dict().items()},
         "generator": generator.get_state(),
-        "env": {k: torch.from_numpy(a.numpy().copy()) for k, a in env.state_arrays().items()},
+        "env": saved_arrays(env.state_arrays()),
     }

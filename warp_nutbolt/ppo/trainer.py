@@ -19,7 +19,7 @@ from pathlib import Path
 import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.checkpoint import load_resumable, save_checkpoint
+from warp_nutbolt.checkpoint import load_resumable, save_checkpoint, saved_arrays
 from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.anchor import PolicyAnchor
 from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
@@ -289,7 +289,7 @@ class Trainer:
             "cuda_rng": torch.cuda.get_rng_state(self.device) if self.device.type == "cuda" else None,
             "generator": self.generator.get_state(),
             "tracker": {k: v.clone() for k, v in self.tracker.state().items()},
-            "env": {k: torch.from_numpy(a.numpy().copy()) for k, a in self.env.state_arrays().items()},
+            "env": saved_arrays(self.env.state_arrays()),
         }
         save_checkpoint(path, state, keep_previous=path.name == "latest.pt")
 
