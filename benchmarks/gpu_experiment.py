@@ -39,6 +39,15 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
+train-dart-rt-ir-0 (9 rounds of 64 worlds in 407 s) and eval-dart-rt-ir-0 (73 of 100), the kept
+actor at 25 and 45 s (92 and 79), and eval-cpu-dart-sdf cut three times
+(docs/results/gpu-h200-2026-12-20/). Next, after the staging calls, in s4 and again on the warm
+machine: `--only train-dart16-rt-ir-0 eval-dart16-rt-ir-0 train-dart-fit-rt-ir-0
+eval-dart-fit-rt-ir-0 eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700050 eval-dart16-rt-ir-0-500
+eval-dart16-rt-ir-0-900 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900`: does DART reach the
+CPU's 100 of 100 on the GPU with the CPU's 16 worlds, or with 64 and the CPU's passes over the
+pooled labels? Then dagger_curve.py on each run.
 Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:46 failed or was
 refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another).
 Since then a DAgger run cut by a call's deadline continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
@@ -183,6 +192,14 @@ clean, in 9 rounds as on the CPU, where its policy reached C in 100 of 100 held-
 is one 700-step episode whatever the worlds, and a DAgger run cannot resume across calls). (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
 of 16 in rounds 8 and 9, against 2 and 10 with the step expert; docs/results.md.)"""
 
+DAGGER_DART_16 = DAGGER_DART + ["--dagger-worlds", "16"]
+"""The CPU's DART run exactly, 16 worlds a round (the later flag wins). At 64 worlds on an H200
+(2026-12-20) the actor alone reached 70% and 3% in rounds 8 and 9, against 100% and 62% on the CPU
+(docs/results/gpu-h200-2026-12-20/)."""
+DAGGER_DART_FIT = DAGGER_DART + ["--fit-steps", "8000"]
+"""64 worlds a round, fitted with four times the steps: the CPU run's passes over its pooled labels
+(each fit is a fixed count of 4,096-sample steps, so the 64-world pool got a quarter of them)."""
+
 ANCHORED_ITERATIONS = (100, 250, 400)
 ANCHORED = [
     "--set", "physics_dt=0.0020833333333333333", "--set", "substeps=24", "--init-log-std", "-3.9",
@@ -289,8 +306,12 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     # of the policy whose config asks for SDF_TRIANGLE_PAIRS.
     sdf_policy = work / "cpu-dart-sdf.pt"
     steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS)]))
-    for thread, policy in (("helix", CPU_DART_POLICY), ("sdf", sdf_policy)):
-        steps.append((f"eval-cpu-dart-{thread}", CLI + ["eval", "--checkpoint", str(policy), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", thread, "--out", str(evals / f"cpu-dart-{thread}")]))
+    steps.append(("eval-cpu-dart-helix", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", "helix", "--out", str(evals / "cpu-dart-helix")]))
+    # On the sdf thread 100 trials ran past three calls (95, 481 and 367 s; an evaluation starts
+    # over when cut), so they run as two halves, each a step of its own.
+    half = max(1, scale.trials // 2)
+    for seed in (DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + half):
+        steps.append((f"eval-cpu-dart-sdf-{seed}", CLI + ["eval", "--checkpoint", str(sdf_policy), "--trials", str(half), "--seed", str(seed), "--device", dev, "--thread", "sdf", "--out", str(evals / f"cpu-dart-sdf-{seed}")]))
     # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
     # first (issue 18, item 1), then the other four variants at the same settings and totals.
     for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):
@@ -298,10 +319,14 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
-        run = runs / f"{v}-dart"
-        for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
-            steps.append((f"train-dart-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER_DART, v)))
-            steps.append((f"eval-dart-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dart-{k}", seed=DAGGER_EVAL_SEED)))
+        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT)):
+            run = runs / f"{v}-{name}"
+            for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
+                steps.append((f"train-{name}-{v}-{k}", lambda v=v, run=run, total=total, settings=settings: learnable_cmd(scale, run, total, settings, v)))
+                steps.append((f"eval-{name}-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-{name}-{k}", seed=DAGGER_EVAL_SEED)))
+                if k == 0:  # the imitation alone at the limits it never trained at (issue 18, item 3)
+                    for limit in (LIMITS[0], LIMITS[-1]):
+                        steps.append((f"eval-{name}-{v}-{k}-{limit}", eval_cmd(scale, run, evals / f"{v}-{name}-{k}-{limit}", limit, DAGGER_EVAL_SEED)))
         # PPO from each imitation's policy, a run of its own (ANCHORED): -anchored from DAgger, -dart-anchored from DART.
         for source, name in ((runs / f"{v}-dagger", "anchored"), (runs / f"{v}-dart", "dart-anchored")):
             anchored = runs / f"{v}-{name}"

@@ -83,3 +83,12 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     assert env["curriculum"]["min_episodes"] == 8 and cfg.worlds == 2
     assert cfg.ppo.init_action_mean[6] == -0.5
     assert PRESETS["learnable-gpu"]["env_overrides"]["curriculum"]["min_episodes"] == 128
+
+
+def test_fit_steps_sets_each_fit_to_the_expert(tmp_path):
+    from warp_nutbolt.cli import _train_config, build_parser
+    from warp_nutbolt.train_config import TrainConfig
+
+    base = ["train", "--worlds", "2", "--out", str(tmp_path / "run"), "--dagger", "3"]
+    assert _train_config(build_parser().parse_args(base)).pretrain_steps == TrainConfig().pretrain_steps == 2000
+    assert _train_config(build_parser().parse_args([*base, "--fit-steps", "8000"])).pretrain_steps == 8000

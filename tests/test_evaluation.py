@@ -84,11 +84,15 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
     batch, alone = read_episode(tmp_path / "a" / "episodes.npz"), read_episode(tmp_path / "alone" / "episodes.npz")
     for key in ("body_q", "actions", "distances"):
         assert np.array_equal(batch[key][2], alone[key][0]), key
+    capsys.readouterr()
     # At a time limit the policy never saw (trained at 8 steps, evaluated at 5).
     assert main(["eval", "--checkpoint", ckpt, "--trials", "2", "--episode-length", "5", "--out", str(tmp_path / "c")]) == 0
     short = json.loads((tmp_path / "c" / "eval.json").read_text())
     assert short["episode_length"] == 5 and short["time_limit_s"] == pytest.approx(0.25)
     assert len((tmp_path / "c" / "per_step.csv").read_text().splitlines()) == 1 + 2 * 6
+    # Progress on stderr: about ten lines, here every step of five (ceil(5 / 10) = 1).
+    steps = [line.split(",")[0] for line in capsys.readouterr().err.splitlines() if line.startswith("warp-nutbolt: eval step")]
+    assert steps == [f"warp-nutbolt: eval step {k}/5" for k in range(1, 6)]
     with pytest.raises(SystemExit) as info:
         main(["table", str(tmp_path), "--out", str(tmp_path / "x.md")])
     assert info.value.code == 2

@@ -248,6 +248,7 @@ def test_ctrl_c_stops_after_the_iteration_with_a_checkpoint(tmp_path):
         (["--dagger-keep", "last"], "give --dagger ROUNDS too"),
         (["--dagger-expert", "smooth"], "give --dagger ROUNDS too"),
         (["--dagger-noise", "0.02"], "give --dagger ROUNDS too"),
+        (["--fit-steps", "8000"], "give --dagger ROUNDS or --pretrain-expert EPISODES too"),
         (["--init-log-std", "-4.6"], "give --init-from CHECKPOINT too"),
         (["--iterations", "0"], "0 only after DAgger rounds"),
         (["--dagger", "2", "--pretrain-expert", "2"], "DAgger replaces it"),

@@ -185,6 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
         "expert's clean actions (DART; default 0)",
     )
     train.add_argument(
+        "--fit-steps",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="optimiser steps of each fit to the expert's labels, the cloning of --pretrain-expert or each DAgger round "
+        "(pretrain_steps, default 2000): a fixed count, so more DAgger worlds pool more labels and get fewer passes over them",
+    )
+    train.add_argument(
         "--dagger-keep",
         choices=("best", "last"),
         default=None,
@@ -322,6 +330,7 @@ def _train_config(args):
                 ("--dagger-keep", args.dagger_keep),
                 ("--dagger-expert", args.dagger_expert),
                 ("--dagger-noise", args.dagger_noise),
+                ("--fit-steps", args.fit_steps),
                 ("--init-from", args.init_from),
                 ("--init-log-std", args.init_log_std),
                 ("--stagger-episodes", args.stagger_episodes),
@@ -375,6 +384,10 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, cuda_graph=args.cuda_graph))
     if args.pretrain_expert is not None:
         cfg = dataclasses.replace(cfg, pretrain_expert_episodes=args.pretrain_expert)
+    if args.fit_steps is not None:
+        if not (args.dagger or args.pretrain_expert):
+            raise ConfigError("--fit-steps sets the steps of each fit to the expert; give --dagger ROUNDS or --pretrain-expert EPISODES too")
+        cfg = dataclasses.replace(cfg, pretrain_steps=args.fit_steps)
     if args.stagger_episodes:
         cfg = dataclasses.replace(cfg, stagger_episodes=True)
     if args.init_from is not None:
@@ -597,6 +610,20 @@ def cmd_view(args) -> dict:
     return {"viewed": str(args.episode)}
 
 
+def eval_progress(lines: int = 10):
+    """A `progress(step, steps)` for `eval` that prints about `lines` lines to stderr, so that a
+    long evaluation (minutes on a CPU, or on the sdf thread) shows how far a cut one got."""
+    import time
+
+    start = time.perf_counter()
+
+    def report(step: int, steps: int) -> None:
+        if step == steps or step % max(1, -(-steps // lines)) == 0:
+            print(f"warp-nutbolt: eval step {step}/{steps}, {time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
+
+    return report
+
+
 def cmd_export_usd(args) -> dict:
     from warp_nutbolt.viewer.usd_export import export_usd
 
@@ -710,6 +737,7 @@ def main(argv: list[str] | None = None) -> int:
                 expert=args.expert,
                 start_turns=args.start_turns,
                 thread=args.thread,
+                progress=eval_progress(),
             )
             # "start" only where trials have a start state to name (not the point-mass task).
             result = {k: r[k] for k in ("variant", "start", "trials", "success_rate", "success_rate_wilson95", "separation_time_s", "phase") if k in r} | {

@@ -17,19 +17,21 @@ LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingert
 def evaluate(
     checkpoint: Path | None, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None,
     episode_length: int | None = None, expert: bool = False, start_turns: float | None = None, thread: str | None = None,
+    progress=None,
 ) -> dict:  # fmt: skip
     """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions
     of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None).
     From the paper's start state, or with `start_turns` from the expert's own states with at
     most that many turns to go (`recorder.evaluation_overrides`). `thread`: the thread model to
-    play on instead of the checkpoint's (the expert's default: helix)."""
+    play on instead of the checkpoint's (the expert's default: helix). `progress(step, steps)`:
+    called after every policy step of the trials' one batched episode."""
     from warp_nutbolt.recorder import record_expert, record_policy
 
     out = Path(out)
     if expert:
         episode_path = record_expert(
             out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, start_turns=start_turns,
-            thread=thread or "helix",
+            thread=thread or "helix", progress=progress,
         )
     else:
         from warp_nutbolt.checkpoint import load_checkpoint
@@ -43,7 +45,7 @@ def evaluate(
             return evaluate_point_mass(state, checkpoint, out, trials, seed, device, episode_length)
         episode_path = record_policy(
             checkpoint, out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, state=state,
-            start_turns=start_turns, thread=thread,
+            start_turns=start_turns, thread=thread, progress=progress,
         )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]

@@ -71,8 +71,9 @@ def _metadata(sim_cfg, task_cfg, target, controller: str, seed: int, sim, separa
     }
 
 
-def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: str, **meta) -> Path:
-    """Play `act(obs) -> actions` in `env` (auto-reset off) for one episode and write the file."""
+def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: str, progress=None, **meta) -> Path:
+    """Play `act(obs) -> actions` in `env` (auto-reset off) for one episode and write the file;
+    `progress(step, steps)`, if given, is called after every policy step."""
     from warp_nutbolt.kernels.episode import METRIC_NAMES
     from warp_nutbolt.kernels.reward import TERM_NAMES
 
@@ -80,12 +81,15 @@ def _record_env(env, act, out: Path, seed: int, steps: int | None, controller: s
     obs = env.reset()
     rec.capture(env.command.numpy())
     actions, terms, metrics = [], [], []
-    for _ in range(steps or env.task_cfg.episode_length):
+    total = steps or env.task_cfg.episode_length
+    for step in range(1, total + 1):
         obs, _, _, _, extras = env.step(act(obs))
         rec.capture(env.command.numpy())
         actions.append(env.applied_action.numpy().copy())
         terms.append(env.terms.numpy().copy())
         metrics.append(env.metrics.numpy().copy())
+        if progress is not None:
+            progress(step, total)
     arrays = rec.arrays()
     arrays["actions"] = np.stack(actions, axis=1)
     arrays["reward_terms"] = np.stack(terms, axis=1)
@@ -148,7 +152,7 @@ def policy_env(
 
 def record_policy(
     checkpoint: Path, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    state: dict | None = None, start_turns: float | None = None, thread: str | None = None,
+    state: dict | None = None, start_turns: float | None = None, thread: str | None = None, progress=None,
 ) -> Path:
     """Play the checkpoint's policy (its mean action) for one episode in `trials` worlds; trial i
     starts as an env seeded `seed + i` would. `episode_length` evaluates at another time limit
@@ -161,12 +165,12 @@ def record_policy(
 
     state = state if state is not None else load_checkpoint(checkpoint)
     env, act, cfg = policy_env(checkpoint, state, trials, seed, device, episode_length, start_turns, thread)
-    return _record_env(env, act, out, seed, steps, "policy", checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns)
+    return _record_env(env, act, out, seed, steps, "policy", progress, checkpoint=str(checkpoint), variant=cfg.variant, start_turns=start_turns)
 
 
 def record_expert(
     out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None, episode_length: int | None = None,
-    variant: str = "rt-ir", thread: str = "helix", start_turns: float | None = None, **env_overrides,
+    variant: str = "rt-ir", thread: str = "helix", start_turns: float | None = None, progress=None, **env_overrides,
 ) -> Path:  # fmt: skip
     """Play the scripted expert (`warp_nutbolt.expert`) through the task's action interface,
     trials as in `record_policy`."""
@@ -177,7 +181,7 @@ def record_expert(
     env = make_env(device=device, worlds=trials, variant=variant, thread=thread, seed=seed, **overrides)
     expert = PushUnscrewExpert(env)
     expert.reset()
-    return _record_env(env, expert.act, out, seed, steps, "expert", variant=variant, start_turns=start_turns)
+    return _record_env(env, expert.act, out, seed, steps, "expert", progress, variant=variant, start_turns=start_turns)
 
 
 def record_scripted(out: Path, worlds: int = 1, grasps: int = 3, device: str = "cpu", thread: str = "helix") -> Path:
