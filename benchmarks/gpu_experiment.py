@@ -44,7 +44,8 @@ train-dart-rt-ir-0 (9 rounds of 64 worlds in 407 s) and eval-dart-rt-ir-0 (73 of
 actor at 25 and 45 s (92 and 79), and eval-cpu-dart-sdf cut three times
 (docs/results/gpu-h200-2026-12-20/). Next, after the staging calls, in s4 and again on the warm
 machine: `--only train-dart16-rt-ir-0 eval-dart16-rt-ir-0 train-dart-fit-rt-ir-0
-eval-dart-fit-rt-ir-0 eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700050 eval-dart16-rt-ir-0-500
+eval-dart-fit-rt-ir-0 eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
+eval-cpu-dart-sdf-700075 eval-dart16-rt-ir-0-500
 eval-dart16-rt-ir-0-900 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900`: does DART reach the
 CPU's 100 of 100 on the GPU with the CPU's 16 worlds, or with 64 and the CPU's passes over the
 pooled labels? Then dagger_curve.py on each run.
@@ -308,10 +309,10 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS)]))
     steps.append(("eval-cpu-dart-helix", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", "helix", "--out", str(evals / "cpu-dart-helix")]))
     # On the sdf thread 100 trials ran past three calls (95, 481 and 367 s; an evaluation starts
-    # over when cut), so they run as two halves, each a step of its own.
-    half = max(1, scale.trials // 2)
-    for seed in (DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + half):
-        steps.append((f"eval-cpu-dart-sdf-{seed}", CLI + ["eval", "--checkpoint", str(sdf_policy), "--trials", str(half), "--seed", str(seed), "--device", dev, "--thread", "sdf", "--out", str(evals / f"cpu-dart-sdf-{seed}")]))
+    # over when cut), so they run as four quarters, each a step of its own.
+    quarter = max(1, scale.trials // 4)
+    for seed in range(DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + 4 * quarter, quarter):
+        steps.append((f"eval-cpu-dart-sdf-{seed}", CLI + ["eval", "--checkpoint", str(sdf_policy), "--trials", str(quarter), "--seed", str(seed), "--device", dev, "--thread", "sdf", "--out", str(evals / f"cpu-dart-sdf-{seed}")]))
     # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
     # first (issue 18, item 1), then the other four variants at the same settings and totals.
     for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):
