@@ -110,10 +110,13 @@ import signal
 import subprocess
 import sys
 import tarfile
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from warp_nutbolt.checkpoint import load_checkpoint, policy_state, portable_resume_state, save_checkpoint
+from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
 from warp_nutbolt.training import DAGGER_STATE
 
 VARIANTS = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
@@ -348,8 +351,22 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     return steps
 
 
+RESUME_FILES = ("config.json", "metrics.jsonl", "dagger.json")
+
+
+def _add_checkpoint(tar: tarfile.TarFile, path: Path, arcname: str, state: dict) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "latest.pt"
+        save_checkpoint(copy, state, keep_previous=False)
+        tar.add(copy, arcname=arcname)
+
+
 def pack(work: Path, out: Path) -> None:
-    """Small results in one archive, the per-step CSVs and the final checkpoints in two more."""
+    """Small results in one archive, the per-step CSVs in a second, every run's policy (weights
+    alone: checkpoint.policy_state) in a third, and in resume.tar what a fresh machine needs to
+    resume the runs: done.json, the runs' logs and their checkpoints without the worlds' state
+    (checkpoint.portable_resume_state). A file comes back only under 16 MiB, and four full
+    4096-world checkpoints (5.3 MB each, most of it the worlds) are more."""
     out.mkdir(parents=True, exist_ok=True)
     with tarfile.open(out / "results.tar.gz", "w:gz") as tar:
         for p in sorted(work.rglob("*")):
@@ -358,9 +375,17 @@ def pack(work: Path, out: Path) -> None:
     with tarfile.open(out / "per_step.tar.gz", "w:gz") as tar:
         for p in sorted(work.rglob("per_step.csv")):
             tar.add(p, arcname=str(p.relative_to(work)))
+    checkpoints = sorted(work.glob("runs/*/checkpoints/latest.pt"))
     with tarfile.open(out / "checkpoints.tar", "w") as tar:
-        for p in sorted(work.rglob("latest.pt")):
+        for p in checkpoints:
+            _add_checkpoint(tar, p, str(p.relative_to(work)), policy_state(load_checkpoint(p)))
+    with tarfile.open(out / "resume.tar", "w") as tar:
+        if (work / "done.json").is_file():
+            tar.add(work / "done.json", arcname="done.json")
+        for p in sorted(q for name in RESUME_FILES for q in work.glob(f"runs/*/{name}")):
             tar.add(p, arcname=str(p.relative_to(work)))
+        for p in checkpoints:
+            _add_checkpoint(tar, p, str(p.relative_to(work)), portable_resume_state(load_checkpoint(p), GLOBAL_STATE_ARRAYS))
 
 
 def main() -> None:

@@ -86,6 +86,40 @@ def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_epis
     assert len(resumed.run(progress=False)) == 1
 
 
+def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_come_back(tmp_path):
+    """benchmarks/gpu_experiment.py's pack(): checkpoints.tar holds each run's policy alone and
+    resume.tar its learner without the worlds; `train --resume` continues from what comes back."""
+    import dataclasses
+    import sys
+    import tarfile
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from gpu_experiment import pack
+
+    from warp_nutbolt.checkpoint import POLICY_KEYS, load_checkpoint
+
+    work, out = tmp_path / "work", tmp_path / "out"
+    make_trainer(nut_config(iterations=2), work / "runs" / "a").run(progress=False)
+    (work / "done.json").write_text('{"train-a": {"rc": 0, "wall_s": 1.0}}')
+    full = load_checkpoint(work / "runs" / "a" / "checkpoints" / "latest.pt")
+    pack(work, out)
+    for name in ("checkpoints", "resume"):
+        with tarfile.open(out / f"{name}.tar") as tar:
+            tar.extractall(tmp_path / name, filter="data")
+    policy = load_checkpoint(tmp_path / "checkpoints" / "runs" / "a" / "checkpoints" / "latest.pt")
+    assert tuple(policy) == POLICY_KEYS
+    for key, value in full["agent"].items():
+        assert torch.equal(policy["agent"][key], value), key
+    restored = tmp_path / "resume"
+    assert json.loads((restored / "done.json").read_text())["train-a"]["rc"] == 0
+    assert (restored / "runs" / "a" / "metrics.jsonl").read_text() == (work / "runs" / "a" / "metrics.jsonl").read_text()
+    resumed = make_trainer(dataclasses.replace(nut_config(), iterations=3), restored / "runs" / "a", resume=True)
+    assert resumed.iteration == 2 and resumed.transitions == full["transitions"]
+    assert torch.all(resumed.env.extras.episode_step == 0)  # the worlds were left out: every one starts afresh
+    assert len(resumed.run(progress=False)) == 1
+
+
 def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
     from warp_nutbolt.checkpoint import load_checkpoint
 

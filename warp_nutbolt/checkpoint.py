@@ -108,6 +108,16 @@ def assign_saved_arrays(arrays: dict, saved: dict) -> None:
         arrays[name].assign(value.numpy())
 
 
+POLICY_KEYS = ("config", "iteration", "transitions", "best", "agent")
+
+
+def policy_state(state: dict) -> dict:
+    """The policy alone: its run's config and counters and the agent's weights and normalisers,
+    what `eval`, `record` and `--init-from` read. Without the optimiser, the generators and the
+    worlds' state it is a small file to commit or bring back, but `train --resume` cannot continue it."""
+    return {k: state[k] for k in POLICY_KEYS if k in state}
+
+
 def portable_resume_state(state: dict, keep_env: tuple[str, ...]) -> dict:
     """A training checkpoint without its per-world state: the learner, its optimiser, every random
     generator and the env arrays named in `keep_env` (the env's global ones, such as the
