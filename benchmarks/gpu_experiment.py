@@ -42,8 +42,12 @@ warp-clang) with the experiment.
 Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
 train-dart-rt-ir-0 (9 rounds of 64 worlds in 407 s) and eval-dart-rt-ir-0 (73 of 100), the kept
 actor at 25 and 45 s (92 and 79), and eval-cpu-dart-sdf cut three times
-(docs/results/gpu-h200-2026-12-20/). Next, after the staging calls, in s4 and again on the warm
-machine: `--only train-dart16-rt-ir-0 eval-dart16-rt-ir-0 train-dart-fit-rt-ir-0
+(docs/results/gpu-h200-2026-12-20/). The tree had grown to 29.3 MB, leaving 1.5 MB of the 64
+MiB beside a 36 MB part, so benchmarks/gpu_restage.py cut the parts again: s1 .. s4 are staging
+calls (`mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry/sK/unpack_cache.sh`,
+carry [".gpu-carry/sK"]), and s5 holds install.py and runs the experiment as s4 did before
+(`cp .gpu-carry/s5/* ... python3 .gpu-carry/s5/install.py ...`, carry [".gpu-carry/s5"]). Next,
+after the staging calls, in s5 and again on the warm machine: `--only train-dart16-rt-ir-0 eval-dart16-rt-ir-0 train-dart-fit-rt-ir-0
 eval-dart-fit-rt-ir-0 eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
 eval-cpu-dart-sdf-700075 eval-dart16-rt-ir-0-500
 eval-dart16-rt-ir-0-900 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900`: does DART reach the

@@ -14,6 +14,9 @@ the last part. Then, one call per part, back to back:
 (`unpack_cache.sh` is in every part: it unpacks the kernel cache into /tmp/wcache/1.19.0 if this
 part brought it, and does nothing otherwise.)
 
+Run again on its own parts s1 .. sN (no prepare.sh parts left), it cuts them again for the tree
+as it is now: the tree grows with every session's results.
+
 Usage: python benchmarks/gpu_restage.py [--cache /tmp/warp_cuda_cache_sm90.tar.xz] [--spare 8]
 """
 
@@ -50,7 +53,9 @@ def main() -> None:
     args = ap.parse_args()
     root = Path(subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True).stdout.strip())
     carry = root / args.carry if not args.carry.is_absolute() else args.carry
-    sources = sorted(carry.glob("p[0-9]*/*"))
+    # prepare.sh's parts p1 .., or this script's own s1 .. to cut again when the tree has grown.
+    made = "p" if any(carry.glob("p[0-9]*")) else "s"
+    sources = sorted(p for p in carry.glob(f"{made}[0-9]*/*") if p.name != "unpack_cache.sh")
     if not sources:
         raise SystemExit(f"no staging parts under {carry}: run `bash ../shared/gpu/prepare.sh` first")
     tree = tree_bytes(root)
@@ -61,7 +66,7 @@ def main() -> None:
     shutil.rmtree(pool, ignore_errors=True)
     pool.mkdir()
     # warp.so's compressed stream, joined and cut again; install.py reads warpso.part* in name order.
-    stream = b"".join(p.read_bytes() for p in sorted(carry.glob("p[0-9]*/warpso.part*"), key=lambda p: p.name))
+    stream = b"".join(p.read_bytes() for p in sorted(carry.glob(f"{made}[0-9]*/warpso.part*"), key=lambda p: p.name))
     piece = limit // 2
     for k in range(0, len(stream), piece):
         (pool / f"warpso.part{k // piece:02d}").write_bytes(stream[k : k + piece])
