@@ -47,12 +47,14 @@ MiB beside a 36 MB part, so benchmarks/gpu_restage.py cut the parts again: s1 ..
 calls (`mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry/sK/unpack_cache.sh`,
 carry [".gpu-carry/sK"]), and s5 holds install.py and runs the experiment as s4 did before
 (`cp .gpu-carry/s5/* ... python3 .gpu-carry/s5/install.py ...`, carry [".gpu-carry/s5"]). Next,
-after the staging calls, in s5 and again on the warm machine: `--only train-dart16-rt-ir-0 eval-dart16-rt-ir-0 train-dart-fit-rt-ir-0
-eval-dart-fit-rt-ir-0 eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
-eval-cpu-dart-sdf-700075 eval-dart16-rt-ir-0-500
-eval-dart16-rt-ir-0-900 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900`: does DART reach the
-CPU's 100 of 100 on the GPU with the CPU's 16 worlds, or with 64 and the CPU's passes over the
-pooled labels? Then dagger_curve.py on each run.
+after the staging calls, in s5 and again on the warm machine: `--only train-dart-fit-rt-ir-0
+eval-dart-fit-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0 train-dart16-rt-ir-0
+eval-dart16-rt-ir-0 sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025
+eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900
+eval-dart16-rt-ir-0-500 eval-dart16-rt-ir-0-900`: does DART reach 90% on the GPU with 64 worlds
+and the CPU's passes over the pooled labels, with a second training seed too, and with the CPU's
+16 worlds? (On the CPU a second seed of the 16-world recipe failed: docs/results/cpu-dagger-2026-12-20/.)
+Then dagger_curve.py on each run.
 Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:46 failed or was
 refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another).
 Since then a DAgger run cut by a call's deadline continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
@@ -207,6 +209,9 @@ DAGGER_DART_16 = DAGGER_DART + ["--dagger-worlds", "16"]
 DAGGER_DART_FIT = DAGGER_DART + ["--fit-steps", "8000"]
 """64 worlds a round, fitted with four times the steps: the CPU run's passes over its pooled labels
 (each fit is a fixed count of 4,096-sample steps, so the 64-world pool got a quarter of them)."""
+DAGGER_DART_FIT_SEED_1 = DAGGER_DART_FIT + ["--seed", "1"]
+"""The same with training seed 1 (the later flag wins): on the CPU the 16-world recipe that gave
+100 of 100 with seed 0 fell to rounds of 0 and 2 of 16 with seed 1 (docs/results/cpu-dagger-2026-12-20/)."""
 
 ANCHORED_ITERATIONS = (100, 250, 400)
 ANCHORED = [
@@ -327,7 +332,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
-        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT)):
+        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT), ("dart-fit-seed-1", DAGGER_DART_FIT_SEED_1)):
             run = runs / f"{v}-{name}"
             for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
                 steps.append((f"train-{name}-{v}-{k}", lambda v=v, run=run, total=total, settings=settings: learnable_cmd(scale, run, total, settings, v)))
