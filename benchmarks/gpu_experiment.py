@@ -121,7 +121,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from warp_nutbolt.checkpoint import load_checkpoint, policy_state, portable_resume_state, save_checkpoint
+from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, policy_state, portable_resume_state, save_checkpoint
 from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
 from warp_nutbolt.training import DAGGER_STATE
 
@@ -384,17 +384,22 @@ def pack(work: Path, out: Path) -> None:
     with tarfile.open(out / "per_step.tar.gz", "w:gz") as tar:
         for p in sorted(work.rglob("per_step.csv")):
             tar.add(p, arcname=str(p.relative_to(work)))
-    checkpoints = sorted(work.glob("runs/*/checkpoints/latest.pt"))
+    states = {}
+    for p in sorted(work.glob("runs/*/checkpoints/latest.pt")):
+        try:
+            states[p] = load_checkpoint(p)
+        except CheckpointError as err:  # one unreadable run must not keep the others' results from coming back
+            print(f"pack: {err}; left out", flush=True)
     with tarfile.open(out / "checkpoints.tar", "w") as tar:
-        for p in checkpoints:
-            _add_checkpoint(tar, p, str(p.relative_to(work)), policy_state(load_checkpoint(p)))
+        for p, state in states.items():
+            _add_checkpoint(tar, p, str(p.relative_to(work)), policy_state(state))
     with tarfile.open(out / "resume.tar", "w") as tar:
         if (work / "done.json").is_file():
             tar.add(work / "done.json", arcname="done.json")
         for p in sorted(q for name in RESUME_FILES for q in work.glob(f"runs/*/{name}")):
             tar.add(p, arcname=str(p.relative_to(work)))
-        for p in checkpoints:
-            _add_checkpoint(tar, p, str(p.relative_to(work)), portable_resume_state(load_checkpoint(p), GLOBAL_STATE_ARRAYS))
+        for p, state in states.items():
+            _add_checkpoint(tar, p, str(p.relative_to(work)), portable_resume_state(state, GLOBAL_STATE_ARRAYS))
 
 
 def main() -> None:

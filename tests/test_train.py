@@ -103,12 +103,15 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
     make_trainer(nut_config(iterations=2), work / "runs" / "a").run(progress=False)
     (work / "done.json").write_text('{"train-a": {"rc": 0, "wall_s": 1.0}}')
     full = load_checkpoint(work / "runs" / "a" / "checkpoints" / "latest.pt")
+    (work / "runs" / "cut" / "checkpoints").mkdir(parents=True)
+    (work / "runs" / "cut" / "checkpoints" / "latest.pt").write_bytes(b"half a file")  # left out, not fatal
     pack(work, out)
     for name in ("checkpoints", "resume"):
         with tarfile.open(out / f"{name}.tar") as tar:
             tar.extractall(tmp_path / name, filter="data")
     policy = load_checkpoint(tmp_path / "checkpoints" / "runs" / "a" / "checkpoints" / "latest.pt")
     assert tuple(policy) == POLICY_KEYS
+    assert not (tmp_path / "checkpoints" / "runs" / "cut").exists()
     for key, value in full["agent"].items():
         assert torch.equal(policy["agent"][key], value), key
     restored = tmp_path / "resume"
