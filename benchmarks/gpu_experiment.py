@@ -48,7 +48,8 @@ calls (`mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry
 carry [".gpu-carry/sK"]), and s5 holds install.py and runs the experiment as s4 did before
 (`cp .gpu-carry/s5/* ... python3 .gpu-carry/s5/install.py ...`, carry [".gpu-carry/s5"]). Next,
 after the staging calls, in s5 and again on the warm machine: `--only train-dart-fit-rt-ir-0
-eval-dart-fit-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0 train-dart16-rt-ir-0
+eval-dart-fit-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0
+train-dart-fit-12-seed-1-rt-ir-0 eval-dart-fit-12-seed-1-rt-ir-0 train-dart16-rt-ir-0
 eval-dart16-rt-ir-0 sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025
 eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900
 eval-dart16-rt-ir-0-500 eval-dart16-rt-ir-0-900`: does DART reach 90% on the GPU with 64 worlds
@@ -212,6 +213,9 @@ DAGGER_DART_FIT = DAGGER_DART + ["--fit-steps", "8000"]
 DAGGER_DART_FIT_SEED_1 = DAGGER_DART_FIT + ["--seed", "1"]
 """The same with training seed 1 (the later flag wins): on the CPU the 16-world recipe that gave
 100 of 100 with seed 0 fell to rounds of 0 and 2 of 16 with seed 1 (docs/results/cpu-dagger-2026-12-20/)."""
+DAGGER_DART_FIT_12_SEED_1 = DAGGER_DART_FIT_SEED_1 + ["--dagger", "12"]
+"""Seed 1 again, with 12 rounds (five with the actor alone): on the CPU at 16 worlds this took seed 1
+from 48 to 89 of 100 (docs/results/cpu-dagger-2026-12-20/dart-12-rounds-seed-1/)."""
 
 ANCHORED_ITERATIONS = (100, 250, 400)
 ANCHORED = [
@@ -332,7 +336,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
-        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT), ("dart-fit-seed-1", DAGGER_DART_FIT_SEED_1)):
+        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT), ("dart-fit-seed-1", DAGGER_DART_FIT_SEED_1), ("dart-fit-12-seed-1", DAGGER_DART_FIT_12_SEED_1)):
             run = runs / f"{v}-{name}"
             for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
                 steps.append((f"train-{name}-{v}-{k}", lambda v=v, run=run, total=total, settings=settings: learnable_cmd(scale, run, total, settings, v)))
