@@ -200,7 +200,8 @@ the normaliser frozen."""
 DAGGER_DART = DAGGER + ["--dagger-noise", "0.02", "--dagger", "9"]
 """The same with DART's noise of 0.02 on the executed actions (PPO's own exploration), the labels
 clean, in 9 rounds as on the CPU, where its policy reached C in 100 of 100 held-out trials (a round
-is one 700-step episode whatever the worlds, and a DAgger run cannot resume across calls). (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
+is one 700-step episode whatever the worlds; a run cut between rounds resumes them on the same
+machine, training.DAGGER_STATE). (The smooth expert, `--dagger-expert smooth`, did worse on the CPU: its actor alone 3 and 0
 of 16 in rounds 8 and 9, against 2 and 10 with the step expert; docs/results.md.)"""
 
 DAGGER_DART_16 = DAGGER_DART + ["--dagger-worlds", "16"]
