@@ -39,6 +39,21 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Twelfth session (2026-12-20, H200, after four failed starts and a refusal): the staging calls
+s1 .. s4, then s5 with train-dart-fit-rt-ir-0 first. It was cut in round 7, resumed on the warm
+machine, and its actor alone reached 64 of 64 in round 8: 99 of 100 held-out trials at 35 s, 98
+at 25 s, 100 at 45 s (docs/results/gpu-h200-2026-12-20-dart-fit/). Next, after the staging calls,
+in s5 and again on the warm machine: `--only train-table1-rt-ir eval-table1-rt-ir
+train-table1-rt-i eval-table1-rt-i train-dart-fit-ppo-0 eval-dart-fit-ppo-0 train-table1-ppo
+eval-table1-ppo train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1
+train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500 eval-table1-rt-ir-900
+eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900 sdf-policy-copy eval-cpu-dart-sdf-700000
+eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075
+train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`: Table I at equal budgets (PPO from
+the imitated starts, table_i_start), the range-trained rt-ir against the fixed one at 25, 35 and
+45 s, the sdf transfer, then a second training seed of the 99% recipe. A fresh machine restores
+runs/ppo-dart-fit only from .gpu-carry/resume.tar: once it has come back, copy the last call's
+$OUT/resume.tar there and carry it with s5.
 Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
 train-dart-rt-ir-0 (9 rounds of 64 worlds in 407 s) and eval-dart-rt-ir-0 (73 of 100), the kept
 actor at 25 and 45 s (92 and 79), and eval-cpu-dart-sdf cut three times
@@ -124,6 +139,7 @@ from pathlib import Path
 
 from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, policy_state, portable_resume_state, save_checkpoint
 from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+from warp_nutbolt.task_config import VARIANTS as VARIANT_SETTINGS
 from warp_nutbolt.training import DAGGER_STATE
 
 VARIANTS = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
@@ -233,13 +249,35 @@ variance fell below 0 at every phase change). On the CPU, PPO without these walk
 its successes (docs/results.md)."""
 
 
-def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir") -> list[str]:
+GPU_DART_POLICY = Path(__file__).resolve().parent.parent / "docs/results/gpu-h200-2026-12-20-dart-fit/policies/rt-ir-dart-fit-gpu-64w-9.pt"
+"""`train-dart-fit-rt-ir-0`'s kept actor, weights alone (twelfth session, one H200): 99 of 100
+held-out trials at 35 s."""
+
+TABLE_I_WORLDS = 1024
+TABLE_I_ITERATIONS = 100
+"""Table I (issue 18, item 2): each variant's PPO from an imitated start, at equal budgets: the
+same seed, worlds, iterations (1024 x 32 x 100 = 3.3M transitions, IsaacLab's NutThread budget)
+and ANCHORED settings, the variant alone deciding the time input, the success reward's scaling
+and the bootstrap at the limit."""
+
+
+def table_i_start(work: Path, variant: str) -> Path:
+    """The imitated start of a Table I run. DAgger never reads the reward, so the imitation
+    depends on the variant only through what the policy observes: the variants that see the
+    remaining time start from rt-ir's DART actor, the others from the ppo variant's, fitted by
+    the same recipe (`train-dart-fit-ppo-0`)."""
+    if VARIANT_SETTINGS[variant].time_input:
+        return GPU_DART_POLICY
+    return work / "runs" / "ppo-dart-fit" / "checkpoints" / "latest.pt"
+
+
+def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir", worlds: int | None = None) -> list[str]:
     # A run cut during its DAgger rounds continues them (training.DAGGER_STATE) on the same
     # machine; the state is too large for resume.tar, so a fresh machine plays them again.
     if (run / "checkpoints" / "latest.pt").exists() or (run / DAGGER_STATE).exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)
-    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
+    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(worlds or scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
 
 
 STOP_GRACE_S = 45
@@ -352,6 +390,21 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
                 start = ["--init-from", str(source / "checkpoints" / "latest.pt")]
                 steps.append((f"train-{name}-{v}-{k + 1}", lambda v=v, run=anchored, total=total, start=start: learnable_cmd(scale, run, total, ANCHORED + start, v)))
                 steps.append((f"eval-{name}-{v}-{k + 1}", eval_cmd(scale, anchored, evals / f"{v}-{name}-{k + 1}", seed=DAGGER_EVAL_SEED)))
+    # Table I at equal budgets (twelfth session): every variant's PPO from its imitated start,
+    # then the fixed-limit rt-ir and one trained on limits drawn from 25-45 s at the three limits.
+    table_worlds = TABLE_I_WORLDS if scale is not SMOKE else scale.worlds
+    table_iterations = TABLE_I_ITERATIONS if scale is not SMOKE else 1
+    table_runs = {v: runs / f"table1-{v}" for v in VARIANTS} | {"rt-ir-range": runs / "table1-rt-ir-range"}
+    for name, run in table_runs.items():
+        v = "rt-ir" if name == "rt-ir-range" else name
+        extra = ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])] if name == "rt-ir-range" else []
+        start = ["--init-from", str(table_i_start(work, v))]
+        steps.append((f"train-table1-{name}", lambda v=v, run=run, start=start, extra=extra: learnable_cmd(scale, run, table_iterations, ANCHORED + start + extra, v, table_worlds)))
+        steps.append((f"eval-table1-{name}", eval_cmd(scale, run, evals / f"table1-{name}", seed=DAGGER_EVAL_SEED)))
+    for name in ("rt-ir", "rt-ir-range"):
+        for limit in (LIMITS[0], LIMITS[-1]):
+            steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, table_runs[name], evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
+    steps.append(("table1", CLI + ["table", *(str(evals / f"table1-{v}") for v in VARIANTS), "--out", str(work / "table1")]))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):

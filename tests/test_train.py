@@ -123,6 +123,42 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
     assert len(resumed.run(progress=False)) == 1
 
 
+def test_gpu_experiment_table_i_trains_every_variant_at_one_budget_from_an_imitation_of_its_own_observation(tmp_path):
+    """Table I's runs differ by variant alone: the same worlds, iterations, seed and settings,
+    each started from a DART actor that observes what the variant observes, the one without the
+    remaining time being trained by a step of the same plan."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from gpu_experiment import GPU_DART_POLICY, VARIANTS, Scale, plan
+
+    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.task_config import VARIANTS as SETTINGS
+
+    steps = dict(plan(tmp_path, Scale()))
+
+    def argv(name):
+        cmd = steps[name]
+        return cmd() if callable(cmd) else cmd
+
+    def flag(args, name):
+        return args[args.index(name) + 1]
+
+    runs = {v: argv(f"train-table1-{v}") for v in VARIANTS}
+    for v, args in runs.items():
+        rest = [a for a in args if a not in (v, flag(args, "--out"), flag(args, "--init-from"))]
+        assert rest == [a for a in runs["ppo"] if a not in ("ppo", flag(runs["ppo"], "--out"), flag(runs["ppo"], "--init-from"))], v
+        assert flag(args, "--variant") == v and flag(args, "--worlds") == "1024" and flag(args, "--iterations") == "100"
+        assert f"eval-table1-{v}" in steps
+    imitated_without_time = Path(flag(argv("train-dart-fit-ppo-0"), "--out")) / "checkpoints" / "latest.pt"
+    for v, args in runs.items():
+        assert Path(flag(args, "--init-from")) == (GPU_DART_POLICY if SETTINGS[v].time_input else imitated_without_time), v
+    committed = load_checkpoint(GPU_DART_POLICY)
+    assert committed["config"]["variant"] == "rt-ir" and SETTINGS["rt-ir"].time_input
+    assert flag(argv("train-table1-rt-ir-range"), "--episode-length-range") == "500"
+
+
 def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
     from warp_nutbolt.checkpoint import load_checkpoint
 
