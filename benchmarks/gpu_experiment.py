@@ -137,6 +137,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, policy_state, portable_resume_state, save_checkpoint
 from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
 from warp_nutbolt.task_config import VARIANTS as VARIANT_SETTINGS
@@ -511,7 +512,7 @@ def main() -> None:
                 continue  # the evaluations of what it has learned so far still run; it is not done
         wall = time.monotonic() - start
         done[name] = {"rc": rc, "wall_s": round(wall, 1)}
-        done_path.write_text(json.dumps(done, indent=1))
+        write_text_atomic(done_path, json.dumps(done, indent=1))  # a call cut mid-write keeps the last whole list
         print(f"  rc {rc} in {wall:.0f} s", flush=True)
     pack(work, args.out)
     print("\nstep               rc   wall s")
