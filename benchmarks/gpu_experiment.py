@@ -47,11 +47,15 @@ in s5 and again on the warm machine: `--only train-table1-rt-ir eval-table1-rt-i
 train-table1-rt-i eval-table1-rt-i train-dart-fit-ppo-0 eval-dart-fit-ppo-0 train-table1-ppo
 eval-table1-ppo train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1
 train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500 eval-table1-rt-ir-900
-eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900 sdf-policy-copy eval-cpu-dart-sdf-700000
+eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900 train-dart-fit-jl-rt-ir-0
+eval-dart-fit-jl-rt-ir-0 sdf-policy-copy eval-cpu-dart-sdf-700000
 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075
 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`: Table I at equal budgets (PPO from
 the imitated starts, table_i_start), the range-trained rt-ir against the fixed one at 25, 35 and
-45 s, the sdf transfer, then a second training seed of the 99% recipe. A fresh machine restores
+45 s, the recipe through the arm's motion profile (its policy then goes through
+`eval --trials 20 --device cpu` and benchmarks/open_loop_replay.py here: open loop at the
+default limits the 99% actor kept 9 of its 19 closed-loop successes), the sdf transfer, then a
+second training seed of the 99% recipe. A fresh machine restores
 runs/ppo-dart-fit only from .gpu-carry/resume.tar: once it has come back, copy the last call's
 $OUT/resume.tar there and carry it with s5.
 Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
@@ -234,6 +238,14 @@ DAGGER_DART_FIT_SEED_1 = DAGGER_DART_FIT + ["--seed", "1"]
 DAGGER_DART_FIT_12_SEED_1 = DAGGER_DART_FIT_SEED_1 + ["--dagger", "12"]
 """Seed 1 again, with 12 rounds (five with the actor alone): on the CPU at 16 worlds this took seed 1
 from 48 to 89 of 100 (docs/results/cpu-dagger-2026-12-20/dart-12-rounds-seed-1/)."""
+DAGGER_DART_FIT_JL = DAGGER_DART_FIT + [
+    "--set", "robot.velocity_limit=0.7", "--set", 'robot.command_profile="jerk-limited"',
+    "--set", "robot.profile_acceleration=10", "--set", "robot.profile_jerk=200",
+]  # fmt: skip
+"""The 99% recipe trained through the arm's jerk-limited motion profile at the UR5e's own
+acceleration and jerk (issue 18, item 5: the paper re-trained for the hardware): the exported
+file is then the simulator's own command stream, and on the CPU such a policy repeated its
+closed-loop outcome open loop in 20 of 20 trials (docs/results.md, ninth session)."""
 
 ANCHORED_ITERATIONS = (100, 250, 400)
 ANCHORED = [
@@ -376,7 +388,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
             steps.append((f"train-dagger-{v}-{k}", lambda v=v, run=run, total=total: learnable_cmd(scale, run, total, DAGGER, v)))
             steps.append((f"eval-dagger-{v}-{k}", eval_cmd(scale, run, evals / f"{v}-dagger-{k}", seed=DAGGER_EVAL_SEED)))
-        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT), ("dart-fit-seed-1", DAGGER_DART_FIT_SEED_1), ("dart-fit-12-seed-1", DAGGER_DART_FIT_12_SEED_1)):
+        for name, settings in (("dart", DAGGER_DART), ("dart16", DAGGER_DART_16), ("dart-fit", DAGGER_DART_FIT), ("dart-fit-seed-1", DAGGER_DART_FIT_SEED_1), ("dart-fit-12-seed-1", DAGGER_DART_FIT_12_SEED_1), ("dart-fit-jl", DAGGER_DART_FIT_JL)):
             run = runs / f"{v}-{name}"
             for k, total in enumerate(DAGGER_ITERATIONS if scale is not SMOKE else (0, 1)):
                 steps.append((f"train-{name}-{v}-{k}", lambda v=v, run=run, total=total, settings=settings: learnable_cmd(scale, run, total, settings, v)))
