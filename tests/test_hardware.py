@@ -83,6 +83,32 @@ def test_a_turn_from_rest_follows_the_20_hz_path_without_a_run_up():
     assert former[:, 6].max() > 0.05 and np.abs(former[:, 6] - path(former)).max() > 0.3
 
 
+def test_a_target_ruckig_throws_on_is_aimed_at_one_waypoint_nearer():
+    # A policy trial at 1 rad/s, 10 rad/s^2, 200 rad/s^3, aiming one waypoint ahead: ruckig 0.19.4
+    # threw ("error in step 1") from a state within the bounds towards a reachable waypoint, and
+    # the export stopped with a traceback.
+    waypoints = np.loadtxt(Path(__file__).parent / "data" / "policy_waypoints_ruckig_edge.csv", delimiter=",", skiprows=3)
+    lim = dataclasses.replace(MotionLimits(), acceleration=10.0, jerk=200.0)
+    samples = upsample(waypoints, 0.05, 480.0, lim, lookahead=1)
+    assert check_trajectory(samples, 480.0, lim).ok
+    np.testing.assert_allclose(samples[-1, 1:], waypoints[-1], atol=1e-6)  # settles on the last waypoint
+
+
+def test_a_trajectory_ruckig_cannot_plan_is_refused_with_the_fix(monkeypatch):
+    import ruckig
+
+    from warp_nutbolt.hardware.export import TrajectoryError
+
+    class Throwing(ruckig.Ruckig):
+        def update(self, inp, out):
+            raise ruckig.RuckigError("[ruckig] error in step 1, dof: 5 input:")
+
+    monkeypatch.setattr(ruckig, "Ruckig", Throwing)
+    waypoints = np.zeros((5, 7))
+    with pytest.raises(TrajectoryError, match=r"waypoint 1 at t = 0.0000 s, aiming 3 to 0 waypoints ahead \(\[ruckig\] error in step 1.*try other --lookahead or motion limits"):
+        upsample(waypoints, 0.05, 480.0, MotionLimits())
+
+
 def write_csv(path, data):
     path.write_text(",".join(COLUMNS) + "\n" + "\n".join(",".join(f"{x:.9f}" for x in r) for r in data) + "\n")
 

@@ -84,7 +84,7 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     aiming `lookahead` waypoints beyond the one due (0: the former plan, module docstring)."""
     if lookahead < 0:
         raise ConfigError(f"lookahead {lookahead} is negative; give 0 or more waypoints")
-    from ruckig import InputParameter, OutputParameter, Result, Ruckig
+    from ruckig import InputParameter, OutputParameter, Result, Ruckig, RuckigError
 
     dofs = waypoints.shape[1]
     dt = 1.0 / rate
@@ -101,10 +101,19 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
     end = last * waypoint_dt + max_settle_s
     while t < end:
         k = min(int(np.floor(t / waypoint_dt + 1e-9)) + 1, last)
-        inp.target_position = waypoints[min(k + lookahead, last)].tolist()
         inp.target_velocity = pass_v[k].tolist()
         inp.target_acceleration = [0.0] * dofs
-        result = otg.update(inp, out)
+        # Ruckig can throw for a reachable target from a state within the bounds, where its
+        # profile search meets a rounding edge; aiming one waypoint nearer moves off that edge.
+        for aim in range(min(k + lookahead, last), k - 1, -1):
+            inp.target_position = waypoints[aim].tolist()
+            try:
+                result = otg.update(inp, out)
+                break
+            except RuckigError as err:
+                failure = str(err).strip().splitlines()[0]
+        else:
+            raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s, aiming {lookahead} to 0 waypoints ahead ({failure}); try other --lookahead or motion limits")
         if result not in (Result.Working, Result.Finished):
             raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s ({result})")
         out.pass_to_input(inp)
