@@ -319,8 +319,10 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
 
 SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
-    "import torch; s = torch.load('{source}', weights_only=False); "
-    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}}}; torch.save(s, '{out}')"
+    "from pathlib import Path; from warp_nutbolt.checkpoint import load_checkpoint, save_checkpoint; "
+    "s = load_checkpoint(Path('{source}')); "
+    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}}}; "
+    "save_checkpoint(Path('{out}'), s, keep_previous=False)"
 )
 
 
