@@ -55,7 +55,9 @@ the imitated starts, table_i_start), the range-trained rt-ir against the fixed o
 45 s, the recipe through the arm's motion profile (its policy then goes through
 `eval --trials 20 --device cpu` and benchmarks/open_loop_replay.py here: open loop at the
 default limits the 99% actor kept 9 of its 19 closed-loop successes), the sdf transfer, then a
-second training seed of the 99% recipe. A fresh machine restores
+second training seed of the 99% recipe. On the CPU the 16-world recipe
+for the ppo variant's observation collapsed to 6 of 100 (docs/results/cpu-dagger-2026-12-20/): read
+eval-dart-fit-ppo-0 before the three Table I runs that start from it. A fresh machine restores
 runs/ppo-dart-fit only from .gpu-carry/resume.tar: once it has come back, copy the last call's
 $OUT/resume.tar there and carry it with s5.
 Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
