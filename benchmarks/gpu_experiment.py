@@ -411,16 +411,15 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     # then the fixed-limit rt-ir and one trained on limits drawn from 25-45 s at the three limits.
     table_worlds = TABLE_I_WORLDS if scale is not SMOKE else scale.worlds
     table_iterations = TABLE_I_ITERATIONS if scale is not SMOKE else 1
-    table_runs = {v: runs / f"table1-{v}" for v in VARIANTS} | {"rt-ir-range": runs / "table1-rt-ir-range"}
-    for name, run in table_runs.items():
-        v = "rt-ir" if name == "rt-ir-range" else name
-        extra = ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])] if name == "rt-ir-range" else []
+    table_runs = {v: (v, []) for v in VARIANTS} | {"rt-ir-range": ("rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])}
+    for name, (v, extra) in table_runs.items():
+        run = runs / f"table1-{name}"
         start = ["--init-from", str(table_i_start(work, v))]
         steps.append((f"train-table1-{name}", lambda v=v, run=run, start=start, extra=extra: learnable_cmd(scale, run, table_iterations, ANCHORED + start + extra, v, table_worlds)))
         steps.append((f"eval-table1-{name}", eval_cmd(scale, run, evals / f"table1-{name}", seed=DAGGER_EVAL_SEED)))
     for name in ("rt-ir", "rt-ir-range"):
         for limit in (LIMITS[0], LIMITS[-1]):
-            steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, table_runs[name], evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
+            steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, runs / f"table1-{name}", evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
     steps.append(("table1", CLI + ["table", *(str(evals / f"table1-{v}") for v in VARIANTS), "--out", str(work / "table1")]))
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))

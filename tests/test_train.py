@@ -145,10 +145,12 @@ def test_gpu_experiment_table_i_trains_every_variant_at_one_budget_from_an_imita
     def flag(args, name):
         return args[args.index(name) + 1]
 
+    def shared(v, args):  # the command less what may differ
+        return [a for a in args if a not in (v, flag(args, "--out"), flag(args, "--init-from"))]
+
     runs = {v: argv(f"train-table1-{v}") for v in VARIANTS}
     for v, args in runs.items():
-        rest = [a for a in args if a not in (v, flag(args, "--out"), flag(args, "--init-from"))]
-        assert rest == [a for a in runs["ppo"] if a not in ("ppo", flag(runs["ppo"], "--out"), flag(runs["ppo"], "--init-from"))], v
+        assert shared(v, args) == shared("ppo", runs["ppo"]), v
         assert flag(args, "--variant") == v and flag(args, "--worlds") == "1024" and flag(args, "--iterations") == "100"
         assert f"eval-table1-{v}" in steps
     imitated_without_time = Path(flag(argv("train-dart-fit-ppo-0"), "--out")) / "checkpoints" / "latest.pt"

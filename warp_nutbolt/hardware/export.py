@@ -105,7 +105,8 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
         inp.target_acceleration = [0.0] * dofs
         # Ruckig can throw for a reachable target from a state within the bounds, where its
         # profile search meets a rounding edge; aiming one waypoint nearer moves off that edge.
-        for aim in range(min(k + lookahead, last), k - 1, -1):
+        farthest = min(k + lookahead, last)
+        for aim in range(farthest, k - 1, -1):
             inp.target_position = waypoints[aim].tolist()
             try:
                 result = otg.update(inp, out)
@@ -113,7 +114,7 @@ def upsample(waypoints: np.ndarray, waypoint_dt: float, rate: float, limits: Mot
             except RuckigError as err:
                 failure = str(err).strip().splitlines()[0]
         else:
-            raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s, aiming {lookahead} to 0 waypoints ahead ({failure}); try other --lookahead or motion limits")
+            raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s, aiming {farthest - k} to 0 waypoints ahead ({failure}); try other --lookahead or motion limits")
         if result not in (Result.Working, Result.Finished):
             raise TrajectoryError(f"ruckig could not plan towards waypoint {k} at t = {t:.4f} s ({result})")
         out.pass_to_input(inp)
