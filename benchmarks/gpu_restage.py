@@ -62,6 +62,12 @@ def main() -> None:
     limit = CARRY_LIMIT - tree - int(args.spare * 1e6)
     if limit < 8e6:
         raise SystemExit(f"the tree is {tree / 1e6:.1f} MB: too little of the 64 MiB is left for parts; make the tree smaller")
+    # Checked before anything moves: a refusal leaves the parts as they were.
+    whole = [p for p in sources if not p.name.startswith("warpso.part")] + ([args.cache] if args.cache is not None else [])
+    largest = max(whole, key=lambda p: p.stat().st_size)
+    if largest.stat().st_size > limit:
+        need = (CARRY_LIMIT - tree - largest.stat().st_size) / 1e6
+        raise SystemExit(f"{largest.name} is {largest.stat().st_size / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold beside the {tree / 1e6:.1f} MB tree: pass --spare {need:.1f} or less, or make the tree smaller")
     pool = carry / "_pool"
     shutil.rmtree(pool, ignore_errors=True)
     pool.mkdir()
@@ -82,8 +88,6 @@ def main() -> None:
     sizes: list[int] = []
     for f in files:
         s = f.stat().st_size
-        if s > limit:
-            raise SystemExit(f"{f.name} is {s / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold")
         for i, used in enumerate(sizes):
             if used + s <= limit:
                 parts[i].append(f)
