@@ -763,7 +763,6 @@ def main(argv: list[str] | None = None) -> int:
     except (CapacityOverflow, TrajectoryError) as err:  # the input was read and fails its check
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 1
-        _misuse(err)
     except TrainingInterrupted as err:
         print(f"warp-nutbolt: {err}", file=sys.stderr)
         return 130
