@@ -39,6 +39,16 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Thirteenth session (2026-12-20): the tree is 33.0 MB, so `gpu_restage.py --spare 7` cuts six
+parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py and the
+newton wheel) runs the experiment. The order puts first what the committed 99% actor alone
+needs, so that it completes in one session: `--only train-table1-rt-ir eval-table1-rt-ir
+train-table1-rt-i eval-table1-rt-i train-table1-rt-ir-range eval-table1-rt-ir-range
+eval-table1-rt-ir-500 eval-table1-rt-ir-900 eval-table1-rt-ir-range-500
+eval-table1-rt-ir-range-900 sdf-policy-copy eval-cpu-dart-sdf-700000 ... -700075
+train-dart-fit-ppo-0 eval-dart-fit-ppo-0 train-table1-ppo eval-table1-ppo train-table1-rt-r
+eval-table1-rt-r train-table1-peb eval-table1-peb table1 train-dart-fit-jl-rt-ir-0
+eval-dart-fit-jl-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`.
 Twelfth session (2026-12-20, H200, after four failed starts and a refusal): the staging calls
 s1 .. s4, then s5 with train-dart-fit-rt-ir-0 first. It was cut in round 7, resumed on the warm
 machine, and its actor alone reached 64 of 64 in round 8: 99 of 100 held-out trials at 35 s, 98
