@@ -39,16 +39,18 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Thirteenth session (2026-12-20): the tree is 33.0 MB, so `gpu_restage.py --spare 7` cuts six
-parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py and the
-newton wheel) runs the experiment. The order puts first what the committed 99% actor alone
-needs, so that it completes in one session: `--only train-table1-rt-ir eval-table1-rt-ir
-train-table1-rt-i eval-table1-rt-i train-table1-rt-ir-range eval-table1-rt-ir-range
-eval-table1-rt-ir-500 eval-table1-rt-ir-900 eval-table1-rt-ir-range-500
-eval-table1-rt-ir-range-900 sdf-policy-copy eval-cpu-dart-sdf-700000 ... -700075
-train-dart-fit-ppo-0 eval-dart-fit-ppo-0 train-table1-ppo eval-table1-ppo train-table1-rt-r
-eval-table1-rt-r train-table1-peb eval-table1-peb table1 train-dart-fit-jl-rt-ir-0
-eval-dart-fit-jl-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`.
+Thirteenth session (2026-12-20): no machine started (eight failed starts and four refusals from
+13:53 to 15:20 UTC spent 1,411 of the 1,800 s). The tree is 33.0 MB, so `gpu_restage.py --spare 7`
+cuts six parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py
+and the newton wheel) runs the experiment. Table I now starts from the CPU's matched 12-round
+imitations (table_i_start), so it needs no imitation on the device. Next, after the staging
+calls, in s6 and again on the warm machine: `--only train-table1-rt-ir eval-table1-rt-ir
+train-table1-rt-i eval-table1-rt-i train-table1-ppo eval-table1-ppo train-table1-rt-r
+eval-table1-rt-r train-table1-peb eval-table1-peb table1 train-table1-rt-ir-range
+eval-table1-rt-ir-range eval-table1-rt-ir-500 eval-table1-rt-ir-900 eval-table1-rt-ir-range-500
+eval-table1-rt-ir-range-900 train-dart-fit-jl-rt-ir-0 eval-dart-fit-jl-rt-ir-0 sdf-policy-copy
+eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
+eval-cpu-dart-sdf-700075 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`.
 Twelfth session (2026-12-20, H200, after four failed starts and a refusal): the staging calls
 s1 .. s4, then s5 with train-dart-fit-rt-ir-0 first. It was cut in round 7, resumed on the warm
 machine, and its actor alone reached 64 of 64 in round 8: 99 of 100 held-out trials at 35 s, 98
@@ -285,15 +287,22 @@ same seed, worlds, iterations (1024 x 32 x 100 = 3.3M transitions, IsaacLab's Nu
 and ANCHORED settings, the variant alone deciding the time input, the success reward's scaling
 and the bootstrap at the limit."""
 
+TABLE_I_START_WITH_TIME = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-20/dart-12-rounds-seed-1/policies/rt-ir-dart-12-seed1-best.pt"
+"""The start of the variants that observe the remaining time: the CPU's 12-round DART recipe for
+rt-ir at training seed 1, 89 of 100 held-out trials."""
+TABLE_I_START_WITHOUT_TIME = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-20/dart-12-rounds-ppo-variant/policies/ppo-dart-12-best.pt"
+"""The start of the variants that do not: the same recipe for the ppo variant's observation at
+training seed 0, 85 of 100 (thirteenth session)."""
 
-def table_i_start(work: Path, variant: str) -> Path:
+
+def table_i_start(variant: str) -> Path:
     """The imitated start of a Table I run. DAgger never reads the reward, so the imitation
-    depends on the variant only through what the policy observes: the variants that see the
-    remaining time start from rt-ir's DART actor, the others from the ppo variant's, fitted by
-    the same recipe (`train-dart-fit-ppo-0`)."""
-    if VARIANT_SETTINGS[variant].time_input:
-        return GPU_DART_POLICY
-    return work / "runs" / "ppo-dart-fit" / "checkpoints" / "latest.pt"
+    depends on the variant only through what the policy observes. Both starts come from one
+    recipe (12 DART rounds of 16 worlds on the CPU) and succeed about as often (89 and 85 of 100,
+    Wilson intervals 81-94% and 77-91%), with room above them for PPO to show a difference; the
+    99% GPU actor (GPU_DART_POLICY) would leave the time-input variants at the ceiling, and its
+    recipe for the other observation (`train-dart-fit-ppo-0`) costs about 690 s of device time."""
+    return TABLE_I_START_WITH_TIME if VARIANT_SETTINGS[variant].time_input else TABLE_I_START_WITHOUT_TIME
 
 
 def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir", worlds: int | None = None) -> list[str]:
@@ -424,7 +433,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     table_runs = {v: (v, []) for v in VARIANTS} | {"rt-ir-range": ("rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])}
     for name, (v, extra) in table_runs.items():
         run = runs / f"table1-{name}"
-        start = ["--init-from", str(table_i_start(work, v))]
+        start = ["--init-from", str(table_i_start(v))]
         steps.append((f"train-table1-{name}", lambda v=v, run=run, start=start, extra=extra: learnable_cmd(scale, run, table_iterations, ANCHORED + start + extra, v, table_worlds)))
         steps.append((f"eval-table1-{name}", eval_cmd(scale, run, evals / f"table1-{name}", seed=DAGGER_EVAL_SEED)))
     for name in ("rt-ir", "rt-ir-range"):

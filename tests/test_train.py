@@ -125,13 +125,12 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
 
 def test_gpu_experiment_table_i_trains_every_variant_at_one_budget_from_an_imitation_of_its_own_observation(tmp_path):
     """Table I's runs differ by variant alone: the same worlds, iterations, seed and settings,
-    each started from a DART actor that observes what the variant observes, the one without the
-    remaining time being trained by a step of the same plan."""
+    each started from a committed DART actor that observes what the variant observes."""
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    from gpu_experiment import GPU_DART_POLICY, VARIANTS, Scale, plan
+    from gpu_experiment import VARIANTS, Scale, plan
 
     from warp_nutbolt.checkpoint import load_checkpoint
     from warp_nutbolt.task_config import VARIANTS as SETTINGS
@@ -153,12 +152,14 @@ def test_gpu_experiment_table_i_trains_every_variant_at_one_budget_from_an_imita
         assert shared(v, args) == shared("ppo", runs["ppo"]), v
         assert flag(args, "--variant") == v and flag(args, "--worlds") == "1024" and flag(args, "--iterations") == "100"
         assert f"eval-table1-{v}" in steps
-    imitated_without_time = Path(flag(argv("train-dart-fit-ppo-0"), "--out")) / "checkpoints" / "latest.pt"
-    for v, args in runs.items():
-        assert Path(flag(args, "--init-from")) == (GPU_DART_POLICY if SETTINGS[v].time_input else imitated_without_time), v
-    committed = load_checkpoint(GPU_DART_POLICY)
-    assert committed["config"]["variant"] == "rt-ir" and SETTINGS["rt-ir"].time_input
+    starts = {v: Path(flag(args, "--init-from")) for v, args in runs.items()}
+    for v, start in starts.items():
+        imitated = load_checkpoint(start)["config"]["variant"]
+        assert SETTINGS[imitated].time_input == SETTINGS[v].time_input, (v, imitated)
+    # Variants that observe alike share one start, so the rows differ by what PPO did.
+    assert len(set(starts.values())) == 2 and starts["rt-i"] == starts["rt-ir"] and starts["rt-r"] == starts["peb"] == starts["ppo"]
     assert flag(argv("train-table1-rt-ir-range"), "--episode-length-range") == "500"
+    assert Path(flag(argv("train-table1-rt-ir-range"), "--init-from")) == starts["rt-ir"]
 
 
 def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
