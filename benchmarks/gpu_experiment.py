@@ -39,8 +39,8 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Thirteenth session (2026-12-20): no machine started (eight failed starts and four refusals from
-13:53 to 15:20 UTC spent 1,411 of the 1,800 s). The tree is 33.0 MB, so `gpu_restage.py --spare 7`
+Thirteenth session (2026-12-20): no machine started (nine failed starts and four refusals from
+13:53 to 15:41 UTC spent 1,501 of the 1,800 s). The tree is 33.0 MB, so `gpu_restage.py --spare 7`
 cuts six parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py
 and the newton wheel) runs the experiment. Table I now starts from the CPU's matched 12-round
 imitations (table_i_start), so it needs no imitation on the device. Next, after the staging
