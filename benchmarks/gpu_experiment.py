@@ -208,11 +208,14 @@ pads hold the nut under the first policy's exploration noise (at 1/120 s it slip
 a curriculum that can advance."""
 
 
+RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results"
+"""The committed results some steps start from or evaluate."""
+
 WARM_ITERATIONS = (150, 430, 710, 990)
 """Totals asked of the warm-started run's calls: about 1.8 s per iteration at 4096 worlds, so that the
 first call (565 s, of which start-up and the expert's bank took about 140 s on 2026-12-17) also has
 time for both evaluations (about 32 s and a minute)."""
-WARM_POLICY = Path(__file__).resolve().parent.parent / "docs/results/gpu-h100-2026-12-17/policies/rt-ir-fine-311.pt"
+WARM_POLICY = RESULTS / "gpu-h100-2026-12-17/policies/rt-ir-fine-311.pt"
 WARM = FINE + ["--init-from", str(WARM_POLICY), "--set", "curriculum.start_stage=1"]
 """The learnable-gpu preset from the committed iteration-311 weights, at stage 1 (docs/results.md)."""
 
@@ -276,10 +279,6 @@ variance fell below 0 at every phase change). On the CPU, PPO without these walk
 its successes (docs/results.md)."""
 
 
-GPU_DART_POLICY = Path(__file__).resolve().parent.parent / "docs/results/gpu-h200-2026-12-20-dart-fit/policies/rt-ir-dart-fit-gpu-64w-9.pt"
-"""`train-dart-fit-rt-ir-0`'s kept actor, weights alone (twelfth session, one H200): 99 of 100
-held-out trials at 35 s."""
-
 TABLE_I_WORLDS = 1024
 TABLE_I_ITERATIONS = 100
 """Table I (issue 18, item 2): each variant's PPO from an imitated start, at equal budgets: the
@@ -287,10 +286,10 @@ same seed, worlds, iterations (1024 x 32 x 100 = 3.3M transitions, IsaacLab's Nu
 and ANCHORED settings, the variant alone deciding the time input, the success reward's scaling
 and the bootstrap at the limit."""
 
-TABLE_I_START_WITH_TIME = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-20/dart-12-rounds-seed-1/policies/rt-ir-dart-12-seed1-best.pt"
+TABLE_I_START_WITH_TIME = RESULTS / "cpu-dagger-2026-12-20/dart-12-rounds-seed-1/policies/rt-ir-dart-12-seed1-best.pt"
 """The start of the variants that observe the remaining time: the CPU's 12-round DART recipe for
 rt-ir at training seed 1, 89 of 100 held-out trials."""
-TABLE_I_START_WITHOUT_TIME = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-20/dart-12-rounds-ppo-variant/policies/ppo-dart-12-best.pt"
+TABLE_I_START_WITHOUT_TIME = RESULTS / "cpu-dagger-2026-12-20/dart-12-rounds-ppo-variant/policies/ppo-dart-12-best.pt"
 """The start of the variants that do not: the same recipe for the ppo variant's observation at
 training seed 0, 85 of 100 (thirteenth session)."""
 
@@ -299,9 +298,10 @@ def table_i_start(variant: str) -> Path:
     """The imitated start of a Table I run. DAgger never reads the reward, so the imitation
     depends on the variant only through what the policy observes. Both starts come from one
     recipe (12 DART rounds of 16 worlds on the CPU) and succeed about as often (89 and 85 of 100,
-    Wilson intervals 81-94% and 77-91%), with room above them for PPO to show a difference; the
-    99% GPU actor (GPU_DART_POLICY) would leave the time-input variants at the ceiling, and its
-    recipe for the other observation (`train-dart-fit-ppo-0`) costs about 690 s of device time."""
+    Wilson intervals 81-94% and 77-91%), with room above them for PPO to show a difference. The
+    99% GPU actor (`train-dart-fit-rt-ir-0`, docs/results/gpu-h200-2026-12-20-dart-fit/) would
+    leave the time-input variants at the ceiling, and its recipe for the other observation
+    (`train-dart-fit-ppo-0`) costs about 690 s of device time."""
     return TABLE_I_START_WITH_TIME if VARIANT_SETTINGS[variant].time_input else TABLE_I_START_WITHOUT_TIME
 
 
@@ -328,7 +328,7 @@ DAGGER_EVAL_SEED = 700_000
 prototype's diagnostics on 2026-12-17 had looked at 100,000-100,015)."""
 
 
-CPU_DART_POLICY = Path(__file__).resolve().parent.parent / "docs/results/cpu-dagger-2026-12-18/dart-9-rounds/policies/rt-ir-dart-9-best.pt"
+CPU_DART_POLICY = RESULTS / "cpu-dagger-2026-12-18/dart-9-rounds/policies/rt-ir-dart-9-best.pt"
 """DAgger with DART noise 0.02, 9 rounds of 16 worlds on the CPU (2026-12-18): reached C in 100 of
 100 held-out trials there."""
 

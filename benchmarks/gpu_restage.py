@@ -65,9 +65,10 @@ def main() -> None:
     # Checked before anything moves: a refusal leaves the parts as they were.
     whole = [p for p in sources if not p.name.startswith("warpso.part")] + ([args.cache] if args.cache is not None else [])
     largest = max(whole, key=lambda p: p.stat().st_size)
-    if largest.stat().st_size > limit:
-        need = (CARRY_LIMIT - tree - largest.stat().st_size) / 1e6
-        raise SystemExit(f"{largest.name} is {largest.stat().st_size / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold beside the {tree / 1e6:.1f} MB tree: pass --spare {need:.1f} or less, or make the tree smaller")
+    size = largest.stat().st_size
+    if size > limit:
+        need = (CARRY_LIMIT - tree - size) / 1e6
+        raise SystemExit(f"{largest.name} is {size / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold beside the {tree / 1e6:.1f} MB tree: pass --spare {need:.1f} or less, or make the tree smaller")
     pool = carry / "_pool"
     shutil.rmtree(pool, ignore_errors=True)
     pool.mkdir()
