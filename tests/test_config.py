@@ -12,6 +12,8 @@ from warp_nutbolt.config import ConfigError, NutBoltSpec, SimConfig
         ({"thread": "sdf", "device": "cpu"}, "use thread='helix'"),
         ({"nut_bolt": NutBoltSpec(segments_per_turn=50)}, "segments_per_turn"),
         ({"nut_bolt": NutBoltSpec(nut_across_flats=0.06)}, "nut_across_flats"),
+        # 64 worlds x 16,384 triangle pairs overfill Newton's sorted reduction (2^20 - 1).
+        ({"thread": "sdf", "device": "cuda", "worlds": 64, "deterministic_contacts": True}, "deterministic_contacts=false"),
     ],
 )
 def test_errors_name_the_field(changes, field):
@@ -35,3 +37,15 @@ def test_partial_nested_overrides_keep_the_other_defaults():
     assert task.episode_length_range == (500, 900)  # JSON list read back as the declared tuple
     with pytest.raises(ConfigError, match=r"unknown setting\(s\) reward\.im_near_nut"):
         env_configs(reward={"im_near_nut": True})
+
+
+def test_contacts_are_sorted_where_newton_can_sort_them():
+    from newton._src.geometry.contact_reduction_global import CONTACT_ID_BITS
+
+    from warp_nutbolt.config import NEWTON_SORTED_TRIANGLE_PAIRS_MAX
+
+    assert NEWTON_SORTED_TRIANGLE_PAIRS_MAX == (1 << int(CONTACT_ID_BITS)) - 1
+    assert SimConfig().sorts_contacts
+    assert not SimConfig(thread="sdf", device="cuda", worlds=1024).sorts_contacts
+    assert SimConfig(thread="sdf", device="cuda", worlds=63, deterministic_contacts=True).sorts_contacts
+    assert not SimConfig(deterministic_contacts=False).sorts_contacts

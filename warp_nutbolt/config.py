@@ -239,6 +239,14 @@ class SimConfig:
     contact_gap: float = 0.002
     """Distance below which two shapes report a (speculative) contact [m]; the helix scene's own."""
     graph_capture: bool = True
+    deterministic_contacts: bool | None = None
+    """Sort each physics step's contacts (Newton's `deterministic`), so that a world's contacts,
+    and so its constraint rows and the solver's sums, come in an order that does not depend on
+    the other worlds: trial i of an evaluation then plays exactly as the same seed alone, and a
+    CUDA run repeats. Unsorted, the narrow phase's write order depends on the batch, and world 51
+    of 52 could fail where the same seed alone succeeded (docs/results.md). None: on for the
+    helix thread, off for sdf, whose sorted mesh-contact reduction holds too few triangle pairs
+    for more than a few dozen worlds (`NEWTON_SORTED_TRIANGLE_PAIRS_MAX`)."""
     robot: UR5eParams = field(default_factory=UR5eParams)
     gripper: HandEParams = field(default_factory=HandEParams)
     nut_bolt: NutBoltSpec = field(default_factory=NutBoltSpec)
@@ -253,8 +261,18 @@ class SimConfig:
     def policy_dt(self) -> float:
         return self.physics_dt * self.substeps
 
+    @property
+    def sorts_contacts(self) -> bool:
+        """Whether contacts are sorted: `deterministic_contacts`, or its default for the thread."""
+        return self.thread == "helix" if self.deterministic_contacts is None else self.deterministic_contacts
+
     def replace(self, **changes) -> SimConfig:
         return dataclasses.replace(self, **changes)
+
+
+NEWTON_SORTED_TRIANGLE_PAIRS_MAX = (1 << 20) - 1
+"""Newton packs a mesh-contact reducer's buffer index into 20 bits of a sorted contact's id, so
+with sorting its triangle-pair buffer, shared by all worlds, holds at most this many."""
 
 
 def validate(cfg: SimConfig) -> None:
@@ -283,6 +301,13 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
     if not (0.0 < cfg.physics_dt <= 0.05):
         raise ConfigError(f"physics_dt={cfg.physics_dt!r} must lie in (0, 0.05] s")
+    pairs = cfg.worlds * cfg.sdf.triangle_pairs_per_world
+    if cfg.thread == "sdf" and cfg.sorts_contacts and pairs > NEWTON_SORTED_TRIANGLE_PAIRS_MAX:
+        raise ConfigError(
+            f"deterministic_contacts=true on the sdf thread needs worlds x sdf.triangle_pairs_per_world <= "
+            f"{NEWTON_SORTED_TRIANGLE_PAIRS_MAX:,} (Newton's sorted mesh-contact reduction), not {pairs:,}; "
+            "use fewer worlds or deterministic_contacts=false"
+        )
     spec = cfg.nut_bolt
     if spec.segments_per_turn % 12 or spec.segments_per_turn < 12:
         raise ConfigError(f"nut_bolt.segments_per_turn={spec.segments_per_turn} must be a multiple of 12")

@@ -72,7 +72,9 @@ class Simulator:
         # Mesh contact needs a triangle-pair budget for every world's threaded nut on its bolt.
         pairs = thread_model.triangle_pairs_per_world(cfg)
         pairs = pairs * worlds if pairs is not None else None
-        self.collision = newton.CollisionPipeline(model, rigid_contact_max=per_world * worlds, broad_phase="nxn", max_triangle_pairs=pairs)
+        self.collision = newton.CollisionPipeline(
+            model, rigid_contact_max=per_world * worlds, broad_phase="nxn", max_triangle_pairs=pairs, deterministic=cfg.sorts_contacts
+        )
         self.contacts = self.collision.contacts()
         # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
         # (normal + 2 friction, condim 3) plus joint limits, friction loss and the finger coupling.
