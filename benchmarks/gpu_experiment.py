@@ -288,17 +288,17 @@ and the bootstrap at the limit."""
 
 TABLE_I_START_WITH_TIME = RESULTS / "cpu-dagger-2026-12-20/dart-12-rounds-seed-1/policies/rt-ir-dart-12-seed1-best.pt"
 """The start of the variants that observe the remaining time: the CPU's 12-round DART recipe for
-rt-ir at training seed 1, 89 of 100 held-out trials."""
+rt-ir at training seed 1 (its evaluations: docs/results/cpu-dagger-2026-12-20/)."""
 TABLE_I_START_WITHOUT_TIME = RESULTS / "cpu-dagger-2026-12-20/dart-12-rounds-ppo-variant/policies/ppo-dart-12-best.pt"
 """The start of the variants that do not: the same recipe for the ppo variant's observation at
-training seed 0, 85 of 100 (thirteenth session)."""
+training seed 0 (thirteenth session)."""
 
 
 def table_i_start(variant: str) -> Path:
     """The imitated start of a Table I run. DAgger never reads the reward, so the imitation
     depends on the variant only through what the policy observes. Both starts come from one
-    recipe (12 DART rounds of 16 worlds on the CPU) and succeed about as often (89 and 85 of 100,
-    Wilson intervals 81-94% and 77-91%), with room above them for PPO to show a difference. The
+    recipe (12 DART rounds of 16 worlds on the CPU) and succeed about as often (92 and 85 of 100
+    held-out trials with sorted contacts, docs/results.md), with room above them for PPO to show a difference. The
     99% GPU actor (`train-dart-fit-rt-ir-0`, docs/results/gpu-h200-2026-12-20-dart-fit/) would
     leave the time-input variants at the ceiling, and its recipe for the other observation
     (`train-dart-fit-ppo-0`) costs about 690 s of device time."""
