@@ -39,6 +39,12 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals
+from 16:24 to 17:31 UTC). Contacts are now sorted on the helix thread
+(SimConfig.deterministic_contacts), so rebuild the kernel cache after any change to the code
+it loads (benchmarks/cuda_kernel_cache.py; 92 modules) and put `sorted-contacts-cost` first:
+it measures the sort at the Table I runs' size and shows that it replays in a CUDA graph
+before the long steps rely on it. Then the thirteenth session's list below.
 Thirteenth session (2026-12-20): no machine started (nine failed starts and four refusals from
 13:53 to 15:41 UTC spent 1,501 of the 1,800 s). The tree is 33.0 MB, so `gpu_restage.py --spare 7`
 cuts six parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py
@@ -440,6 +446,12 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         for limit in (LIMITS[0], LIMITS[-1]):
             steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, runs / f"table1-{name}", evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
     steps.append(("table1", CLI + ["table", *(str(evals / f"table1-{v}") for v in VARIANTS), "--out", str(work / "table1")]))
+    # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I
+    # runs' setting (1024 worlds, 1/480 s physics), and that the sort replays in a CUDA graph.
+    steps.append(("sorted-contacts-cost", [
+        sys.executable, "benchmarks/sorted_contacts_cost.py", "--device", dev, "--worlds", str(table_worlds), "--steps", "20",
+        "--repeats", "2", "--substeps", "24", "--physics-dt", str(1 / 480), "--out", str(work / "sorted_contacts" / "cost.json"),
+    ]))  # fmt: skip
     steps.append(("cuda-graph-test", [sys.executable, "tests/test_cuda_graph_update.py"]))
     steps.append(("update-synthetic", [sys.executable, "benchmarks/update_profile.py", "--out", str(work / "update_profile"), "--synthetic", "--worlds", str(scale.worlds), "--device", dev]))
     for mode in ("off", "on"):
