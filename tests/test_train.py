@@ -106,9 +106,11 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
     (work / "runs" / "cut" / "checkpoints").mkdir(parents=True)
     (work / "runs" / "cut" / "checkpoints" / "latest.pt").write_bytes(b"half a file")  # left out, not fatal
     pack(work, out)
+    # Extraction filters came in Python 3.10.12 and 3.11.4; pyproject allows older (these archives are our own).
+    safe = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
     for name in ("checkpoints", "resume"):
         with tarfile.open(out / f"{name}.tar") as tar:
-            tar.extractall(tmp_path / name, filter="data")
+            tar.extractall(tmp_path / name, **safe)
     policy = load_checkpoint(tmp_path / "checkpoints" / "runs" / "a" / "checkpoints" / "latest.pt")
     assert tuple(policy) == POLICY_KEYS
     assert not (tmp_path / "checkpoints" / "runs" / "cut").exists()
