@@ -242,11 +242,9 @@ class SimConfig:
     deterministic_contacts: bool | None = None
     """Sort each physics step's contacts (Newton's `deterministic`), so that a world's contacts,
     and so its constraint rows and the solver's sums, come in an order that does not depend on
-    the other worlds: trial i of an evaluation then plays exactly as the same seed alone, and a
-    CUDA run repeats. Unsorted, the narrow phase's write order depends on the batch, and world 51
-    of 52 could fail where the same seed alone succeeded (docs/results.md). None: on for the
-    helix thread, off for sdf, whose sorted mesh-contact reduction holds too few triangle pairs
-    for more than a few dozen worlds (`NEWTON_SORTED_TRIANGLE_PAIRS_MAX`)."""
+    the other worlds: on the CPU, trial i of an evaluation then plays exactly as the same seed
+    alone (tests/test_world_index.py; unsorted, it need not: docs/performance.md). None: the
+    thread model's default (its registry entry's `sorts_contacts`: on for helix, off for sdf)."""
     robot: UR5eParams = field(default_factory=UR5eParams)
     gripper: HandEParams = field(default_factory=HandEParams)
     nut_bolt: NutBoltSpec = field(default_factory=NutBoltSpec)
@@ -264,7 +262,9 @@ class SimConfig:
     @property
     def sorts_contacts(self) -> bool:
         """Whether contacts are sorted: `deterministic_contacts`, or its default for the thread."""
-        return self.thread == "helix" if self.deterministic_contacts is None else self.deterministic_contacts
+        if self.deterministic_contacts is None:
+            return THREAD_MODEL_REGISTRY[self.thread].sorts_contacts
+        return self.deterministic_contacts
 
     def replace(self, **changes) -> SimConfig:
         return dataclasses.replace(self, **changes)

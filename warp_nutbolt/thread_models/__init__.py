@@ -14,11 +14,15 @@ class ThreadModelEntry:
     class_name: str
     needs_cuda: str = ""
     """Why the model cannot run on the CPU ('' where it can)."""
+    sorts_contacts: bool = True
+    """`SimConfig.deterministic_contacts`'s default on this thread."""
 
 
 REGISTRY = {
     "helix": ThreadModelEntry("warp_nutbolt.thread_models.helix", "HelixThread"),
-    "sdf": ThreadModelEntry("warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA"),
+    # Sorted, Newton's mesh-contact reduction holds too few triangle pairs for more than a few
+    # dozen worlds (config.NEWTON_SORTED_TRIANGLE_PAIRS_MAX).
+    "sdf": ThreadModelEntry("warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA", sorts_contacts=False),
 }
 
 
