@@ -4,7 +4,8 @@ A device call carries at most 64 MiB: the working tree (tracked and untracked, n
 the paths named in `carry`. prepare.sh packs its parts to 46 MiB, which no longer fits beside a
 tree of more than 18 MiB. This script pools every file of .gpu-carry/p*/ (and, with --cache, the
 Warp kernel cache that benchmarks/cuda_kernel_cache.py packs), cuts warp.so's compressed stream
-into pieces that install.py joins again in name order, and first-fits all of it into parts
+into pieces that install.py joins again in name order, cuts any other file bigger than a part into
+NAME.cutKKofNN pieces that unpack_cache.sh joins once all have arrived, and first-fits all of it into parts
 .gpu-carry/s1 .. sN that leave --spare MB of the 64 MiB free beside the tree. install.py rides in
 the last part. Then, one call per part, back to back:
 
@@ -32,17 +33,27 @@ CARRY_LIMIT = 64 * 1024 * 1024
 
 CACHE_NAME = "warp_cuda_cache_sm90.tar.xz"
 UNPACK_CACHE = f"""#!/usr/bin/env bash
-# Unpacks the Warp kernel cache if this part carried it (benchmarks/gpu_restage.py).
+# Unpacks the Warp kernel cache if this part carried it, and joins a file cut into NAME.cutKKofNN
+# pieces once all NN have arrived (benchmarks/gpu_restage.py).
 if [ -f /tmp/stage/{CACHE_NAME} ]; then
   mkdir -p /tmp/wcache/1.19.0 && tar xJf /tmp/stage/{CACHE_NAME} -C /tmp/wcache/1.19.0 && rm /tmp/stage/{CACHE_NAME}
 fi
+for first in /tmp/stage/*.cut00of*; do
+  [ -e "$first" ] || continue
+  base="${{first%.cut00of*}}"; n="${{first##*of}}"
+  if [ "$(ls "$base".cut*of"$n" | wc -l)" -eq "$((10#$n))" ]; then
+    cat $(ls "$base".cut*of"$n" | sort) > "$base" && rm "$base".cut*of"$n"
+  fi
+done
 """
 
 
 def tree_bytes(root: Path) -> int:
     """What the device tool copies of the working tree: tracked files and untracked, unignored ones."""
     names = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=root, capture_output=True, check=True).stdout
-    return sum((root / n).stat().st_size for n in names.decode().split("\0") if n and (root / n).is_file())
+    # The larger of the bytes and the blocks on disk: the tool refused a carry whose bytes fitted.
+    stats = [(root / n).stat() for n in names.decode().split("\0") if n and (root / n).is_file()]
+    return sum(max(st.st_size, st.st_blocks * 512) for st in stats)
 
 
 def main() -> None:
@@ -62,13 +73,6 @@ def main() -> None:
     limit = CARRY_LIMIT - tree - int(args.spare * 1e6)
     if limit < 8e6:
         raise SystemExit(f"the tree is {tree / 1e6:.1f} MB: too little of the 64 MiB is left for parts; make the tree smaller")
-    # Checked before anything moves: a refusal leaves the parts as they were.
-    whole = [p for p in sources if not p.name.startswith("warpso.part")] + ([args.cache] if args.cache is not None else [])
-    largest = max(whole, key=lambda p: p.stat().st_size)
-    size = largest.stat().st_size
-    if size > limit:
-        need = (CARRY_LIMIT - tree - size) / 1e6
-        raise SystemExit(f"{largest.name} is {size / 1e6:.1f} MB, over the {limit / 1e6:.1f} MB a part may hold beside the {tree / 1e6:.1f} MB tree: pass --spare {need:.1f} or less, or make the tree smaller")
     pool = carry / "_pool"
     shutil.rmtree(pool, ignore_errors=True)
     pool.mkdir()
@@ -78,10 +82,21 @@ def main() -> None:
     for k in range(0, len(stream), piece):
         (pool / f"warpso.part{k // piece:02d}").write_bytes(stream[k : k + piece])
     for p in sources:
-        if not p.name.startswith("warpso.part"):
+        if not p.name.startswith("warpso.part") and ".cut" not in p.name:
             shutil.move(str(p), pool / p.name)
+    # Pieces of an earlier cut are joined again, then every file over a part's size is cut anew.
+    for first in sorted(carry.glob(f"{made}[0-9]*/*.cut00of*")):
+        base, count = first.name.rsplit(".cut00of", 1)
+        pieces = sorted(carry.glob(f"{made}[0-9]*/{base}.cut*of{count}"), key=lambda q: q.name)
+        (pool / base).write_bytes(b"".join(q.read_bytes() for q in pieces))
     if args.cache is not None:
         shutil.copy(args.cache, pool / CACHE_NAME)
+    for f in [f for f in pool.iterdir() if f.stat().st_size > limit]:
+        data = f.read_bytes()
+        count = -(-len(data) // limit)
+        for k in range(count):
+            (pool / f"{f.name}.cut{k:02d}of{count:02d}").write_bytes(data[k * limit : (k + 1) * limit])
+        f.unlink()
     for old in list(carry.glob("p[0-9]*")) + list(carry.glob("s[0-9]*")):
         shutil.rmtree(old)
     files = sorted((p for p in pool.iterdir() if p.name != "install.py"), key=lambda p: -p.stat().st_size)
