@@ -39,6 +39,11 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Fifteenth session (2026-12-20): the device refused a carry of the 39.7 MB tree and the 26.8 MB
+mujoco wheel although its bytes fitted under 64 MiB (the tree is 41.5 MB on disk), so
+gpu_restage.py now counts the tree's blocks and cuts any file bigger than a part:
+`gpu_restage.py --spare 2` gives s1 .. s6 of 23.6 MB, the wheel in two pieces (s1, s2) that
+unpack_cache.sh joins. The order is the fourteenth session's.
 Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals
 from 16:24 to 17:31 UTC). Contacts are now sorted on the helix thread
 (SimConfig.deterministic_contacts), so rebuild the kernel cache after any change to the code
