@@ -34,11 +34,12 @@ CARRY_LIMIT = 64 * 1024 * 1024
 CACHE_NAME = "warp_cuda_cache_sm90.tar.xz"
 UNPACK_CACHE = f"""#!/usr/bin/env bash
 # Unpacks the Warp kernel cache if this part carried it, and joins a file cut into NAME.cutKKofNN
-# pieces once all NN have arrived (benchmarks/gpu_restage.py).
-if [ -f /tmp/stage/{CACHE_NAME} ]; then
-  mkdir -p /tmp/wcache/1.19.0 && tar xJf /tmp/stage/{CACHE_NAME} -C /tmp/wcache/1.19.0 && rm /tmp/stage/{CACHE_NAME}
+# pieces once all NN have arrived (benchmarks/gpu_restage.py). STAGE is for the test.
+stage="${{STAGE:-/tmp/stage}}"
+if [ -f "$stage/{CACHE_NAME}" ]; then
+  mkdir -p /tmp/wcache/1.19.0 && tar xJf "$stage/{CACHE_NAME}" -C /tmp/wcache/1.19.0 && rm "$stage/{CACHE_NAME}"
 fi
-for first in /tmp/stage/*.cut00of*; do
+for first in "$stage"/*.cut00of*; do
   [ -e "$first" ] || continue
   base="${{first%.cut00of*}}"; n="${{first##*of}}"
   if [ "$(ls "$base".cut*of"$n" | wc -l)" -eq "$((10#$n))" ]; then
@@ -46,6 +47,19 @@ for first in /tmp/stage/*.cut00of*; do
   fi
 done
 """
+
+
+def cut_oversize(folder: Path, limit: int) -> None:
+    """Replace every file in folder bigger than limit bytes by pieces NAME.cutKKofNN of at most
+    limit bytes each, which UNPACK_CACHE joins again in name order."""
+    for f in [f for f in folder.iterdir() if f.stat().st_size > limit]:
+        data = f.read_bytes()
+        count = -(-len(data) // limit)
+        if count > 99:
+            raise SystemExit(f"{f.name} would be cut into {count} pieces; the names hold 99: pass a smaller --spare")
+        for k in range(count):
+            (folder / f"{f.name}.cut{k:02d}of{count:02d}").write_bytes(data[k * limit : (k + 1) * limit])
+        f.unlink()
 
 
 def tree_bytes(root: Path) -> int:
@@ -91,12 +105,7 @@ def main() -> None:
         (pool / base).write_bytes(b"".join(q.read_bytes() for q in pieces))
     if args.cache is not None:
         shutil.copy(args.cache, pool / CACHE_NAME)
-    for f in [f for f in pool.iterdir() if f.stat().st_size > limit]:
-        data = f.read_bytes()
-        count = -(-len(data) // limit)
-        for k in range(count):
-            (pool / f"{f.name}.cut{k:02d}of{count:02d}").write_bytes(data[k * limit : (k + 1) * limit])
-        f.unlink()
+    cut_oversize(pool, limit)
     for old in list(carry.glob("p[0-9]*")) + list(carry.glob("s[0-9]*")):
         shutil.rmtree(old)
     files = sorted((p for p in pool.iterdir() if p.name != "install.py"), key=lambda p: -p.stat().st_size)
