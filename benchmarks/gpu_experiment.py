@@ -42,8 +42,12 @@ warp-clang) with the experiment.
 Fifteenth session (2026-12-20): the device refused a carry of the 39.7 MB tree and the 26.8 MB
 mujoco wheel although its bytes fitted under 64 MiB (the tree is 41.5 MB on disk), so
 gpu_restage.py now counts the tree's blocks and cuts any file bigger than a part:
-`gpu_restage.py --spare 2` gives s1 .. s6 of 23.6 MB, the wheel in two pieces (s1, s2) that
-unpack_cache.sh joins. The order is the fourteenth session's.
+run `gpu_restage.py --spare 2.5` again whenever the tree has grown: at 45.6 MB on disk it cut
+s1 .. s8 of 19 MB (the wheel and warp-clang in pieces that unpack_cache.sh joins), seven staging
+calls before the last part runs the experiment. No machine started (about ten failed starts,
+19:21-20:51 UTC). With little device time left after a start, run `--only sorted-contacts-cost
+excitation sysid-excitation` first: short steps, the last two issue 21's GPU swarm. Otherwise
+the order is the fourteenth session's.
 Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals
 from 16:24 to 17:31 UTC). Contacts are now sorted on the helix thread
 (SimConfig.deterministic_contacts), so rebuild the kernel cache after any change to the code
