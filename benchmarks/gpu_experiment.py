@@ -45,8 +45,8 @@ gpu_restage.py now counts the tree's blocks and cuts any file bigger than a part
 run `gpu_restage.py --spare 2.5` again whenever the tree has grown: at 45.6 MB on disk it cut
 s1 .. s8 of 19 MB (the wheel and warp-clang in pieces that unpack_cache.sh joins), and at the
 session's end, 51.4 MB, s1 .. s11 of 13 MB: ten staging calls before the last part runs the
-experiment. The results are what grows the tree (metrics.jsonl and policies). No machine started (about ten failed starts,
-19:21-20:51 UTC). With little device time left after a start, run `--only sorted-contacts-cost
+experiment. The results are what grows the tree (metrics.jsonl and policies). No machine
+started (about ten failed starts, 19:21-20:51 UTC). With little device time left after a start, run `--only sorted-contacts-cost
 excitation sysid-excitation` first: short steps, the last two issue 21's GPU swarm. Otherwise
 the order is the fourteenth session's.
 Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals

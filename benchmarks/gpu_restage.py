@@ -4,10 +4,10 @@ A device call carries at most 64 MiB: the working tree (tracked and untracked, n
 the paths named in `carry`. prepare.sh packs its parts to 46 MiB, which no longer fits beside a
 tree of more than 18 MiB. This script pools every file of .gpu-carry/p*/ (and, with --cache, the
 Warp kernel cache that benchmarks/cuda_kernel_cache.py packs), cuts warp.so's compressed stream
-into pieces that install.py joins again in name order, cuts any other file bigger than a part into
-NAME.cutKKofNN pieces that unpack_cache.sh joins once all have arrived, and first-fits all of it into parts
-.gpu-carry/s1 .. sN that leave --spare MB of the 64 MiB free beside the tree. install.py rides in
-the last part. Then, one call per part, back to back:
+into pieces that install.py joins again in name order, cuts any other file bigger than a part
+into NAME.cutKKofNN pieces that unpack_cache.sh joins once all have arrived, and first-fits all
+of it into parts .gpu-carry/s1 .. sN that leave --spare MB of the 64 MiB free beside the tree.
+install.py rides in the last part. Then, one call per part, back to back:
 
     parts s1 .. sN-1:  mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry/sK/unpack_cache.sh
     last part sN:      cp .gpu-carry/sN/* /tmp/stage/ && python3 .gpu-carry/sN/install.py && ...
@@ -24,6 +24,7 @@ Usage: python benchmarks/gpu_restage.py [--cache /tmp/warp_cuda_cache_sm90.tar.x
 from __future__ import annotations
 
 import argparse
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -49,14 +50,21 @@ done
 """
 
 
+CUT_PIECE = re.compile(r"(?P<base>.+)\.cut(?P<k>\d{2})of(?P<n>\d{2})")
+"""A piece's name; two digits each, so that the shell's name order is the piece order."""
+
+
+def piece_count(size: int, limit: int) -> int:
+    return -(-size // limit)
+
+
 def cut_oversize(folder: Path, limit: int) -> None:
     """Replace every file in folder bigger than limit bytes by pieces NAME.cutKKofNN of at most
-    limit bytes each, which UNPACK_CACHE joins again in name order."""
+    limit bytes each (at most 99: main checks before anything moves), which UNPACK_CACHE joins
+    again in name order."""
     for f in [f for f in folder.iterdir() if f.stat().st_size > limit]:
         data = f.read_bytes()
-        count = -(-len(data) // limit)
-        if count > 99:
-            raise SystemExit(f"{f.name} would be cut into {count} pieces; the names hold 99: pass a smaller --spare")
+        count = piece_count(len(data), limit)
         for k in range(count):
             (folder / f"{f.name}.cut{k:02d}of{count:02d}").write_bytes(data[k * limit : (k + 1) * limit])
         f.unlink()
@@ -87,6 +95,18 @@ def main() -> None:
     limit = CARRY_LIMIT - tree - int(args.spare * 1e6)
     if limit < 8e6:
         raise SystemExit(f"the tree is {tree / 1e6:.1f} MB: too little of the 64 MiB is left for parts; make the tree smaller")
+    # Whole files, pieces of an earlier cut counted as the file they join to. Checked before
+    # anything moves: a refusal leaves the parts as they were.
+    whole: dict[str, int] = {CACHE_NAME: args.cache.stat().st_size} if args.cache is not None else {}
+    for p in sources:
+        cut = CUT_PIECE.fullmatch(p.name)
+        if cut is not None:
+            whole[cut["base"]] = whole.get(cut["base"], 0) + p.stat().st_size
+        elif not p.name.startswith("warpso.part"):
+            whole[p.name] = p.stat().st_size
+    largest = max(whole, key=whole.get)
+    if piece_count(whole[largest], limit) > 99:
+        raise SystemExit(f"{largest} would be cut into more than 99 pieces of {limit / 1e6:.1f} MB: pass a smaller --spare")
     pool = carry / "_pool"
     shutil.rmtree(pool, ignore_errors=True)
     pool.mkdir()
@@ -95,14 +115,15 @@ def main() -> None:
     piece = limit // 2
     for k in range(0, len(stream), piece):
         (pool / f"warpso.part{k // piece:02d}").write_bytes(stream[k : k + piece])
-    for p in sources:
-        if not p.name.startswith("warpso.part") and ".cut" not in p.name:
+    # Pieces of an earlier cut are joined again (in piece order), then every file over a part's
+    # size is cut anew.
+    for p in sorted(sources, key=lambda q: q.name):
+        cut = CUT_PIECE.fullmatch(p.name)
+        if cut is not None:
+            with open(pool / cut["base"], "ab") as joined:
+                joined.write(p.read_bytes())
+        elif not p.name.startswith("warpso.part"):
             shutil.move(str(p), pool / p.name)
-    # Pieces of an earlier cut are joined again, then every file over a part's size is cut anew.
-    for first in sorted(carry.glob(f"{made}[0-9]*/*.cut00of*")):
-        base, count = first.name.rsplit(".cut00of", 1)
-        pieces = sorted(carry.glob(f"{made}[0-9]*/{base}.cut*of{count}"), key=lambda q: q.name)
-        (pool / base).write_bytes(b"".join(q.read_bytes() for q in pieces))
     if args.cache is not None:
         shutil.copy(args.cache, pool / CACHE_NAME)
     cut_oversize(pool, limit)
