@@ -34,6 +34,18 @@ def test_large_jump_is_clipped_and_reported():
     assert stats["max_excess_rad_per_joint"][1] == pytest.approx(0.25)
 
 
+def test_steps_at_the_limit_in_float32_are_not_counted_as_clipped():
+    # A policy trained at the export's bound commands steps of exactly 0.05 rad; stored as float32
+    # near 1 rad they come out up to a few 1e-7 rad over it.
+    targets = (1.0 + 0.05 * np.arange(6, dtype=np.float64)[:, None] * np.ones((1, 6))).astype(np.float32)
+    assert np.abs(np.diff(targets.astype(np.float64), axis=0)).max() > 0.05
+    out, stats = clip_targets(targets.astype(np.float64), 0.05)
+    assert stats["clipped_steps"] == 0
+    assert np.abs(np.diff(out, axis=0)).max() <= 0.05 + 1e-12  # still cut to the limit
+    targets[5, 0] += 1e-5  # a step really over the limit is counted
+    assert clip_targets(targets.astype(np.float64), 0.05)[1]["clipped_steps_per_joint"][0] == 1
+
+
 def test_upsampled_trajectory_meets_every_bound():
     lim = MotionLimits()
     rng = np.random.default_rng(1)

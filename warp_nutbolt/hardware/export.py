@@ -35,6 +35,11 @@ from warp_nutbolt.config import ConfigError
 from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 
+ROUNDING_SLACK_RAD = 1e-6
+"""A step over the limit by no more than this is not counted as clipped (it is still cut): a
+policy trained at the export's own step bound writes steps of exactly the limit, which float32
+targets near 1 rad miss by a few 1e-7 rad."""
+
 
 def clip_targets(targets: np.ndarray, limit: float) -> tuple[np.ndarray, dict]:
     """Rate-limit arm targets [F, 6]; returns the clipped targets and statistics per joint."""
@@ -43,7 +48,7 @@ def clip_targets(targets: np.ndarray, limit: float) -> tuple[np.ndarray, dict]:
     excess = np.zeros(targets.shape[1])
     for k in range(1, len(out)):
         step = targets[k] - out[k - 1]
-        over = np.abs(step) > limit
+        over = np.abs(step) > limit + ROUNDING_SLACK_RAD
         clipped += over
         excess = np.maximum(excess, np.abs(step) - limit)
         out[k] = out[k - 1] + np.clip(step, -limit, limit)
