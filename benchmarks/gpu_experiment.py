@@ -43,7 +43,10 @@ Sixteenth session (2026-12-20): `benchmarks/gpu_slim_tree.py aside --to /tmp/res
 sets every committed result the plan does not read aside (the tree falls from 51 to 5.3 MB on
 disk), so `gpu_restage.py --spare 2.5` cuts three parts of 59 MB: two staging calls, then s3
 runs the experiment; `gpu_slim_tree.py back` before committing anything (aside refuses a
-changed tree). No machine started (seven failed starts and refusals, 22:08-23:30 UTC). Same order.
+changed tree). No machine started (eight failed starts and several refusals, 22:08-23:34 UTC,
+1,456 s). Same order. On the CPU the seed-0 Table I runs turned their order over between 600 and
+900 iterations (docs/results.md): a Table I on the GPU should evaluate more than the last
+checkpoint of each variant, and more than one training seed, before it ranks them.
 Fifteenth session (2026-12-20): the device refused a carry of the 39.7 MB tree and the 26.8 MB
 mujoco wheel although its bytes fitted under 64 MiB (the tree is 41.5 MB on disk), so
 gpu_restage.py now counts the tree's blocks and cuts any file bigger than a part:
