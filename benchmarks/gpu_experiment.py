@@ -54,9 +54,9 @@ run `gpu_restage.py --spare 2.5` again whenever the tree has grown: at 45.6 MB o
 s1 .. s8 of 19 MB (the wheel and warp-clang in pieces that unpack_cache.sh joins), and at the
 session's end, 51.4 MB, s1 .. s11 of 13 MB: ten staging calls before the last part runs the
 experiment. The results are what grows the tree (metrics.jsonl and policies). No machine
-started (about ten failed starts, 19:21-20:51 UTC). With little device time left after a start, run `--only sorted-contacts-cost
-excitation sysid-excitation` first: short steps, the last two issue 21's GPU swarm. Otherwise
-the order is the fourteenth session's.
+started (about ten failed starts, 19:21-20:51 UTC). With little device time left after a
+start, run `--only sorted-contacts-cost excitation sysid-excitation` first: short steps, the
+last two issue 21's GPU swarm. Otherwise the order is the fourteenth session's.
 Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals
 from 16:24 to 17:31 UTC). Contacts are now sorted on the helix thread
 (SimConfig.deterministic_contacts), so rebuild the kernel cache after any change to the code

@@ -25,7 +25,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-KEPT_LIST = "kept.txt"
 MOVED_LIST = "moved.txt"
 
 
@@ -74,7 +73,6 @@ def aside(root: Path, store: Path) -> int:
         shutil.move(str(root / name), store / name)
     # Written last: a store with its list is one whose move finished.
     (store / MOVED_LIST).write_text("".join(f"{n}\n" for n in moved))
-    (store / KEPT_LIST).write_text("".join(f"{n}\n" for n in kept))
     return len(moved)
 
 

@@ -9,6 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
+import gpu_slim_tree  # noqa: E402
 from gpu_restage import tree_bytes  # noqa: E402
 from gpu_slim_tree import aside, back, split_results  # noqa: E402
 
@@ -31,8 +32,6 @@ def make_checkout(root: Path) -> dict[str, bytes]:
 
 
 def test_aside_keeps_what_the_plan_reads_and_back_restores_the_rest(tmp_path, monkeypatch):
-    import gpu_slim_tree
-
     root, store = tmp_path / "repo", tmp_path / "store"
     root.mkdir()
     files = make_checkout(root)
@@ -55,8 +54,6 @@ def test_aside_keeps_what_the_plan_reads_and_back_restores_the_rest(tmp_path, mo
 
 
 def test_a_dirty_checkout_or_one_changed_meanwhile_is_refused(tmp_path, monkeypatch):
-    import gpu_slim_tree
-
     root, store = tmp_path / "repo", tmp_path / "store"
     root.mkdir()
     make_checkout(root)
