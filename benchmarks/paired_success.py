@@ -1,0 +1,139 @@
+"""Held-out success of policies evaluated on the same trials, compared trial by trial.
+
+Every evaluation of a Table I policy plays the same seeded trials (`eval --seed 700000`), so two
+policies are compared on the trials only one of them solves (exact McNemar), not on two
+independent rates. Each --cell names a variant, the training seed of its policy and its eval
+folder; a variant trained at several seeds is compared with another over the seeds both have,
+their discordant trials pooled across the seeds (a stratified exact McNemar: within a seed the
+two policies face the same trials, and the seeds add evidence instead of being averaged away).
+
+    python benchmarks/paired_success.py --cell rt-ir 0 A/rt-ir/eval-600 --cell rt-ir 1 B/rt-ir/eval-600 \
+        --cell ppo 0 A/ppo/eval-600 --cell ppo 1 B/ppo/eval-600 --out DIR
+
+writes DIR/paired.json and DIR/paired.md. The per-seed successes are Wilson intervals over 100
+trials each; the sum over seeds is not a rate over independent trials (the trials repeat), so it
+gets no interval.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from itertools import combinations
+from math import comb
+from pathlib import Path
+
+from warp_nutbolt.atomic_write import write_text_atomic
+from warp_nutbolt.evaluation import wilson_interval
+
+
+class PairingError(ValueError):
+    """An evaluation that cannot be compared: missing, or of other trials than the rest."""
+
+
+def exact_mcnemar(only_first: int, only_second: int) -> float:
+    """Two-sided exact McNemar p: under the null each discordant trial is a fair coin."""
+    n = only_first + only_second
+    if n == 0:
+        return 1.0
+    k = min(only_first, only_second)
+    return min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2**n)
+
+
+def read_trials(directory: Path) -> dict:
+    """One evaluation's per-trial successes and what decides whether two of them are comparable."""
+    path = directory / "eval.json"
+    if not path.is_file():
+        raise PairingError(f"{path} does not exist: give an eval folder (warp-nutbolt eval --out)")
+    e = json.loads(path.read_text())
+    return {
+        "eval": str(directory),
+        "successes": [bool(t["success"]) for t in e["per_trial"]],
+        "trials_key": (e["seed"], e["trials"], e["time_limit_s"], e["start"], e.get("thread")),
+        "separation_s": e["separation_time_s"],
+    }
+
+
+def check_same_trials(cells: dict[tuple[str, int], dict]) -> None:
+    keys = {c["trials_key"] for c in cells.values()}
+    if len(keys) > 1:
+        raise PairingError(
+            f"the evaluations played different trials (seed, trials, limit, start, thread): {sorted(keys, key=str)};"
+            " evaluate every policy with the same --seed, --trials, limit and start"
+        )
+
+
+def compare(cells: dict[tuple[str, int], dict]) -> dict:
+    variants = list(dict.fromkeys(v for v, _ in cells))
+    summary: dict = {"variants": {}, "pairs": []}
+    for v in variants:
+        per_seed = {}
+        for (name, seed), c in cells.items():
+            if name == v:
+                s, n = sum(c["successes"]), len(c["successes"])
+                per_seed[seed] = {"successes": s, "trials": n, "wilson95": list(wilson_interval(s, n)), "separation_s": c["separation_s"], "eval": c["eval"]}
+        summary["variants"][v] = {"per_seed": per_seed, "sum": sum(p["successes"] for p in per_seed.values()), "of": sum(p["trials"] for p in per_seed.values())}
+    for a, b in combinations(variants, 2):
+        seeds = sorted(set(summary["variants"][a]["per_seed"]) & set(summary["variants"][b]["per_seed"]))
+        if not seeds:
+            continue
+        first = second = 0
+        by_seed = {}
+        for s in seeds:
+            x, y = cells[(a, s)]["successes"], cells[(b, s)]["successes"]
+            f = sum(p and not q for p, q in zip(x, y))
+            g = sum(q and not p for p, q in zip(x, y))
+            by_seed[s] = [f, g]
+            first, second = first + f, second + g
+        summary["pairs"].append({"first": a, "second": b, "seeds": seeds, "only_first": first, "only_second": second, "p": exact_mcnemar(first, second), "by_seed": by_seed})
+    return summary
+
+
+def markdown(summary: dict) -> str:
+    seeds = sorted({s for v in summary["variants"].values() for s in v["per_seed"]})
+    lines = ["| variant | " + " | ".join(f"seed {s}" for s in seeds) + " | sum |", "|---|" + "---|" * (len(seeds) + 1)]
+    for v, row in summary["variants"].items():
+        cells = []
+        for s in seeds:
+            p = row["per_seed"].get(s)
+            cells.append(f"{p['successes']} ({100 * p['wilson95'][0]:.0f}-{100 * p['wilson95'][1]:.0f}%)" if p else "-")
+        lines.append(f"| {v} | " + " | ".join(cells) + f" | {row['sum']} of {row['of']} |")
+    lines += ["", "| pair | seeds | only the first / only the second | exact McNemar p |", "|---|---|---|---|"]
+    for p in summary["pairs"]:
+        lines.append(f"| {p['first']} vs {p['second']} | {', '.join(map(str, p['seeds']))} | {p['only_first']} / {p['only_second']} | {p['p']:.2g} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cell", nargs=3, action="append", required=True, metavar=("VARIANT", "SEED", "EVAL_DIR"), help="a policy: its variant, training seed and eval folder")
+    ap.add_argument("--out", type=Path, required=True, help="folder for paired.json and paired.md")
+    args = ap.parse_args(argv)
+    cells: dict[tuple[str, int], dict] = {}
+    for variant, seed, directory in args.cell:
+        try:
+            key = (variant, int(seed))
+        except ValueError:
+            ap.error(f"--cell {variant} {seed} {directory}: the seed must be an integer")
+        if key in cells:
+            ap.error(f"--cell {variant} {seed} is given twice: one evaluation per variant and seed")
+        try:
+            cells[key] = read_trials(Path(directory))
+        except PairingError as e:
+            ap.error(str(e))
+    try:
+        check_same_trials(cells)
+    except PairingError as e:
+        ap.error(str(e))
+    summary = compare(cells)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(args.out / "paired.json", json.dumps(summary, indent=1) + "\n")
+    table = markdown(summary)
+    write_text_atomic(args.out / "paired.md", table)
+    print(table, end="")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Trial-by-trial comparison of evaluations: the exact McNemar p against its closed form, the
+discordant trials pooled across training seeds, and evaluations of different trials refused."""
+
+import json
+import sys
+from math import comb
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from paired_success import exact_mcnemar, main  # noqa: E402
+
+
+def write_eval(directory: Path, successes: list[bool], seed: int = 700000, limit: float = 35.0) -> Path:
+    directory.mkdir(parents=True)
+    per_trial = [{"trial": i, "success": s} for i, s in enumerate(successes)]
+    e = {"seed": seed, "trials": len(successes), "time_limit_s": limit, "start": "paper", "thread": "helix", "separation_time_s": 20.0, "per_trial": per_trial}
+    (directory / "eval.json").write_text(json.dumps(e))
+    return directory
+
+
+def test_exact_mcnemar_closed_form():
+    # 1 trial against 15: p = 2 (C(16,0) + C(16,1)) / 2^16; 14 against 0: 2 / 2^14.
+    assert exact_mcnemar(1, 15) == pytest.approx(2 * 17 / 2**16)
+    assert exact_mcnemar(14, 0) == pytest.approx(2 / 2**14)
+    assert exact_mcnemar(9, 1) == pytest.approx(2 * (comb(10, 0) + comb(10, 1)) / 2**10)
+    assert exact_mcnemar(5, 5) == 1.0 and exact_mcnemar(0, 0) == 1.0
+    assert exact_mcnemar(3, 7) == exact_mcnemar(7, 3)
+
+
+def test_discordant_trials_pool_across_seeds(tmp_path):
+    # Seed 0: a solves trials 0-5, b trials 0-1 and 6 -> 4 / 1. Seed 1: a 0-2, b 0-5 -> 0 / 3.
+    t = 10
+    a0 = write_eval(tmp_path / "a0", [i < 6 for i in range(t)])
+    b0 = write_eval(tmp_path / "b0", [i < 2 or i == 6 for i in range(t)])
+    a1 = write_eval(tmp_path / "a1", [i < 3 for i in range(t)])
+    b1 = write_eval(tmp_path / "b1", [i < 6 for i in range(t)])
+    out = tmp_path / "out"
+    assert main(["--cell", "a", "0", str(a0), "--cell", "b", "0", str(b0), "--cell", "a", "1", str(a1), "--cell", "b", "1", str(b1), "--out", str(out)]) == 0
+    summary = json.loads((out / "paired.json").read_text())
+    assert summary["variants"]["a"]["sum"] == 9 and summary["variants"]["b"]["sum"] == 9
+    (pair,) = summary["pairs"]
+    assert (pair["only_first"], pair["only_second"]) == (4, 4)
+    assert pair["by_seed"] == {"0": [4, 1], "1": [0, 3]}
+    assert pair["p"] == 1.0
+    assert "| a vs b | 0, 1 | 4 / 4 | 1 |" in (out / "paired.md").read_text()
+
+
+def test_different_trials_are_refused(tmp_path, capsys):
+    a = write_eval(tmp_path / "a", [True, False])
+    b = write_eval(tmp_path / "b", [True, True], limit=25.0)
+    with pytest.raises(SystemExit) as e:
+        main(["--cell", "a", "0", str(a), "--cell", "b", "0", str(b), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2 and "different trials" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_misuse_exits_2(tmp_path):
+    a = write_eval(tmp_path / "a", [True])
+    with pytest.raises(SystemExit) as e:
+        main(["--cell", "a", "zero", str(a), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        main(["--cell", "a", "0", str(a), "--cell", "a", "0", str(a), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        main(["--cell", "a", "0", str(tmp_path / "missing"), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
