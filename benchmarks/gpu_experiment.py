@@ -39,6 +39,11 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Seventeenth session (2026-12-21): the same aside and three parts; no machine started (every
+start from 00:53 to 02:16 UTC failed or was refused in a cooldown, 1,276 of the 1,800 s). On the
+CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
+460,800 (docs/results.md): the GPU Table I should be read at more than one budget, and
+benchmarks/paired_success.py pools its paired trials over seeds.
 Sixteenth session (2026-12-20): `benchmarks/gpu_slim_tree.py aside --to /tmp/results-aside`
 sets every committed result the plan does not read aside (the tree falls from 51 to 5.3 MB on
 disk), so `gpu_restage.py --spare 2.5` cuts three parts of 59 MB: two staging calls, then s3

@@ -6,6 +6,11 @@ independent rates. Each --cell names a variant, the training seed of its policy 
 folder; a variant trained at several seeds is compared with another over the seeds both have,
 their discordant trials pooled across the seeds (a stratified exact McNemar: within a seed the
 two policies face the same trials, and the seeds add evidence instead of being averaged away).
+A policy that is the same at every seed (an imitated start: give its eval folder at each seed)
+is compared with the others seed by seed, and two such policies only once. The pooled p is
+conditional on the trained policies, and every seed replays the same held-out trials, so where
+the same hard trials decide at every seed it overstates the evidence about training seeds: read
+it beside the per-seed table, whose direction is what a new seed would be expected to repeat.
 
     python benchmarks/paired_success.py --cell rt-ir 0 A/rt-ir/eval-600 --cell rt-ir 1 B/rt-ir/eval-600 \
         --cell ppo 0 A/ppo/eval-600 --cell ppo 1 B/ppo/eval-600 --out DIR
@@ -80,7 +85,14 @@ def compare(cells: dict[tuple[str, int], dict]) -> dict:
             continue
         first = second = 0
         by_seed = {}
-        for s in seeds:
+        seen = set()
+        for s in list(seeds):
+            # A start is one evaluation given at every seed: the same two evaluations count once.
+            pair = (cells[(a, s)]["eval"], cells[(b, s)]["eval"])
+            if pair in seen:
+                seeds.remove(s)
+                continue
+            seen.add(pair)
             x, y = cells[(a, s)]["successes"], cells[(b, s)]["successes"]
             f = sum(p and not q for p, q in zip(x, y))
             g = sum(q and not p for p, q in zip(x, y))

@@ -48,6 +48,25 @@ def test_discordant_trials_pool_across_seeds(tmp_path):
     assert "| a vs b | 0, 1 | 4 / 4 | 1 |" in (out / "paired.md").read_text()
 
 
+def test_a_start_given_at_every_seed_counts_once(tmp_path):
+    # Two fixed starts given at seeds 0 and 1: their 2 / 1 split is counted once, not twice;
+    # a trained policy against a start still pools over both seeds.
+    t = 6
+    s = write_eval(tmp_path / "s", [i < 3 for i in range(t)])
+    u = write_eval(tmp_path / "u", [i in (0, 3) for i in range(t)])
+    p0 = write_eval(tmp_path / "p0", [True] * t)
+    p1 = write_eval(tmp_path / "p1", [False] * t)
+    cells = []
+    for seed, policy in ((0, p0), (1, p1)):
+        cells += ["--cell", "start", str(seed), str(s), "--cell", "other-start", str(seed), str(u), "--cell", "ppo", str(seed), str(policy)]
+    main([*cells, "--out", str(tmp_path / "out")])
+    pairs = {(p["first"], p["second"]): p for p in json.loads((tmp_path / "out" / "paired.json").read_text())["pairs"]}
+    starts = pairs[("start", "other-start")]
+    assert (starts["only_first"], starts["only_second"], starts["seeds"]) == (2, 1, [0])
+    trained = pairs[("start", "ppo")]
+    assert (trained["only_first"], trained["only_second"], trained["seeds"]) == (3, 3, [0, 1])
+
+
 def test_different_trials_are_refused(tmp_path, capsys):
     a = write_eval(tmp_path / "a", [True, False])
     b = write_eval(tmp_path / "b", [True, True], limit=25.0)
