@@ -40,7 +40,7 @@ warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Seventeenth session (2026-12-21): the same aside and three parts; no machine started (every
-start from 00:53 to 02:16 UTC failed or was refused in a cooldown, 1,276 of the 1,800 s). On the
+start from 00:53 to 02:37 UTC failed or was refused in a cooldown, 1,366 of the 1,800 s). On the
 CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
 460,800 (docs/results.md): the GPU Table I should be read at more than one budget, and
 benchmarks/paired_success.py pools its paired trials over seeds.
