@@ -43,7 +43,7 @@ Seventeenth session (2026-12-21): the same aside and three parts; no machine sta
 start from 00:53 to 02:37 UTC failed or was refused in a cooldown, 1,366 of the 1,800 s). On the
 CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
 460,800 (docs/results.md): the GPU Table I should be read at more than one budget, and
-benchmarks/paired_success.py pools its paired trials over seeds.
+benchmarks/paired_success.py pools its paired trials over seeds (all three seeds at both budgets).
 Sixteenth session (2026-12-20): `benchmarks/gpu_slim_tree.py aside --to /tmp/results-aside`
 sets every committed result the plan does not read aside (the tree falls from 51 to 5.3 MB on
 disk), so `gpu_restage.py --spare 2.5` cuts three parts of 59 MB: two staging calls, then s3
