@@ -83,22 +83,16 @@ def compare(cells: dict[tuple[str, int], dict]) -> dict:
         seeds = sorted(set(summary["variants"][a]["per_seed"]) & set(summary["variants"][b]["per_seed"]))
         if not seeds:
             continue
-        first = second = 0
+        # A start is one evaluation given at every seed: the same two evaluations count once.
+        first_seed_of_pair = {}
+        for s in seeds:
+            first_seed_of_pair.setdefault((cells[(a, s)]["eval"], cells[(b, s)]["eval"]), s)
         by_seed = {}
-        seen = set()
-        for s in list(seeds):
-            # A start is one evaluation given at every seed: the same two evaluations count once.
-            pair = (cells[(a, s)]["eval"], cells[(b, s)]["eval"])
-            if pair in seen:
-                seeds.remove(s)
-                continue
-            seen.add(pair)
+        for s in first_seed_of_pair.values():
             x, y = cells[(a, s)]["successes"], cells[(b, s)]["successes"]
-            f = sum(p and not q for p, q in zip(x, y))
-            g = sum(q and not p for p, q in zip(x, y))
-            by_seed[s] = [f, g]
-            first, second = first + f, second + g
-        summary["pairs"].append({"first": a, "second": b, "seeds": seeds, "only_first": first, "only_second": second, "p": exact_mcnemar(first, second), "by_seed": by_seed})
+            by_seed[s] = [sum(p and not q for p, q in zip(x, y)), sum(q and not p for p, q in zip(x, y))]
+        first, second = sum(f for f, _ in by_seed.values()), sum(g for _, g in by_seed.values())
+        summary["pairs"].append({"first": a, "second": b, "seeds": list(by_seed), "only_first": first, "only_second": second, "p": exact_mcnemar(first, second), "by_seed": by_seed})
     return summary
 
 
