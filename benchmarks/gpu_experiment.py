@@ -39,6 +39,16 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Eighteenth session (2026-12-21): Table I's runs keep a snapshot every 50 iterations
+(`train --snapshot-every`), and `eval-table1-V-it50` / `table1-it50` read every variant at half
+the budget (1.6M transitions) from the same run. After the staging calls, in s3 and again on the
+warm machine: `--only sorted-contacts-cost excitation sysid-excitation train-table1-rt-ir
+eval-table1-rt-ir train-table1-rt-i eval-table1-rt-i train-table1-ppo eval-table1-ppo
+train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1 eval-table1-rt-ir-it50
+eval-table1-rt-i-it50 eval-table1-ppo-it50 eval-table1-rt-r-it50 eval-table1-peb-it50 table1-it50
+sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
+eval-cpu-dart-sdf-700075 train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500
+eval-table1-rt-ir-900 eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900`.
 Seventeenth session (2026-12-21): the same aside and three parts; no machine started (every
 start from 00:53 to 02:37 UTC failed or was refused in a cooldown, 1,366 of the 1,800 s). On the
 CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
@@ -187,6 +197,7 @@ from pathlib import Path
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, policy_state, portable_resume_state, save_checkpoint
 from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+from warp_nutbolt.ppo.trainer import snapshot_path
 from warp_nutbolt.task_config import VARIANTS as VARIANT_SETTINGS
 from warp_nutbolt.training import DAGGER_STATE
 
@@ -315,6 +326,11 @@ same seed, worlds, iterations (1024 x 32 x 100 = 3.3M transitions, IsaacLab's Nu
 and ANCHORED settings, the variant alone deciding the time input, the success reward's scaling
 and the bootstrap at the limit."""
 
+TABLE_I_EARLY_ITERATION = 50
+"""Table I is also read at this iteration (half the budget, 1.6M transitions), from each run's
+snapshot (`train --snapshot-every`): on the CPU the variants' order turned over between two
+budgets (docs/results.md), so one budget alone does not rank them."""
+
 TABLE_I_START_WITH_TIME = RESULTS / "cpu-dagger-2026-12-20/dart-12-rounds-seed-1/policies/rt-ir-dart-12-seed1-best.pt"
 """The start of the variants that observe the remaining time: the CPU's 12-round DART recipe for
 rt-ir at training seed 1 (its evaluations: docs/results/cpu-dagger-2026-12-20/)."""
@@ -362,8 +378,8 @@ CPU_DART_POLICY = RESULTS / "cpu-dagger-2026-12-18/dart-9-rounds/policies/rt-ir-
 100 held-out trials there."""
 
 
-def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed: int = EVAL_SEED) -> list[str]:
-    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(scale.trials), "--seed", str(seed), "--device", scale.device, "--out", str(out)]
+def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed: int = EVAL_SEED, checkpoint: str = "latest.pt") -> list[str]:
+    cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / checkpoint), "--trials", str(scale.trials), "--seed", str(seed), "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
@@ -458,17 +474,21 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     # Table I at equal budgets (twelfth session): every variant's PPO from its imitated start,
     # then the fixed-limit rt-ir and one trained on limits drawn from 25-45 s at the three limits.
     table_worlds = TABLE_I_WORLDS if scale is not SMOKE else scale.worlds
-    table_iterations = TABLE_I_ITERATIONS if scale is not SMOKE else 1
+    table_iterations = TABLE_I_ITERATIONS if scale is not SMOKE else 2
+    early = TABLE_I_EARLY_ITERATION if scale is not SMOKE else 1
     table_runs = {v: (v, []) for v in VARIANTS} | {"rt-ir-range": ("rt-ir", ["--episode-length-range", str(LIMITS[0]), str(LIMITS[-1])])}
     for name, (v, extra) in table_runs.items():
         run = runs / f"table1-{name}"
-        start = ["--init-from", str(table_i_start(v))]
+        start = ["--init-from", str(table_i_start(v)), "--snapshot-every", str(early)]
         steps.append((f"train-table1-{name}", lambda v=v, run=run, start=start, extra=extra: learnable_cmd(scale, run, table_iterations, ANCHORED + start + extra, v, table_worlds)))
         steps.append((f"eval-table1-{name}", eval_cmd(scale, run, evals / f"table1-{name}", seed=DAGGER_EVAL_SEED)))
+        snapshot = snapshot_path(run, early).name
+        steps.append((f"eval-table1-{name}-it{early}", eval_cmd(scale, run, evals / f"table1-{name}-it{early}", seed=DAGGER_EVAL_SEED, checkpoint=snapshot)))
     for name in ("rt-ir", "rt-ir-range"):
         for limit in (LIMITS[0], LIMITS[-1]):
             steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, runs / f"table1-{name}", evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
     steps.append(("table1", CLI + ["table", *(str(evals / f"table1-{v}") for v in VARIANTS), "--out", str(work / "table1")]))
+    steps.append((f"table1-it{early}", CLI + ["table", *(str(evals / f"table1-{v}-it{early}") for v in VARIANTS), "--out", str(work / f"table1-it{early}")]))
     # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I
     # runs' setting (1024 worlds, 1/480 s physics), and that the sort replays in a CUDA graph.
     steps.append(("sorted-contacts-cost", [
@@ -512,14 +532,15 @@ def pack(work: Path, out: Path) -> None:
     with tarfile.open(out / "per_step.tar.gz", "w:gz") as tar:
         for p in sorted(work.rglob("per_step.csv")):
             tar.add(p, arcname=str(p.relative_to(work)))
-    states = {}
-    for p in sorted(work.glob("runs/*/checkpoints/latest.pt")):
-        try:
-            states[p] = load_checkpoint(p)
-        except CheckpointError as err:  # one unreadable run must not keep the others' results from coming back
-            print(f"pack: {err}; left out", flush=True)
+    states, snapshots = {}, {}
+    for pattern, into in (("latest.pt", states), ("iteration-*.pt", snapshots)):
+        for p in sorted(work.glob(f"runs/*/checkpoints/{pattern}")):
+            try:
+                into[p] = load_checkpoint(p)
+            except CheckpointError as err:  # one unreadable run must not keep the others' results from coming back
+                print(f"pack: {err}; left out", flush=True)
     with tarfile.open(out / "checkpoints.tar", "w") as tar:
-        for p, state in states.items():
+        for p, state in (states | snapshots).items():
             _add_checkpoint(tar, p, str(p.relative_to(work)), policy_state(state))
     with tarfile.open(out / "resume.tar", "w") as tar:
         if (work / "done.json").is_file():
@@ -528,6 +549,8 @@ def pack(work: Path, out: Path) -> None:
             tar.add(p, arcname=str(p.relative_to(work)))
         for p, state in states.items():
             _add_checkpoint(tar, p, str(p.relative_to(work)), portable_resume_state(state, GLOBAL_STATE_ARRAYS))
+        for p, state in snapshots.items():  # evaluated later, perhaps on a fresh machine: the policy suffices
+            _add_checkpoint(tar, p, str(p.relative_to(work)), policy_state(state))
 
 
 def main() -> None:

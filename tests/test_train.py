@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from warp_nutbolt.cli import main
+from warp_nutbolt.config import ConfigError
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.ppo.config import PPOConfig
 from warp_nutbolt.ppo.trainer import without_timing
@@ -61,6 +62,33 @@ def test_resume_continues_exactly(tmp_path):
     assert [json.loads(ln)["iteration"] for ln in lines] == [1, 2, 3]
 
 
+def test_snapshots_keep_each_nth_iteration_as_a_run_stopped_there_would(tmp_path, capsys):
+    """A snapshot is the checkpoint a run of that many iterations ends with (same seed), so
+    evaluating it reads the run at that budget; resuming keeps taking them."""
+    import dataclasses
+
+    from warp_nutbolt.checkpoint import load_checkpoint
+
+    make_trainer(nut_config(iterations=2), tmp_path / "short").run(progress=False)
+    make_trainer(nut_config(iterations=3, snapshot_every=2), tmp_path / "long").run(progress=False)
+    cfg = TrainConfig.from_dict(json.loads((tmp_path / "long" / "config.json").read_text()))
+    make_trainer(dataclasses.replace(cfg, iterations=4), tmp_path / "long", resume=True).run(progress=False)
+    kept = sorted(p.name for p in (tmp_path / "long" / "checkpoints").glob("iteration-*.pt"))
+    assert kept == ["iteration-000002.pt", "iteration-000004.pt"]
+    snap = load_checkpoint(tmp_path / "long" / "checkpoints" / "iteration-000002.pt")
+    short = load_checkpoint(tmp_path / "short" / "checkpoints" / "latest.pt")
+    assert snap["iteration"] == 2 and snap["transitions"] == short["transitions"]
+    for name, tensor in short["agent"].items():
+        assert torch.equal(snap["agent"][name], tensor), name
+    assert load_checkpoint(tmp_path / "long" / "checkpoints" / "iteration-000004.pt")["iteration"] == 4
+    # Its setting is the run's: --resume keeps it and refuses a new one.
+    with pytest.raises(SystemExit) as exit_:
+        main(["train", "--resume", str(tmp_path / "long"), "--snapshot-every", "3"])
+    assert exit_.value.code == 2 and "--snapshot-every" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="snapshot_every"):
+        nut_config(snapshot_every=-1)
+
+
 def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_episodes(tmp_path):
     """benchmarks/portable_checkpoint.py's copy: the learner resumes exactly, the worlds afresh."""
     import dataclasses
@@ -100,7 +128,7 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
     from warp_nutbolt.checkpoint import POLICY_KEYS, load_checkpoint
 
     work, out = tmp_path / "work", tmp_path / "out"
-    make_trainer(nut_config(iterations=2), work / "runs" / "a").run(progress=False)
+    make_trainer(nut_config(iterations=2, snapshot_every=1), work / "runs" / "a").run(progress=False)
     (work / "done.json").write_text('{"train-a": {"rc": 0, "wall_s": 1.0}}')
     full = load_checkpoint(work / "runs" / "a" / "checkpoints" / "latest.pt")
     (work / "runs" / "cut" / "checkpoints").mkdir(parents=True)
@@ -116,6 +144,11 @@ def test_gpu_experiment_packs_policies_and_a_resumable_state_small_enough_to_com
     assert not (tmp_path / "checkpoints" / "runs" / "cut").exists()
     for key, value in full["agent"].items():
         assert torch.equal(policy["agent"][key], value), key
+    # A snapshot comes back as its policy in both archives (evaluated later, maybe on a fresh machine).
+    snapshot = Path("runs/a/checkpoints/iteration-000001.pt")
+    for name in ("checkpoints", "resume"):
+        kept = load_checkpoint(tmp_path / name / snapshot)
+        assert tuple(kept) == POLICY_KEYS and kept["iteration"] == 1, name
     restored = tmp_path / "resume"
     assert json.loads((restored / "done.json").read_text())["train-a"]["rc"] == 0
     assert (restored / "runs" / "a" / "metrics.jsonl").read_text() == (work / "runs" / "a" / "metrics.jsonl").read_text()
@@ -154,6 +187,11 @@ def test_gpu_experiment_table_i_trains_every_variant_at_one_budget_from_an_imita
         assert shared(v, args) == shared("ppo", runs["ppo"]), v
         assert flag(args, "--variant") == v and flag(args, "--worlds") == "1024" and flag(args, "--iterations") == "100"
         assert f"eval-table1-{v}" in steps
+        # Read at half the budget too, from the run's own snapshot of iteration 50.
+        assert flag(args, "--snapshot-every") == "50"
+        early = argv(f"eval-table1-{v}-it50")
+        assert Path(flag(early, "--checkpoint")) == Path(flag(args, "--out")) / "checkpoints" / "iteration-000050.pt"
+        assert flag(early, "--seed") == flag(argv(f"eval-table1-{v}"), "--seed")
     starts = {v: Path(flag(args, "--init-from")) for v, args in runs.items()}
     for v, start in starts.items():
         imitated = load_checkpoint(start)["config"]["variant"]

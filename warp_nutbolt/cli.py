@@ -213,6 +213,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="start PPO's first episodes at random steps into their time limit, so that the worlds do not all reset "
         "together (each iteration's batch then spans the task's phases)",
     )
+    train.add_argument(
+        "--snapshot-every",
+        type=_non_negative_int,
+        default=None,
+        metavar="N",
+        help="also keep checkpoints/iteration-NNNNNN.pt every N PPO iterations, to evaluate the run at several budgets (default 0: none)",
+    )
     train.add_argument("--no-progress", action="store_true", help="no progress bar")
     train.add_argument(
         "--gpus",
@@ -334,6 +341,7 @@ def _train_config(args):
                 ("--init-from", args.init_from),
                 ("--init-log-std", args.init_log_std),
                 ("--stagger-episodes", args.stagger_episodes),
+                ("--snapshot-every", args.snapshot_every),
                 ("--cuda-graph" if args.cuda_graph else "--no-cuda-graph", args.cuda_graph),
             )
             if v is not None
@@ -390,6 +398,10 @@ def _train_config(args):
         cfg = dataclasses.replace(cfg, pretrain_steps=args.fit_steps)
     if args.stagger_episodes:
         cfg = dataclasses.replace(cfg, stagger_episodes=True)
+    if args.snapshot_every is not None:
+        if cfg.learner == "skrl":
+            raise ConfigError("--snapshot-every keeps our trainer's checkpoints; drop it with --learner skrl")
+        cfg = dataclasses.replace(cfg, snapshot_every=args.snapshot_every)
     if args.init_from is not None:
         if not args.init_from.is_file():
             raise ConfigError(f"--init-from {args.init_from}: no such checkpoint; pass DIR/checkpoints/latest.pt of a training run")

@@ -31,6 +31,10 @@ class TrainConfig:
     """SimConfig / TaskConfig fields for `make_env`, e.g. {"episode_length": 700}."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     checkpoint_every: int = 1
+    snapshot_every: int = 0
+    """Keep checkpoints/iteration-NNNNNN.pt every this many PPO iterations (0: only latest.pt and
+    best.pt): a run read at more than one budget, as a ranking of variants may turn over between
+    budgets (docs/results.md, Table I on the CPU)."""
     pretrain_expert_episodes: int = 0
     """Before PPO, clone the scripted expert's behaviour (and fit the critic to its returns)
     from this many of its episodes (nut task only; 0: PPO from scratch)."""
@@ -91,6 +95,8 @@ class TrainConfig:
             raise ConfigError("init_from needs task='nut', learner='ours' and no expert pre-training or DAgger (it replaces the first learner)")
         if self.stagger_episodes and (self.task != "nut" or self.learner != "ours"):
             raise ConfigError("stagger_episodes needs task='nut' and learner='ours'")
+        if self.snapshot_every < 0:
+            raise ConfigError(f"snapshot_every={self.snapshot_every!r} must be >= 0 (0 keeps no snapshots)")
         if self.iterations < (0 if self.dagger_rounds else 1):
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1 (0 only after DAgger rounds: the imitated policy alone)")
 
@@ -99,7 +105,9 @@ class TrainConfig:
         return VARIANTS[self.variant].bootstrap_truncation
 
     def loop(self) -> LoopConfig:
-        return LoopConfig(self.iterations, self.seed, self.checkpoint_every, self.bootstrap_truncation, f"train {self.variant}")
+        return LoopConfig(
+            self.iterations, self.seed, self.checkpoint_every, self.snapshot_every, self.bootstrap_truncation, f"train {self.variant}"
+        )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

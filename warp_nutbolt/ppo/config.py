@@ -89,6 +89,9 @@ class LoopConfig:
     seed: int = 0
     """Seeds the learner's torch generators (the env's worlds are seeded where it is built)."""
     checkpoint_every: int = 1
+    snapshot_every: int = 0
+    """Also keep checkpoints/iteration-NNNNNN.pt every this many iterations (0: none), so that one
+    run can be evaluated at several budgets."""
     bootstrap_truncation: bool = False
     """Partial-episode bootstrapping: a truncated step is valued at its final observation."""
     label: str = "train"

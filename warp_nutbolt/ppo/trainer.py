@@ -2,9 +2,10 @@
 
 One host synchronisation per iteration (the logged numbers); everything per step stays on the
 env's device. A run directory holds config.json, metrics.jsonl (one object per iteration),
-tb/ (TensorBoard events) and checkpoints/ (latest.pt and best.pt). A checkpoint holds the
-learner, the optimiser, every random generator and the env's own device state, so `resume`
-continues the run exactly where it stopped.
+tb/ (TensorBoard events) and checkpoints/ (latest.pt, best.pt and, with snapshot_every, one
+iteration-NNNNNN.pt every so many iterations). A checkpoint holds the learner, the optimiser,
+every random generator and the env's own device state, so `resume` continues the run exactly
+where it stopped.
 """
 
 from __future__ import annotations
@@ -34,6 +35,11 @@ PHASE_METRICS = ("in_box", "grasped", "lifted", "turns_to_go")
 
 TIMING_FIELDS = ("transitions_per_s", "rollout_s", "update_s", "update_fraction")
 """Fields that depend on the machine's speed, not on the run (left out of determinism checks)."""
+
+
+def snapshot_path(run: Path, iteration: int) -> Path:
+    """Where a run keeps its checkpoint of one iteration (LoopConfig.snapshot_every)."""
+    return run / "checkpoints" / f"iteration-{iteration:06d}.pt"
 
 
 def without_timing(records: list[dict]) -> list[dict]:
@@ -252,6 +258,8 @@ class Trainer:
                         self.interrupted = bool(self.reducer.sum_(torch.tensor([float(stop.requested)], device=self.device)).item())
                     if self.iteration % self.loop.checkpoint_every == 0 or self.iteration == self.loop.iterations or self.interrupted:
                         self._save(self.out / "checkpoints" / "latest.pt")
+                    if self.loop.snapshot_every and self.iteration % self.loop.snapshot_every == 0:
+                        self._save(snapshot_path(self.out, self.iteration))
                     bar.update(1)
                     bar.set_postfix(
                         ret=f"{ret:.1f}" if ret is not None else "-",
