@@ -48,7 +48,11 @@ train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1 eval-
 eval-table1-rt-i-it50 eval-table1-ppo-it50 eval-table1-rt-r-it50 eval-table1-peb-it50 table1-it50
 sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
 eval-cpu-dart-sdf-700075 train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500
-eval-table1-rt-ir-900 eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900`.
+eval-table1-rt-ir-900 eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900`. No machine
+started this session (03:55-05:18 UTC: six failed starts on H100 and H200 at 90-180 s each, and
+cooldown refusals shared with other sessions; 1,546 of the 1,800 s). On the CPU the 12-round DART
+recipe trained through the jerk-limited profile reached 100 of 100 closed and open loop
+(docs/results/cpu-dagger-2026-12-21/), so `train-dart-fit-jl-rt-ir-0` is no longer needed for issue 18's item 5.
 Seventeenth session (2026-12-21): the same aside and three parts; no machine started (every
 start from 00:53 to 02:37 UTC failed or was refused in a cooldown, 1,366 of the 1,800 s). On the
 CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
