@@ -87,6 +87,8 @@ def test_snapshots_keep_each_nth_iteration_as_a_run_stopped_there_would(tmp_path
     assert exit_.value.code == 2 and "--snapshot-every" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="snapshot_every"):
         nut_config(snapshot_every=-1)
+    with pytest.raises(ConfigError, match="snapshot_every"):
+        nut_config(snapshot_every=2, learner="skrl")
 
 
 def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_episodes(tmp_path):

@@ -399,8 +399,6 @@ def _train_config(args):
     if args.stagger_episodes:
         cfg = dataclasses.replace(cfg, stagger_episodes=True)
     if args.snapshot_every is not None:
-        if cfg.learner == "skrl":
-            raise ConfigError("--snapshot-every keeps our trainer's checkpoints; drop it with --learner skrl")
         cfg = dataclasses.replace(cfg, snapshot_every=args.snapshot_every)
     if args.init_from is not None:
         if not args.init_from.is_file():

@@ -97,6 +97,8 @@ class TrainConfig:
             raise ConfigError("stagger_episodes needs task='nut' and learner='ours'")
         if self.snapshot_every < 0:
             raise ConfigError(f"snapshot_every={self.snapshot_every!r} must be >= 0 (0 keeps no snapshots)")
+        if self.snapshot_every and self.learner != "ours":
+            raise ConfigError("snapshot_every keeps our trainer's checkpoints; learner='skrl' writes its own (drop --snapshot-every)")
         if self.iterations < (0 if self.dagger_rounds else 1):
             raise ConfigError(f"iterations={self.iterations!r} must be at least 1 (0 only after DAgger rounds: the imitated policy alone)")
 
