@@ -49,7 +49,7 @@ eval-table1-rt-i-it50 eval-table1-ppo-it50 eval-table1-rt-r-it50 eval-table1-peb
 sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
 eval-cpu-dart-sdf-700075 train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500
 eval-table1-rt-ir-900 eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900`. No machine
-started this session (03:55-05:18 UTC: six failed starts on H100 and H200 at 90-180 s each, and
+started this session (03:55-05:18 UTC: eleven failed starts on H100 and H200, up to 180 s each, and seven
 cooldown refusals shared with other sessions; 1,546 of the 1,800 s). On the CPU the 12-round DART
 recipe trained through the jerk-limited profile reached 100 of 100 closed and open loop
 (docs/results/cpu-dagger-2026-12-21/), so `train-dart-fit-jl-rt-ir-0` is no longer needed for issue 18's item 5.
