@@ -41,8 +41,8 @@ warp-clang) with the experiment.
 
 Nineteenth session (2026-12-21): the same aside, three parts and `--only` list; no machine started
 (06:27-07:54 UTC: nine failed starts on H100 and H200, 90-180 s each, and two cooldown refusals;
-1,471 of the 1,800 s). On the CPU a second training seed of the range-trained rt-ir repeated the
-first (docs/results.md): `train-table1-rt-ir-range` is still worth its device time at 3.3M, where
+1,471 of the 1,800 s). On the CPU two more training seeds of the range-trained rt-ir put it below
+the fixed-limit run at 35 s at every seed (docs/results.md): `train-table1-rt-ir-range` is still worth its device time at 3.3M, where
 the CPU's budget may be what makes drawn limits lose.
 Eighteenth session (2026-12-21): Table I's runs keep a snapshot every 50 iterations
 (`train --snapshot-every`), and `eval-table1-V-it50` / `table1-it50` read every variant at half
