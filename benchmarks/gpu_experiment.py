@@ -40,10 +40,11 @@ warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Nineteenth session (2026-12-21): the same aside, three parts and `--only` list; no machine started
-(06:27-07:54 UTC: nine failed starts on H100 and H200, 90-180 s each, two cooldown refusals, and
-at 08:05 a refusal for too little time that still cost 90 s; 1,561 of the 1,800 s). On the CPU two more training seeds of the range-trained rt-ir put it below
-the fixed-limit run at 35 s at every seed (docs/results.md): `train-table1-rt-ir-range` is still worth its device time at 3.3M, where
-the CPU's budget may be what makes drawn limits lose.
+(06:27-07:54 UTC: nine failed starts on H100 and H200, 90-180 s each, two cooldown refusals, and at
+08:05 a refusal for too little time that still cost 90 s; 1,561 of the 1,800 s). On the CPU two more
+training seeds of the range-trained rt-ir put it below the fixed-limit run at 35 s at every seed
+(docs/results.md): `train-table1-rt-ir-range` is still worth its device time at 3.3M, where the
+CPU's budget may be what makes drawn limits lose.
 Eighteenth session (2026-12-21): Table I's runs keep a snapshot every 50 iterations
 (`train --snapshot-every`), and `eval-table1-V-it50` / `table1-it50` read every variant at half
 the budget (1.6M transitions) from the same run. After the staging calls, in s3 and again on the
