@@ -39,6 +39,15 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
+Twentieth session (2026-12-21): fourteen calls from 09:04 to 10:45 UTC, none started a machine
+(1,501 of the 1,800 s). On the CPU the seed-2 Table I runs went on to 691,200 transitions and the
+order moved again (rt-i and peb first, rt-ir below its start: docs/results.md), and the
+256-particle swarm of `sysid-excitation` ran on the CPU in 8 min (docs/sysid.md), so that step
+now only times the GPU. Next, in s3 and again on the warm machine, the Table I steps first:
+`--only train-table1-rt-ir eval-table1-rt-ir eval-table1-rt-ir-it50`, the same three for rt-i,
+ppo, rt-r and peb, `table1 table1-it50 sorted-contacts-cost sdf-policy-copy`, the four
+`eval-cpu-dart-sdf-*` quarters, the range run and its five evaluations, `excitation
+sysid-excitation`.
 Nineteenth session (2026-12-21): the same aside, three parts and `--only` list; no machine started
 (06:27-07:54 UTC: nine failed starts on H100 and H200, 90-180 s each, two cooldown refusals, and at
 08:05 a refusal for too little time that still cost 90 s; 1,561 of the 1,800 s). On the CPU two more
