@@ -15,6 +15,9 @@ from warp_nutbolt.config import NutBoltSpec
 from warp_nutbolt.episode_file import read_episode
 
 CHROMIUM = "/usr/bin/chromium"
+NEWTON_AIM_DELAY_S = 6.0
+"""Newton's own connect callback is held this long, so its default view reaches the browser
+after ours did, as it can on a loaded machine (a CI run once ended on Newton's view)."""
 
 
 @pytest.fixture(scope="module")
@@ -75,10 +78,21 @@ def canvas_pixels(page) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(page.locator("canvas").first.screenshot())).convert("L"), dtype=float)
 
 
-def test_viewer_in_a_real_browser(episode, tmp_path):
+def test_viewer_in_a_real_browser(episode, tmp_path, monkeypatch):
     if not os.path.exists(CHROMIUM):
         pytest.skip(f"no chromium at {CHROMIUM}: install Debian's chromium package to run the browser test")
+    from newton.viewer import ViewerViser
     from playwright.sync_api import sync_playwright
+
+    newton_aimed = threading.Event()
+    newton_connect = ViewerViser._handle_client_connect
+
+    def late_newton_connect(self, client):
+        time.sleep(NEWTON_AIM_DELAY_S)
+        newton_connect(self, client)
+        newton_aimed.set()
+
+    monkeypatch.setattr(ViewerViser, "_handle_client_connect", late_newton_connect)
 
     from warp_nutbolt.viewer.app import EpisodeViewer
 
@@ -102,7 +116,8 @@ def test_viewer_in_a_real_browser(episode, tmp_path):
             ep = read_episode(episode)
             nut = ep["body_q"][0, 0, ep.metadata["nut_body"], :3] + viewer.scene.origin
             (client,) = viewer.server.get_clients().values()
-            # Newton's viewer aims new browsers at its default view too; ours must win the race.
+            # Newton's viewer aims new browsers at its default view too, here late; ours must win.
+            assert newton_aimed.wait(30)
             deadline = time.monotonic() + 15
             while not np.allclose(client.camera.look_at, nut, atol=1e-3) and time.monotonic() < deadline:
                 page.wait_for_timeout(200)

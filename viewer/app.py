@@ -26,8 +26,8 @@ ARM_VIEW_OFFSET = np.array([0.9, -0.7, 0.55])
 """Camera from the bolt's base [m] for the whole UR5e."""
 
 
-NEWTON_VIEW_WAIT_S = 5.0
-"""How long a new browser's framing waits for Newton's own connect callback to have aimed it."""
+NEWTON_VIEW_WATCH_S = 10.0
+"""How long after a browser connects its reported camera is watched for Newton's default view."""
 
 
 THREADED_SHAPES = ("nut", "bolt_shank", "bolt_head")
@@ -138,9 +138,13 @@ class EpisodeViewer:
 
         Newton's ViewerViser aims each new browser at its own default view from a connect
         callback of its own, which viser runs on another thread of its pool, so it can land
-        after ours. Ours therefore waits (at most NEWTON_VIEW_WAIT_S) until the browser's camera
-        shows Newton's view, then aims it. viser's `initial_camera` becomes ours too, so "Reset
-        View" returns to the nut; Newton's view is read from it before ours replaces it."""
+        before or after ours. Polling the camera once is not enough: viser's camera setters skip
+        a value the server already holds, and a browser report still in flight can make the
+        server hold ours while the browser goes on to Newton's view, so our aim is never sent.
+        So for NEWTON_VIEW_WATCH_S after a browser connects, every camera it reports that shows
+        Newton's view is aimed again; the server then holds Newton's view, so the aim is sent.
+        viser's `initial_camera` becomes ours too, so "Reset View" returns to the nut; Newton's
+        view is read from it before ours replaces it."""
         initial = self.server.initial_camera
         newton_view = (np.array(initial.position, dtype=float), np.array(initial.look_at, dtype=float))
         look_at, position = self._framing(FRAMINGS[0])
@@ -151,10 +155,15 @@ class EpisodeViewer:
 
         @self.server.on_client_connect
         def _(client) -> None:
-            deadline = time.monotonic() + NEWTON_VIEW_WAIT_S
-            while not shows_newton_view(client.camera) and time.monotonic() < deadline:
-                time.sleep(0.02)
-            self._aim(client, FRAMINGS[0])
+            deadline = time.monotonic() + NEWTON_VIEW_WATCH_S
+
+            @client.camera.on_update
+            def _(camera) -> None:
+                if time.monotonic() < deadline and shows_newton_view(camera):
+                    self._aim(client, FRAMINGS[0])
+
+            if shows_newton_view(client.camera):  # Newton's callback ran first and its view was reported
+                self._aim(client, FRAMINGS[0])
 
     def _framing(self, framing: str) -> tuple[np.ndarray, np.ndarray]:
         """(look_at, position) of `framing` at the frame shown now."""
