@@ -40,8 +40,8 @@ warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
 Twenty-first session (2026-12-21): the session began with 300 s of device time, too little for
-the three staging calls, so no call was made. On the CPU the seed-2 Table I runs reached 921,600
-and 1,152,000 transitions and the five variants met at 89-96% with no pair apart
+the three staging calls, so no call was made. On the CPU the seed-2 Table I runs reached 921,600,
+1,152,000 and 1,382,400 transitions and the five variants met at 88-96% with no pair apart
 (docs/results.md); the next s3 call's order stays the twentieth session's.
 Twentieth session (2026-12-21): fourteen calls from 09:04 to 10:45 UTC, none started a machine
 (1,501 of the 1,800 s). On the CPU the seed-2 Table I runs went on to 691,200 transitions and the
