@@ -39,15 +39,13 @@ p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.
 warp-clang) with the experiment.
   export WARP_CACHE_PATH=/tmp/wcache
 
-Twenty-second session (2026-12-21): a fresh checkout, so the staging parts and the kernel cache
-were built again (prepare.sh, then `cuda_kernel_cache.py`: 92 of 92 modules in 259 s, then
-`gpu_restage.py --cache ... --spare 2.5`: s1 59.2, s2 59.1, s3 23.1 MB). No machine started
-(14:11-15:39 UTC: eight failed starts on H100 and H200 and three cooldown refusals, 1,306 of the
-1,800 s). The next s3 call's order stays the twentieth session's.
-Twenty-first session (2026-12-21): the session began with 300 s of device time, too little for
-the three staging calls, so no call was made. On the CPU the seed-2 Table I runs reached 921,600,
-1,152,000 and 1,382,400 transitions and the five variants met at 88-96% with no pair apart
-(docs/results.md); the next s3 call's order stays the twentieth session's.
+Twenty-second session (2026-12-21): on a fresh checkout the staging parts and the kernel cache
+are built again first (prepare.sh, `cuda_kernel_cache.py`, then `gpu_restage.py --cache
+/tmp/warp_cuda_cache_sm90.tar.xz --spare 2.5`). No machine started (docs/results.md, its
+twenty-second-session section, records the calls); the next s3 call's order stays the
+twentieth session's.
+Twenty-first session (2026-12-21): too little device time for the three staging calls, so no call
+was made (docs/results.md); the next s3 call's order stays the twentieth session's.
 Twentieth session (2026-12-21): fourteen calls from 09:04 to 10:45 UTC, none started a machine
 (1,501 of the 1,800 s). On the CPU the seed-2 Table I runs went on to 691,200 transitions and the
 order moved again (rt-i and peb first, rt-ir below its start: docs/results.md), and the
