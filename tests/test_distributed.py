@@ -17,7 +17,10 @@ T, N, OBS, ACT = 4, 6, 5, 2
 
 SCRIPT = textwrap.dedent(
     """
-    import sys, torch
+    import atexit, os, sys, torch
+    import torch.distributed as dist
+    # Registered before from_environment's own handler, so it runs after it (atexit is LIFO).
+    atexit.register(lambda: open({out!r} + f"/exit{{os.environ['RANK']}}.txt", "w").write(str(dist.is_initialized())))
     sys.path.insert(0, {tests!r})
     from test_distributed import CFG, filled_storage, N
     from warp_nutbolt.ppo.agent import PPOAgent
@@ -60,6 +63,8 @@ def test_two_ranks_equal_one_process_on_the_combined_batch(tmp_path):
     done = torchrun([str(script)], cwd=tmp_path)
     assert done.returncode == 0, done.stderr[-3000:]
     ranks = [torch.load(tmp_path / f"rank{r}.pt", weights_only=False) for r in (0, 1)]
+    # Each rank ended its process group at exit, before interpreter finalisation could abort it.
+    assert [(tmp_path / f"exit{r}.txt").read_text() for r in (0, 1)] == ["False", "False"]
     # Both ranks hold identical parameters after the update ...
     for k, v in ranks[0]["state"].items():
         assert torch.equal(v, ranks[1]["state"][k]), k

@@ -9,6 +9,7 @@ totals. With equal batches per rank, one update equals a single process's on the
 
 from __future__ import annotations
 
+import atexit
 import os
 
 import torch
@@ -63,4 +64,15 @@ def from_environment(device: str) -> tuple[Reducer, str]:
         torch.cuda.set_device(local)
     if not dist.is_initialized():
         dist.init_process_group(backend="nccl" if device.startswith("cuda") else "gloo")
+        atexit.register(destroy_process_group)
     return DistReducer(), device
+
+
+def destroy_process_group() -> None:
+    """End the process group while the interpreter is still whole. Left to interpreter
+    finalisation, gloo's worker threads can outlive Python and abort the rank with "terminate
+    called without an active exception" (SIGABRT) after its work is done (pytorch/pytorch#190489)."""
+    import torch.distributed as dist
+
+    if dist.is_initialized():
+        dist.destroy_process_group()
