@@ -2,22 +2,14 @@
 
 Each step is one `warp-nutbolt` (or benchmark) command. Every step that ran is listed in
 WORK/done.json with its exit status, and a second call with the same --work skips those that
-exited 0, so it continues where the first stopped (and runs a failed step again); a
-training cut off by the deadline continues with `train --resume` (a checkpoint per iteration).
+exited 0, so it continues where the first stopped (and runs a failed step again); a training cut
+off by the deadline continues with `train --resume` (a checkpoint per iteration: a step still
+running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its checkpoint).
 At the end of every call the results so far are packed into OUT (episode files and TensorBoard
 events stay behind: they are large and can be regenerated from the checkpoints).
 
-Steps, in order of what the open issues need most:
-  1. sdf thread model with the resized narrow-phase buffers: torque sweep and bench (issue 2)
-  2. the five variants, same transitions and seed, each evaluated over 100 seeded trials (issue 5;
-     the training logs give transitions/s and the update share at 4096 worlds, issue 4); the
-     final policy (latest.pt) is evaluated, so every variant is judged after the same transitions
-  3. time limits drawn per episode, then both policies evaluated at 25, 35 and 45 s (issue 5)
-  4. the CUDA-graph minibatch step checked against the eager one, then one update profiled in
-     each mode after 8 training iterations at 4096 worlds (issue 4)
-  5. the particle swarm at GPU size (issue 8)
-
 Usage: python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget 550 [--only STEP...]
+(`--smoke` runs the plan itself on the CPU at 4 worlds, 1 iteration and 2 trials.)
 
 The copied checkout is not pip-installed there: link the packages that pyproject.toml maps into
 warp_nutbolt (`ln -sfn $PWD/kernels warp_nutbolt/kernels`, the same for assets and viewer) and put
@@ -28,182 +20,12 @@ Each call: `source benchmarks/gpu_call_setup.sh`, this script, `source benchmark
 (the run and done.json come back in $OUT/resume.tar; carried back as .gpu-carry/resume.tar, the
 setup restores them onto a fresh machine, so a training continues with --resume wherever it runs).
 
-On a fresh device machine, first unpack the kernel cache that benchmarks/cuda_kernel_cache.py
-builds here (sm_90, no GPU needed) and point Warp at it, so the steps skip most first-use compiles:
-  mkdir -p /tmp/wcache/1.19.0 && tar xJf warp_cuda_cache_sm90.tar.xz -C /tmp/wcache/1.19.0
-Carry it with a staging call that has room under the 64 MiB a call carries (the tracked tree
-is 22.9 MB since 2026-12-18, and every part travels with it); gpu_call_setup.sh then finds
-/tmp/wcache filled and skips it. On 2026-12-18 prepare.sh's 46 MiB parts no longer fitted beside
-the tree, so .gpu-carry holds five, each with 8 MB or more to spare: p1a with the cache (27 MB),
-p1b (24), p2 (36), p3a (35: the mujoco and newton wheels), then p3 (20: install.py and
-warp-clang) with the experiment.
-  export WARP_CACHE_PATH=/tmp/wcache
-
-Twenty-second session (2026-12-21): on a fresh checkout the staging parts and the kernel cache
-are built again first (prepare.sh, `cuda_kernel_cache.py`, then `gpu_restage.py --cache
-/tmp/warp_cuda_cache_sm90.tar.xz --spare 2.5`). No machine started (docs/results.md, its
-twenty-second-session section, records the calls); the next s3 call's order stays the
-twentieth session's.
-Twenty-first session (2026-12-21): too little device time for the three staging calls, so no call
-was made (docs/results.md); the next s3 call's order stays the twentieth session's.
-Twentieth session (2026-12-21): fourteen calls from 09:04 to 10:45 UTC, none started a machine
-(1,501 of the 1,800 s). On the CPU the seed-2 Table I runs went on to 691,200 transitions and the
-order moved again (rt-i and peb first, rt-ir below its start: docs/results.md), and the
-256-particle swarm of `sysid-excitation` ran on the CPU in 8 min (docs/sysid.md), so that step
-now only times the GPU. Next, in s3 and again on the warm machine, the Table I steps first:
-`--only train-table1-rt-ir eval-table1-rt-ir eval-table1-rt-ir-it50`, the same three for rt-i,
-ppo, rt-r and peb, `table1 table1-it50 sorted-contacts-cost sdf-policy-copy`, the four
-`eval-cpu-dart-sdf-*` quarters, the range run and its five evaluations, `excitation
-sysid-excitation`.
-Nineteenth session (2026-12-21): the same aside, three parts and `--only` list; no machine started
-(06:27-07:54 UTC: nine failed starts on H100 and H200, 90-180 s each, two cooldown refusals, and at
-08:05 a refusal for too little time that still cost 90 s; 1,561 of the 1,800 s). On the CPU two more
-training seeds of the range-trained rt-ir put it below the fixed-limit run at 35 s at every seed
-(docs/results.md): `train-table1-rt-ir-range` is still worth its device time at 3.3M, where the
-CPU's budget may be what makes drawn limits lose.
-Eighteenth session (2026-12-21): Table I's runs keep a snapshot every 50 iterations
-(`train --snapshot-every`), and `eval-table1-V-it50` / `table1-it50` read every variant at half
-the budget (1.6M transitions) from the same run. After the staging calls, in s3 and again on the
-warm machine: `--only sorted-contacts-cost excitation sysid-excitation train-table1-rt-ir
-eval-table1-rt-ir train-table1-rt-i eval-table1-rt-i train-table1-ppo eval-table1-ppo
-train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1 eval-table1-rt-ir-it50
-eval-table1-rt-i-it50 eval-table1-ppo-it50 eval-table1-rt-r-it50 eval-table1-peb-it50 table1-it50
-sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
-eval-cpu-dart-sdf-700075 train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500
-eval-table1-rt-ir-900 eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900`. No machine
-started this session (03:55-05:18 UTC: eleven failed starts on H100 and H200, up to 180 s each, and seven
-cooldown refusals shared with other sessions; 1,546 of the 1,800 s). On the CPU the 12-round DART
-recipe trained through the jerk-limited profile reached 100 of 100 closed and open loop
-(docs/results/cpu-dagger-2026-12-21/), so `train-dart-fit-jl-rt-ir-0` is no longer needed for issue 18's item 5.
-Seventeenth session (2026-12-21): the same aside and three parts; no machine started (every
-start from 00:53 to 02:37 UTC failed or was refused in a cooldown, 1,366 of the 1,800 s). On the
-CPU a third training seed put rt-ir first at 307,200 transitions at every seed but not at
-460,800 (docs/results.md): the GPU Table I should be read at more than one budget, and
-benchmarks/paired_success.py pools its paired trials over seeds (all three seeds at both budgets).
-Sixteenth session (2026-12-20): `benchmarks/gpu_slim_tree.py aside --to /tmp/results-aside`
-sets every committed result the plan does not read aside (the tree falls from 51 to 5.3 MB on
-disk), so `gpu_restage.py --spare 2.5` cuts three parts of 59 MB: two staging calls, then s3
-runs the experiment; `gpu_slim_tree.py back` before committing anything (aside refuses a
-changed tree). No machine started (eight failed starts and several refusals, 22:08-23:34 UTC,
-1,456 s). Same order. On the CPU the seed-0 Table I runs turned their order over between 600 and
-900 iterations (docs/results.md): a Table I on the GPU should evaluate more than the last
-checkpoint of each variant, and more than one training seed, before it ranks them.
-Fifteenth session (2026-12-20): the device refused a carry of the 39.7 MB tree and the 26.8 MB
-mujoco wheel although its bytes fitted under 64 MiB (the tree is 41.5 MB on disk), so
-gpu_restage.py now counts the tree's blocks and cuts any file bigger than a part:
-run `gpu_restage.py --spare 2.5` again whenever the tree has grown: at 45.6 MB on disk it cut
-s1 .. s8 of 19 MB (the wheel and warp-clang in pieces that unpack_cache.sh joins), and at the
-session's end, 51.4 MB, s1 .. s11 of 13 MB: ten staging calls before the last part runs the
-experiment. The results are what grows the tree (metrics.jsonl and policies). No machine
-started (about ten failed starts, 19:21-20:51 UTC). With little device time left after a
-start, run `--only sorted-contacts-cost excitation sysid-excitation` first: short steps, the
-last two issue 21's GPU swarm. Otherwise the order is the fourteenth session's.
-Fourteenth session (2026-12-20): no machine started (eleven failed starts and five refusals
-from 16:24 to 17:31 UTC). Contacts are now sorted on the helix thread
-(SimConfig.deterministic_contacts), so rebuild the kernel cache after any change to the code
-it loads (benchmarks/cuda_kernel_cache.py; 92 modules) and put `sorted-contacts-cost` first:
-it measures the sort at the Table I runs' size and shows that it replays in a CUDA graph
-before the long steps rely on it. Then the thirteenth session's list below.
-Thirteenth session (2026-12-20): no machine started (nine failed starts and four refusals from
-13:53 to 15:41 UTC spent 1,501 of the 1,800 s). The tree is 33.0 MB, so `gpu_restage.py --spare 7`
-cuts six parts (the mujoco wheel alone is 26.7 MB): s1 .. s5 are staging calls and s6 (install.py
-and the newton wheel) runs the experiment. Table I now starts from the CPU's matched 12-round
-imitations (table_i_start), so it needs no imitation on the device. Next, after the staging
-calls, in s6 and again on the warm machine: `--only train-table1-rt-ir eval-table1-rt-ir
-train-table1-rt-i eval-table1-rt-i train-table1-ppo eval-table1-ppo train-table1-rt-r
-eval-table1-rt-r train-table1-peb eval-table1-peb table1 train-table1-rt-ir-range
-eval-table1-rt-ir-range eval-table1-rt-ir-500 eval-table1-rt-ir-900 eval-table1-rt-ir-range-500
-eval-table1-rt-ir-range-900 train-dart-fit-jl-rt-ir-0 eval-dart-fit-jl-rt-ir-0 sdf-policy-copy
-eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050
-eval-cpu-dart-sdf-700075 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`.
-Twelfth session (2026-12-20, H200, after four failed starts and a refusal): the staging calls
-s1 .. s4, then s5 with train-dart-fit-rt-ir-0 first. It was cut in round 7, resumed on the warm
-machine, and its actor alone reached 64 of 64 in round 8: 99 of 100 held-out trials at 35 s, 98
-at 25 s, 100 at 45 s (docs/results/gpu-h200-2026-12-20-dart-fit/). Next, after the staging calls,
-in s5 and again on the warm machine: `--only train-table1-rt-ir eval-table1-rt-ir
-train-table1-rt-i eval-table1-rt-i train-dart-fit-ppo-0 eval-dart-fit-ppo-0 train-table1-ppo
-eval-table1-ppo train-table1-rt-r eval-table1-rt-r train-table1-peb eval-table1-peb table1
-train-table1-rt-ir-range eval-table1-rt-ir-range eval-table1-rt-ir-500 eval-table1-rt-ir-900
-eval-table1-rt-ir-range-500 eval-table1-rt-ir-range-900 train-dart-fit-jl-rt-ir-0
-eval-dart-fit-jl-rt-ir-0 sdf-policy-copy eval-cpu-dart-sdf-700000
-eval-cpu-dart-sdf-700025 eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075
-train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0`: Table I at equal budgets (PPO from
-the imitated starts, table_i_start), the range-trained rt-ir against the fixed one at 25, 35 and
-45 s, the recipe through the arm's motion profile (its policy then goes through
-`eval --trials 20 --device cpu` and benchmarks/open_loop_replay.py here: open loop at the
-default limits the 99% actor kept 9 of its 19 closed-loop successes), the sdf transfer, then a
-second training seed of the 99% recipe. On the CPU the 16-world recipe
-for the ppo variant's observation collapsed to 6 of 100 (docs/results/cpu-dagger-2026-12-20/): read
-eval-dart-fit-ppo-0 before the three Table I runs that start from it. A fresh machine restores
-runs/ppo-dart-fit only from .gpu-carry/resume.tar: once it has come back, copy the last call's
-$OUT/resume.tar there and carry it with s5.
-Eleventh session (2026-12-20, H200, started on the first try): the staging calls, then
-train-dart-rt-ir-0 (9 rounds of 64 worlds in 407 s) and eval-dart-rt-ir-0 (73 of 100), the kept
-actor at 25 and 45 s (92 and 79), and eval-cpu-dart-sdf cut three times
-(docs/results/gpu-h200-2026-12-20/). The tree had grown to 29.3 MB, leaving 1.5 MB of the 64
-MiB beside a 36 MB part, so benchmarks/gpu_restage.py cut the parts again: s1 .. s4 are staging
-calls (`mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ && bash .gpu-carry/sK/unpack_cache.sh`,
-carry [".gpu-carry/sK"]), and s5 holds install.py and runs the experiment as s4 did before
-(`cp .gpu-carry/s5/* ... python3 .gpu-carry/s5/install.py ...`, carry [".gpu-carry/s5"]). Next,
-after the staging calls, in s5 and again on the warm machine: `--only train-dart-fit-rt-ir-0
-eval-dart-fit-rt-ir-0 train-dart-fit-seed-1-rt-ir-0 eval-dart-fit-seed-1-rt-ir-0
-train-dart-fit-12-seed-1-rt-ir-0 eval-dart-fit-12-seed-1-rt-ir-0 train-dart16-rt-ir-0
-eval-dart16-rt-ir-0 sdf-policy-copy eval-cpu-dart-sdf-700000 eval-cpu-dart-sdf-700025
-eval-cpu-dart-sdf-700050 eval-cpu-dart-sdf-700075 eval-dart-fit-rt-ir-0-500 eval-dart-fit-rt-ir-0-900
-eval-dart16-rt-ir-0-500 eval-dart16-rt-ir-0-900`: does DART reach 90% on the GPU with 64 worlds
-and the CPU's passes over the pooled labels, with a second training seed too, and with the CPU's
-16 worlds? (On the CPU a second seed of the 16-world recipe failed: docs/results/cpu-dagger-2026-12-20/.)
-Then dagger_curve.py on each run.
-Tenth session (2026-12-20): no machine started (every try from 00:45 to 02:46 failed or was
-refused; they spent 1,516 of the 1,800 s, and the 284 s left were too few to start another).
-Since then a DAgger run cut by a call's deadline continues its rounds on the same warm machine (training.DAGGER_STATE; the state of 64 worlds is
-too large for resume.tar, so a fresh machine plays them again), and .gpu-carry/s4 holds a kernel
-cache rebuilt with a DAgger workload (benchmarks/cuda_kernel_cache.py). Next, as planned below:
-the staging calls, then `--only train-dart-rt-ir-0 eval-dart-rt-ir-0 sdf-policy-copy
-eval-cpu-dart-sdf` in s4 and again in the call after it on the same machine; then
-benchmarks/dagger_curve.py on runs/rt-ir-dart for the curve and the time to 50% and 90%.
-Run in the ninth session (2026-12-19, H200, after five failed starts, with 889 s left): the four
-staging calls below, then eval-cpu-dart-helix (100 of 100, as on the CPU) and eval-cpu-dart-sdf
-(refused: the contact reduction overflowed at 16,384 triangle pairs per world; now the step
-sdf-policy-copy comes first), train-dart-rt-ir-0 cut off after 39 s
-(docs/results/gpu-h200-2026-12-19/). Next: the same calls with `--only sdf-policy-copy
-eval-cpu-dart-sdf train-dart-rt-ir-0 eval-dart-rt-ir-0` (the sdf evaluation alone took more than
-300 s with the larger buffer).
-Planned in the eighth session (2026-12-19, when no machine started): on a fresh checkout,
-`bash ../shared/gpu/prepare.sh`, `python benchmarks/cuda_kernel_cache.py --out /tmp/warp_cuda_cache_sm90.tar.xz`
-and `python benchmarks/gpu_restage.py --cache /tmp/warp_cuda_cache_sm90.tar.xz` give .gpu-carry/s1 .. s4
-(36 MB each beside the 23 MB tree). Calls s1-s3: `mkdir -p /tmp/stage && cp .gpu-carry/sK/* /tmp/stage/ &&
-bash .gpu-carry/sK/unpack_cache.sh`; call s4: `T0=$(date +%s); cp .gpu-carry/s4/* /tmp/stage/ && bash
-.gpu-carry/s4/unpack_cache.sh && python3 .gpu-carry/s4/install.py && source benchmarks/gpu_call_setup.sh &&
-python benchmarks/gpu_experiment.py --work /tmp/exp --out $OUT --budget $((565 - $(date +%s) + T0)) --only
-eval-cpu-dart-helix eval-cpu-dart-sdf train-dart-rt-ir-0 eval-dart-rt-ir-0; source benchmarks/gpu_call_save.sh`:
-the CPU's DART policy on the GPU on both threads (GPU/CPU agreement, the sdf transfer), then DART
-on the GPU. Then train-dart-anchored-rt-ir-1 eval-dart-anchored-rt-ir-1 and the other variants.
-Planned in the seventh session: train-dart-rt-ir-0 eval-dart-rt-ir-0, then train-dart-anchored-rt-ir-1
-eval-dart-anchored-rt-ir-1 ...: DAgger with DART noise (on the CPU its policy reached C in 100 of
-100 held-out trials), then PPO from it with staggered episodes, critic warm-up and the anchor
-(ANCHORED; on the CPU it took the 54% DAgger policy to 77%). Before it: train-dagger-rt-ir-0 eval-dagger-rt-ir-0 train-dagger-rt-ir-1 eval-dagger-rt-ir-1 ...: DAgger from
-the scripted expert (train --dagger, ppo/dagger.py), the imitated policy evaluated from the paper's
-start, then PPO from there; then the same for the other four variants (Table I). Before it, planned:
-train-warm-1 eval-warm-1 diag-warm-1, then -2 ...: the learnable-gpu preset from the committed
-iteration-311 policy at stage 1 (train --init-from, curriculum.start_stage); or train-judged-1 ...: the same preset afresh
-under the curriculum that judges a stage only on its own episodes (docs/results.md, "Why the
-2026-12-17 run fell at stage 3"), now with half of each stage's starts from its new states
-(curriculum.new_band_share); the restored rt-ir-fine run is left as it is. Not run yet: the third
-and fourth sessions of 2026-12-17 started no machine. With one call's budget left, run
-`--only train-warm-1 eval-warm-1 diag-warm-1 --reserve 100` so that the evaluations still run.
-Run on 2026-12-17 (H100): train-fine-1, eval-fine-1, then train-fine-2 to iteration 311 of 330
-(docs/results/gpu-h100-2026-12-17/; its resume/ is what gpu_call_setup.sh restores next). A step
-still running STOP_GRACE_S before the budget ends is sent SIGINT, so `train` writes its
-checkpoint and the next call resumes from there.
-Run on 2026-12-15 (H200): eval-expert, train-learnable-1, eval-learnable-1
-(docs/results/gpu-h200-2026-12-15/); train-learnable-2 was cut off (machine taken back).
-Run on 2026-12-12 (fifth session, H100): cuda-graph-test, update-synthetic, update-profile-on,
-update-profile-off, sysid and sdf (docs/results/gpu-h100-2026-12-12/fifth-session/). The two
-torch-only checks ran in the first staging call, before Warp was unpacked.
-Earlier, ppo re-ran to 15.7M transitions in a second call; the code had moved since the other four
-trained (worlds at one origin, no distribution validation): same config and seed, but float
-rounding differs, so for a strict comparison run all five again.
+The machine has no network and a call carries at most 64 MiB with the tree, so the wheels and
+the sm_90 kernel cache (benchmarks/cuda_kernel_cache.py, so that the steps skip most first-use
+compiles) travel in parts: benchmarks/gpu_slim_tree.py sets the results this plan does not read
+aside, benchmarks/gpu_restage.py cuts .gpu-carry/s1 .. sN, each call carries one part, and the
+last one runs this script. docs/gpu_sessions.md gives those calls step by step, the steps the
+next call should run, and what each device session ran.
 """
 
 from __future__ import annotations
