@@ -281,6 +281,34 @@ def test_staggered_episodes_end_where_their_drawn_start_says(tmp_path):
     np.testing.assert_array_equal(first_end, 9 - s)
 
 
+def test_a_staggered_run_resumed_from_a_portable_checkpoint_is_staggered_again(tmp_path):
+    """A portable checkpoint restarts every world; a staggered run then draws each world's start
+    again, from NumPy's generator on (seed, rank, iteration), not leaving them in lock-step."""
+    import dataclasses
+
+    import numpy as np
+
+    from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
+    from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+
+    run = tmp_path / "run"
+    make_trainer(nut_config(worlds=4, stagger_episodes=True), run).run(progress=False)
+    latest = run / "checkpoints" / "latest.pt"
+    save_checkpoint(latest, portable_resume_state(load_checkpoint(latest), GLOBAL_STATE_ARRAYS), keep_previous=False)
+    resumed = make_trainer(nut_config(worlds=4, stagger_episodes=True, iterations=3), run, resume=True)
+    assert resumed.worlds_restarted and resumed.iteration == 2
+    s = np.random.default_rng([4, 0, 2]).integers(0, 9, size=4)
+    assert len(set(s.tolist())) > 1
+    np.testing.assert_array_equal(resumed.env.step_count.numpy(), s)
+    # A full checkpoint keeps the worlds where they were: nothing is drawn again.
+    full = make_trainer(nut_config(worlds=4, stagger_episodes=True), tmp_path / "full")
+    full.run(progress=False)
+    where = full.env.step_count.numpy().copy()
+    again = make_trainer(dataclasses.replace(nut_config(worlds=4, stagger_episodes=True), iterations=3), tmp_path / "full", resume=True)
+    assert not again.worlds_restarted
+    np.testing.assert_array_equal(again.env.step_count.numpy(), where)
+
+
 def test_train_cli_writes_the_run(tmp_path, capsys):
     out = tmp_path / "run"
     args = [

@@ -77,6 +77,10 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
             imitate_expert(trainer, cfg)
         if cfg.stagger_episodes:
             trainer.obs = env.stagger_episodes(np.random.default_rng([cfg.seed, reducer.rank]))
+    elif cfg.stagger_episodes and trainer.worlds_restarted:
+        # A portable checkpoint restarts every world at once; left so, every episode of the rest
+        # of the run would end in the same iteration, the lock-step the stagger exists to break.
+        trainer.obs = env.stagger_episodes(np.random.default_rng([cfg.seed, reducer.rank, trainer.iteration]))
     return trainer
 
 

@@ -149,6 +149,7 @@ class Trainer:
         self.tracker = EpisodeTracker(env.num_worlds, self.device)
         self.iteration, self.transitions, self.best = 0, 0, -math.inf
         self.counters: dict = {}
+        self.worlds_restarted = False  # set by a resume whose checkpoint holds no per-world state
         self.obs = env.reset()
         if resume:
             self._load(self.out / "checkpoints" / "latest.pt")
@@ -320,6 +321,7 @@ class Trainer:
             # A portable checkpoint (checkpoint.portable_resume_state): the worlds keep the reset
             # they just had, and their episodes count from there.
             print(f"warp-nutbolt: {path} holds no per-world state; the worlds start new episodes", file=sys.stderr)
+            self.worlds_restarted = True
         else:
             self.tracker.load(state["tracker"])
         self.env.load_state(state["env"])
