@@ -284,8 +284,6 @@ def test_staggered_episodes_end_where_their_drawn_start_says(tmp_path):
 def test_a_staggered_run_resumed_from_a_portable_checkpoint_is_staggered_again(tmp_path):
     """A portable checkpoint restarts every world; a staggered run then draws each world's start
     again, from NumPy's generator on (seed, rank, iteration), not leaving them in lock-step."""
-    import dataclasses
-
     import numpy as np
 
     from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
@@ -304,7 +302,7 @@ def test_a_staggered_run_resumed_from_a_portable_checkpoint_is_staggered_again(t
     full = make_trainer(nut_config(worlds=4, stagger_episodes=True), tmp_path / "full")
     full.run(progress=False)
     where = full.env.step_count.numpy().copy()
-    again = make_trainer(dataclasses.replace(nut_config(worlds=4, stagger_episodes=True), iterations=3), tmp_path / "full", resume=True)
+    again = make_trainer(nut_config(worlds=4, stagger_episodes=True, iterations=3), tmp_path / "full", resume=True)
     assert not again.worlds_restarted
     np.testing.assert_array_equal(again.env.step_count.numpy(), where)
 
