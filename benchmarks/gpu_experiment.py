@@ -198,13 +198,15 @@ def table_i_start(variant: str) -> Path:
     return TABLE_I_START_WITH_TIME if VARIANT_SETTINGS[variant].time_input else TABLE_I_START_WITHOUT_TIME
 
 
-def learnable_cmd(scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir", worlds: int | None = None) -> list[str]:
+def learnable_cmd(
+    scale: Scale, run: Path, total: int, settings: list[str] = LEARNABLE, variant: str = "rt-ir", worlds: int | None = None, seed: int = 0
+) -> list[str]:
     # A run cut during its DAgger rounds continues them (training.DAGGER_STATE) on the same
     # machine; the state is too large for resume.tar, so a fresh machine plays them again.
     if (run / "checkpoints" / "latest.pt").exists() or (run / DAGGER_STATE).exists():
         return CLI + ["train", "--resume", str(run), "--iterations", str(total), "--no-progress"]
     shutil.rmtree(run, ignore_errors=True)
-    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(worlds or scale.worlds), "--iterations", str(total), "--seed", "0", "--out", str(run), "--no-progress", *settings]
+    return CLI + ["train", "--variant", variant, "--device", scale.device, "--worlds", str(worlds or scale.worlds), "--iterations", str(total), "--seed", str(seed), "--out", str(run), "--no-progress", *settings]
 
 
 STOP_GRACE_S = 45
@@ -230,6 +232,20 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
     cmd = CLI + ["eval", "--checkpoint", str(run / "checkpoints" / checkpoint), "--trials", str(scale.trials), "--seed", str(seed), "--device", scale.device, "--out", str(out)]
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
+
+SDF_CANDIDATES = {
+    "24-256": ["--segments-per-turn", "24", "--sdf-max-resolution", "256"],
+    "24-512": ["--segments-per-turn", "24", "--sdf-max-resolution", "512"],
+    "48-256": ["--segments-per-turn", "48", "--sdf-max-resolution", "256"],
+    "every-2": ["--collide-every", "2"],
+    "every-3": ["--collide-every", "3"],
+    "every-6": ["--collide-every", "6"],
+    "gap-2mm": ["--contact-gap", "0.002"],
+    "24-256-every-2": ["--segments-per-turn", "24", "--sdf-max-resolution", "256", "--collide-every", "2"],
+}
+"""Issue 19's faster sdf settings under test (`gpu_plan.py` flags): the thread meshes at 24 segments
+per turn and the SDF grid at 256 (3.5x together at 1024 worlds on an H200, 2026-12-21), the narrow
+phase on every k-th substep, a narrower contact gap, and the mesh with k = 2."""
 
 SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
@@ -337,6 +353,36 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
             steps.append((f"eval-table1-{name}-{limit}", eval_cmd(scale, runs / f"table1-{name}", evals / f"table1-{name}-{limit}", limit, DAGGER_EVAL_SEED)))
     steps.append(("table1", CLI + ["table", *(str(evals / f"table1-{v}") for v in VARIANTS), "--out", str(work / "table1")]))
     steps.append((f"table1-it{early}", CLI + ["table", *(str(evals / f"table1-{v}-it{early}") for v in VARIANTS), "--out", str(work / f"table1-it{early}")]))
+    # Twenty-fifth session: at seed 0 peb led rt-ir, rt-i and ppo trial by trial, not past a
+    # Holm correction (docs/results.md). A second PPO seed from the same starts, the pairs in
+    # question first (peb, ppo, rt-ir), at 3.3M only (no snapshot).
+    for v in ("peb", "ppo", "rt-ir", "rt-i", "rt-r"):
+        run = runs / f"table1-{v}-seed-1"
+        start = ["--init-from", str(table_i_start(v))]
+        steps.append((f"train-table1-{v}-seed-1", lambda v=v, run=run, start=start: learnable_cmd(scale, run, table_iterations, ANCHORED + start, v, table_worlds, seed=1)))
+        steps.append((f"eval-table1-{v}-seed-1", eval_cmd(scale, run, evals / f"table1-{v}-seed-1", seed=DAGGER_EVAL_SEED)))
+    steps.append(("table1-seed-1", CLI + ["table", *(str(evals / f"table1-{v}-seed-1") for v in VARIANTS), "--out", str(work / "table1-seed-1")]))
+    # The sdf transfer failed, 2 of 100, with the pads holding the nut in 1.7% of steps
+    # (docs/results/gpu-h100-2026-12-21-table1/): does the scripted expert, which closes the grip
+    # deliberately, hold the sdf nut? At the DART policy's physics and at the default.
+    fine_physics = ["--set", f"physics_dt={1 / 480!r}", "--set", "substeps=24"]
+    for name, physics in (("fine", fine_physics), ("default", [])):
+        steps.append((f"eval-expert-sdf-{name}", CLI + [
+            "eval", "--expert", "--thread", "sdf", "--trials", str(quarter), "--seed", str(DAGGER_EVAL_SEED), "--device", dev,
+            "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", *physics, "--out", str(evals / f"expert-sdf-{name}"),
+        ]))  # fmt: skip
+    # Issue 19: the rate against the contact gap and the narrow phase every k-th substep (the
+    # mesh and grid axes ran on 2026-12-21), then each candidate setting measured for fidelity with
+    # the helix cross-check's torque sweep and timed at 256-4096 worlds.
+    steps.append(("sdf-cost-axes", [
+        sys.executable, "benchmarks/sdf_cost.py", "--out", str(work / "sdf_cost_axes"), "--worlds", "1024", "--device", dev,
+        "--skip-profile", "--axes", "contact_gaps", "collide_every",
+    ]))  # fmt: skip
+    for name, flags in SDF_CANDIDATES.items():
+        steps.append((f"sdf-fidelity-{name}", [
+            sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / f"sdf-{name}"), "--threads", "sdf", "--worlds", "256", "1024", "4096",
+            "--train-worlds", "0", "--steps", "20", *flags, "--device", dev,
+        ]))  # fmt: skip
     # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I
     # runs' setting (1024 worlds, 1/480 s physics), and that the sort replays in a CUDA graph.
     steps.append(("sorted-contacts-cost", [

@@ -17,6 +17,7 @@ Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 import traceback
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import warp as wp
+from sdf_cost import with_contact_gap, with_resolution  # benchmarks/, this script's own folder
 
 from warp_nutbolt.atomic_write import write_json_atomic
 from warp_nutbolt.bench import run_bench
@@ -32,8 +34,35 @@ from warp_nutbolt.simulator import Simulator
 from warp_nutbolt.turn_counter import TurnCounter
 
 
-def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) -> dict:
-    cfg = SimConfig(worlds=len(torques), device=device, thread=thread)
+@dataclasses.dataclass(frozen=True)
+class Candidate:
+    """An sdf scene setting under test (issue 19); None keeps the scene's own."""
+
+    segments_per_turn: int | None = None
+    sdf_max_resolution: int | None = None
+    contact_gap: float | None = None
+    collide_every: int | None = None
+
+    def apply(self, cfg: SimConfig) -> SimConfig:
+        if self.segments_per_turn is not None:
+            cfg = with_resolution(cfg, self.segments_per_turn, self.sdf_max_resolution)
+        if self.contact_gap is not None:
+            cfg = with_contact_gap(cfg, self.contact_gap)
+        if self.collide_every is not None:
+            cfg = dataclasses.replace(cfg, collide_every=self.collide_every)
+        return cfg
+
+
+def scene_record(cfg: SimConfig) -> dict:
+    """The settings a candidate can change, as the scene ran them."""
+    return {
+        "segments_per_turn": cfg.nut_bolt.segments_per_turn, "sdf_max_resolution": cfg.sdf.max_resolution,
+        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every,
+    }  # fmt: skip
+
+
+def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str, candidate: Candidate = Candidate()) -> dict:
+    cfg = candidate.apply(SimConfig(worlds=len(torques), device=device, thread=thread))
     sim = Simulator(cfg)
     sim.set_nut_torque(torques)
     start = sim.nut_pose()
@@ -53,6 +82,7 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str) 
     on_thread = (turns >= 0.5) & (rise < cfg.nut_bolt.shank_length - cfg.nut_bolt.start_height - 0.002) & (radial < 0.001)
     return {
         "thread": thread,
+        **scene_record(cfg),
         "seconds": seconds,
         "wall_s": wall,
         "torques_Nm": torques.tolist(),
@@ -94,7 +124,14 @@ def main() -> None:
     ap.add_argument("--device", default="cuda", help="cpu only to check the script itself")
     ap.add_argument("--sweep-worlds", type=int, default=32)
     ap.add_argument("--train-worlds", type=int, default=4096, help="0 skips the training measurement")
+    ap.add_argument("--segments-per-turn", type=int, default=None, help="thread meshes of this many segments per turn (default: the scene's)")
+    ap.add_argument("--sdf-max-resolution", type=int, default=None, help="SDF grid resolution (default: the scene's)")
+    ap.add_argument("--contact-gap", type=float, default=None, help="the thread meshes' contact gap [m] (default: the scene's)")
+    ap.add_argument("--collide-every", type=int, default=None, help="the narrow phase on every k-th physics step (default 1)")
     args = ap.parse_args()
+    if (args.segments_per_turn is None) != (args.sdf_max_resolution is None):
+        ap.error("--segments-per-turn and --sdf-max-resolution go together (a mesh candidate is both)")
+    candidate = Candidate(args.segments_per_turn, args.sdf_max_resolution, args.contact_gap, args.collide_every)
     wp.init()
     results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": [], "train": None}
     out = args.out / "gpu_results.json"
@@ -102,7 +139,7 @@ def main() -> None:
     if not args.skip_sweep:
         for thread in args.threads:
             try:
-                results["sweeps"].append(torque_sweep(thread, torques, args.seconds, args.device))
+                results["sweeps"].append(torque_sweep(thread, torques, args.seconds, args.device, candidate))
             except Exception as err:  # keep measuring the rest; the error goes into the record
                 traceback.print_exc()
                 results["sweeps"].append({"thread": thread, "error": repr(err)})
@@ -110,7 +147,8 @@ def main() -> None:
     for thread in args.threads:
         for worlds in args.worlds:
             try:
-                r = run_bench(SimConfig(worlds=worlds, device=args.device, thread=thread), steps=args.steps, warmup=3)
+                cfg = candidate.apply(SimConfig(worlds=worlds, device=args.device, thread=thread))
+                r = run_bench(cfg, steps=args.steps, warmup=3) | scene_record(cfg)
             except Exception as err:
                 traceback.print_exc()
                 r = {"thread": thread, "worlds": worlds, "error": repr(err)}

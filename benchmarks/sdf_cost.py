@@ -1,5 +1,6 @@
 """What bounds the sdf thread model's throughput: a GPU kernel profile of one policy step, and
-the step rate against the mesh and SDF resolution.
+the step rate against the mesh and SDF resolution, the thread's contact gap and how often the
+narrow phase runs.
 
 The sdf bench's policy steps/s barely grows from 256 to 4096 worlds (docs/performance.md), so the
 GPU is already full at 256: the cost is work per world, not launches. This names the kernels that
@@ -7,7 +8,7 @@ do that work (torch's profiler sees Warp's launches through CUPTI; the step runs
 so each kernel is its own launch) and measures how the rate moves with the two resolutions that
 set the work: the meshes' segments per turn (triangles per thread) and the SDF grid.
 
-Usage: python benchmarks/sdf_cost.py --out DIR [--worlds 1024] [--device cuda]
+Usage: python benchmarks/sdf_cost.py --out DIR [--worlds 1024] [--device cuda] [--skip-profile] [--axes contact_gaps collide_every]
 (`--thread helix --device cpu --worlds 2` checks the script itself on a CPU.)
 """
 
@@ -31,6 +32,13 @@ from warp_nutbolt.simulator import Simulator
 RESOLUTIONS = ((48, 512), (48, 256), (24, 512), (24, 256))
 """(segments per turn, SDF max resolution); the first is the default scene."""
 
+CONTACT_GAPS = (0.005, 0.002, 0.001)
+"""`sdf.contact_gap` [m], the distance at which the thread meshes start reporting contacts (the
+first is the default): a narrower band gives the narrow phase fewer triangle pairs."""
+
+COLLIDE_EVERY = (1, 2, 3, 6)
+"""`collide_every`: the narrow phase on every k-th of a policy step's 6 physics steps."""
+
 
 def with_resolution(cfg: SimConfig, segments: int, sdf_resolution: int) -> SimConfig:
     return dataclasses.replace(
@@ -38,6 +46,10 @@ def with_resolution(cfg: SimConfig, segments: int, sdf_resolution: int) -> SimCo
         nut_bolt=dataclasses.replace(cfg.nut_bolt, segments_per_turn=segments),
         sdf=dataclasses.replace(cfg.sdf, max_resolution=sdf_resolution),
     )
+
+
+def with_contact_gap(cfg: SimConfig, gap: float) -> SimConfig:
+    return dataclasses.replace(cfg, sdf=dataclasses.replace(cfg.sdf, contact_gap=gap))
 
 
 def kernel_profile(cfg: SimConfig, steps: int = 2, top: int = 15) -> dict:
@@ -75,36 +87,47 @@ def main() -> None:
     ap.add_argument("--thread", default="sdf", choices=("sdf", "helix"))
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--skip-profile", action="store_true", help="only the rates (the profile is the call's longest part)")
+    ap.add_argument("--axes", nargs="+", default=["resolutions", "contact_gaps", "collide_every"], choices=["resolutions", "contact_gaps", "collide_every"])
     args = ap.parse_args()
     base = SimConfig(worlds=args.worlds, device=args.device, thread=args.thread)
     out = args.out / "sdf_cost.json"
-    result = {"device_name": device_name(args.device), "date": time.strftime("%Y-%m-%d"), "thread": args.thread, "profile": None, "resolutions": []}
-    try:
-        result["profile"] = kernel_profile(base)
-    except Exception as err:  # keep measuring; the error goes into the record
-        traceback.print_exc()
-        result["profile"] = {"error": repr(err)}
-    write_json_atomic(out, result)
-    for segments, sdf_res in RESOLUTIONS:
+    result = {"device_name": device_name(args.device), "date": time.strftime("%Y-%m-%d"), "thread": args.thread, "profile": None}
+    if not args.skip_profile:
         try:
-            r = run_bench(with_resolution(base, segments, sdf_res), steps=args.steps, warmup=3, env=False)
-        except Exception as err:
+            result["profile"] = kernel_profile(base)
+        except Exception as err:  # keep measuring; the error goes into the record
             traceback.print_exc()
-            r = {"error": repr(err)}
-        r.update(segments_per_turn=segments, sdf_max_resolution=sdf_res)
-        result["resolutions"].append(r)
+            result["profile"] = {"error": repr(err)}
         write_json_atomic(out, result)
-        print(json.dumps(r), flush=True)
+    axes = {
+        "resolutions": [(with_resolution(base, s, g), {"segments_per_turn": s, "sdf_max_resolution": g}) for s, g in RESOLUTIONS],
+        "contact_gaps": [(with_contact_gap(base, gap), {"contact_gap": gap}) for gap in CONTACT_GAPS],
+        "collide_every": [(dataclasses.replace(base, collide_every=k), {"collide_every": k}) for k in COLLIDE_EVERY],
+    }
+    for axis in args.axes:
+        result[axis] = []
+        for cfg, point in axes[axis]:
+            try:
+                r = run_bench(cfg, steps=args.steps, warmup=3, env=False)
+            except Exception as err:
+                traceback.print_exc()
+                r = {"error": repr(err)}
+            r.update(point)
+            result[axis].append(r)
+            write_json_atomic(out, result)
+            print(json.dumps(r), flush=True)
 
     print(f"\ncard: {result['device_name']}  date: {result['date']}  thread: {args.thread}  worlds: {args.worlds}")
-    prof = result["profile"]
+    prof = result["profile"] or {}
     if "kernels" in prof:
         print(f"GPU time per policy step {prof['gpu_ms_per_policy_step']:.2f} ms over {prof['kernel_names']} kernel names")
         for k in prof["kernels"]:
             print(f"  {k['share']:6.1%} {k['gpu_ms_per_policy_step']:9.3f} ms  {k['calls']:6d} calls  {k['name'][:90]}")
-    print("segments/turn  sdf res  policy steps/s  error")
-    for r in result["resolutions"]:
-        print(f"{r['segments_per_turn']:13d} {r['sdf_max_resolution']:8d} {r.get('policy_steps_per_s', 0):15,.0f}  {r.get('error', '')}")
+    for axis in args.axes:
+        for r in result[axis]:
+            point = ", ".join(f"{k} {r[k]}" for k in ("segments_per_turn", "sdf_max_resolution", "contact_gap", "collide_every") if k in r)
+            print(f"{point:45s} {r.get('policy_steps_per_s', 0):12,.0f} policy steps/s  {r.get('error', '')}")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,21 @@ def test_eval_expert_succeeds_in_time(tmp_path, capsys):
     assert np.all(lag < 0.005) and path > 0.5, (lag, path)
 
 
+def test_eval_expert_set_plays_in_the_env_it_names(tmp_path, capsys):
+    """`eval --expert --set` is how the expert is judged at a policy's physics (issue 18's sdf
+    transfer asks whether the expert holds the nut at 1/480 s): the episode's own record of the
+    scene, not the flag, shows the step it ran at."""
+    out = tmp_path / "expert-fine"
+    argv = ["eval", "--expert", "--trials", "1", "--steps", "2", "--set", "physics_dt=0.004166666666666667", "--set", "substeps=12", "--out", str(out)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    result = json.loads((out / "eval.json").read_text())
+    assert result["env_settings"] == {"physics_dt": 0.004166666666666667, "substeps": 12}
+    sim = read_episode(out / "episodes.npz").metadata["sim_config"]
+    assert (sim["physics_dt"], sim["substeps"]) == (1 / 240, 12)
+    assert sim["physics_dt"] * sim["substeps"] == 0.05  # still the paper's 20 Hz policy step
+
+
 def test_success_tolerances_come_from_the_run(tmp_path):
     """A run with tighter tolerances is judged by them: here none succeeds at 1 micrometre."""
     from warp_nutbolt.evaluation import table_one

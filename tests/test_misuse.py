@@ -109,6 +109,23 @@ def test_a_mistyped_setting_exits_2_and_writes_nothing(tmp_path, capsys, setting
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    "source, setting, message",
+    [
+        (["--checkpoint", "run/checkpoints/latest.pt"], "substeps=6", "eval --set applies to --expert"),
+        (["--expert"], "ppo.gamma=0.9", "the scripted expert has no PPO settings"),
+        (["--expert"], 'thread="sdf"', "eval has its own flag for it; use --thread"),
+        (["--expert"], "episode_length=500", "use --episode-length"),
+        (["--expert"], "nonsense=1", "unknown override(s) nonsense"),
+    ],
+)
+def test_eval_settings_outside_the_experts_env_exit_2_and_write_nothing(tmp_path, capsys, source, setting, message):
+    out = tmp_path / "eval"
+    line = misuse(["eval", *source, "--trials", "1", "--steps", "1", "--set", setting, "--out", str(out)], capsys)
+    assert message in line
+    assert not out.exists()
+
+
 def test_a_second_training_on_a_held_directory_exits_2_naming_the_holder(tmp_path, capsys):
     out = tmp_path / "run"
     with run_lock(out):

@@ -62,6 +62,35 @@ def _setting(text: str) -> tuple[list[str], object]:
     return key.split("."), parsed
 
 
+def _put_setting(env: dict, path: list[str], value) -> None:
+    """One `--set` env setting into the nested overrides `env` (a dotted key names a group)."""
+    group = env
+    for name in path[:-1]:
+        group = group.setdefault(name, {})
+        if not isinstance(group, dict):
+            raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
+    group[path[-1]] = value
+
+
+EVAL_FLAG_SETTINGS = {"thread": "--thread", "episode_length": "--episode-length", "worlds": "--trials", "seed": "--seed", "device": "--device", "variant": "the expert's rt-ir"}
+"""Env fields that eval sets from its own flags, so `--set` may not."""
+
+
+def _expert_env_settings(args) -> dict:
+    """`eval --set`'s env overrides. Only the scripted expert takes them: a checkpoint is judged
+    in the env it trained in (its config), and the expert has no PPO fields."""
+    env: dict = {}
+    if args.settings and not args.expert:
+        raise ConfigError("eval --set applies to --expert; a checkpoint is evaluated with the env settings it trained with")
+    for path, value in args.settings:
+        if path[0] == "ppo":
+            raise ConfigError(f"--set {'.'.join(path)}: the scripted expert has no PPO settings; set env fields only")
+        if path[0] in EVAL_FLAG_SETTINGS:
+            raise ConfigError(f"--set {path[0]}: eval has its own flag for it; use {EVAL_FLAG_SETTINGS[path[0]]}")
+        _put_setting(env, path, value)
+    return env
+
+
 def _device(text: str) -> str:
     if text == "cpu" or text == "cuda" or (text.startswith("cuda:") and text[5:].isdigit()):
         return text
@@ -288,6 +317,11 @@ def build_parser() -> argparse.ArgumentParser:
         "separation (the training curriculum's 'expert' source) instead of the paper's start: where along the task "
         "a policy fails; not a Table I result",
     )
+    ev.add_argument(
+        "--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+        help="with --expert: set an env config field as train's --set does (e.g. physics_dt=0.0020833333333333333, "
+        "substeps=24, sdf.triangle_pairs_per_world=131072); repeatable",
+    )  # fmt: skip
     tb = sub.add_parser("table", help="put several evaluations side by side with the paper's Table I")
     tb.add_argument("dirs", type=Path, nargs="+")
     tb.add_argument("--out", type=Path, required=True)
@@ -372,12 +406,7 @@ def _train_config(args):
                 raise ConfigError(f"--set {'.'.join(path)}: PPO fields are flat (e.g. ppo.gamma=0.995)")
             ppo_settings[path[1]] = value
             continue
-        group = env
-        for name in path[:-1]:
-            group = group.setdefault(name, {})
-            if not isinstance(group, dict):
-                raise ConfigError(f"--set {'.'.join(path)}: {name} is a value, not a group")
-        group[path[-1]] = value
+        _put_setting(env, path, value)
     for flag, value in (("--dagger-worlds", args.dagger_worlds), ("--dagger-keep", args.dagger_keep), ("--dagger-expert", args.dagger_expert), ("--dagger-noise", args.dagger_noise)):
         if value is not None and args.dagger is None:
             raise ConfigError(f"{flag} shapes the DAgger rounds; give --dagger ROUNDS too")
@@ -665,6 +694,7 @@ def main(argv: list[str] | None = None) -> int:
                 return relaunch_with_torchrun(args.gpus, sys.argv[1:] if argv is None else list(argv))
         elif args.command == "eval":
             device = args.device
+            args.env_settings = _expert_env_settings(args)
             if args.checkpoint is not None and not args.checkpoint.is_file():
                 raise ConfigError(f"--checkpoint {args.checkpoint}: no such file; pass DIR/checkpoints/best.pt of a training run")
             if args.thread is not None:
@@ -747,6 +777,7 @@ def main(argv: list[str] | None = None) -> int:
                 expert=args.expert,
                 start_turns=args.start_turns,
                 thread=args.thread,
+                env_settings=args.env_settings,
                 progress=eval_progress(),
             )
             # "start" only where trials have a start state to name (not the point-mass task).

@@ -232,6 +232,12 @@ class SimConfig:
     """Physics step [s] (paper: 1/120 s)."""
     substeps: int = 6
     """Physics steps per policy step (paper: 20 Hz policy)."""
+    collide_every: int = 1
+    """Run the collision pipeline on every k-th physics step of a policy step (1: on every one).
+    Between runs the solver keeps the last contact set and recomputes each contact's distance and
+    position from the bodies' poses (Newton's path for an unchanged contact generation), so the
+    narrow phase, most of an sdf step (docs/performance.md), runs substeps / k times; a contact
+    that would appear in between waits for the next run."""
     solver_iterations: int = 20
     solver_ls_iterations: int = 50
     contacts_per_world: int = 96
@@ -299,6 +305,8 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
     if cfg.substeps < 1:
         raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
+    if not isinstance(cfg.collide_every, int) or not 1 <= cfg.collide_every <= cfg.substeps:
+        raise ConfigError(f"collide_every={cfg.collide_every!r} must be an integer from 1 to substeps ({cfg.substeps})")
     if not (0.0 < cfg.physics_dt <= 0.05):
         raise ConfigError(f"physics_dt={cfg.physics_dt!r} must lie in (0, 0.05] s")
     pairs = cfg.worlds * cfg.sdf.triangle_pairs_per_world

@@ -17,13 +17,14 @@ LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingert
 def evaluate(
     checkpoint: Path | None, out: Path, trials: int = 10, seed: int = 0, device: str = "cpu", steps: int | None = None,
     episode_length: int | None = None, expert: bool = False, start_turns: float | None = None, thread: str | None = None,
-    progress=None,
+    env_settings: dict | None = None, progress=None,
 ) -> dict:  # fmt: skip
     """Trial i is world i of one batch, started as an env seeded `seed + i`; deterministic actions
     of the checkpoint's policy, or of the scripted expert with `expert=True` (checkpoint None).
     From the paper's start state, or with `start_turns` from the expert's own states with at
     most that many turns to go (`recorder.evaluation_overrides`). `thread`: the thread model to
-    play on instead of the checkpoint's (the expert's default: helix). `progress(step, steps)`:
+    play on instead of the checkpoint's (the expert's default: helix). `env_settings`: the
+    expert's env overrides (`eval --set`; a checkpoint plays in its own). `progress(step, steps)`:
     called after every policy step of the trials' one batched episode."""
     from warp_nutbolt.recorder import record_expert, record_policy
 
@@ -31,7 +32,7 @@ def evaluate(
     if expert:
         episode_path = record_expert(
             out / "episodes.npz", trials=trials, seed=seed, device=device, steps=steps, episode_length=episode_length, start_turns=start_turns,
-            thread=thread or "helix", progress=progress,
+            thread=thread or "helix", progress=progress, **(env_settings or {}),
         )
     else:
         from warp_nutbolt.checkpoint import load_checkpoint
@@ -55,6 +56,8 @@ def evaluate(
         **source, "variant": ep.metadata["variant"], "seed": seed, "start": start, "episode_length": length,
         "time_limit_s": length * ep.metadata["policy_dt"], "thread": ep.metadata["sim_config"]["thread"], **table_one(ep),
     }  # fmt: skip
+    if env_settings:
+        result["env_settings"] = env_settings
     if start_turns is not None:
         result["by_start_state"] = outcomes_by_start_state(result["per_trial"])
     name = "expert" if expert else result["variant"]

@@ -150,11 +150,13 @@ class Simulator:
 
     # --- stepping -------------------------------------------------------------------------
 
-    def physics_step(self) -> None:
-        """One physics step of `cfg.physics_dt`; swaps state_0 and state_1."""
+    def physics_step(self, collide: bool = True) -> None:
+        """One physics step of `cfg.physics_dt`; swaps state_0 and state_1. `collide=False` keeps
+        the last step's contact set (`SimConfig.collide_every`)."""
         dt = self.cfg.physics_dt
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.nut_torque], outputs=[self.state_0.body_f])
-        self.collision.collide(self.state_0, self.contacts)
+        if collide:
+            self.collision.collide(self.state_0, self.contacts)
         # Newton's narrow phase drops mesh contacts when its reduction buffer is full and only
         # prints a warning (a GPU run lost millions this way, docs/performance.md): latch it.
         wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[self.contacts.contact_counters], outputs=[self.reduction_overflow_seen])
@@ -168,7 +170,7 @@ class Simulator:
         for k in range(self.cfg.substeps):
             if before_substep is not None:
                 before_substep(k)
-            self.physics_step()
+            self.physics_step(collide=k % self.cfg.collide_every == 0)
         if self.cfg.substeps % 2:
             # Keep state_0 the same array after every policy step, as a captured graph needs.
             self.state_1.assign(self.state_0)
