@@ -251,7 +251,7 @@ SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
     "from pathlib import Path; from warp_nutbolt.checkpoint import load_checkpoint, save_checkpoint; "
     "s = load_checkpoint(Path('{source}')); "
-    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}}}; "
+    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}{extra}}}; "
     "save_checkpoint(Path('{out}'), s, keep_previous=False)"
 )
 
@@ -306,7 +306,7 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     # triangle pairs per world (docs/results/gpu-h200-2026-12-19/): the sdf evaluation runs a copy
     # of the policy whose config asks for SDF_TRIANGLE_PAIRS.
     sdf_policy = work / "cpu-dart-sdf.pt"
-    steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS)]))
+    steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS, extra="")]))
     steps.append(("eval-cpu-dart-helix", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", "helix", "--out", str(evals / "cpu-dart-helix")]))
     # On the sdf thread 100 trials ran past three calls (95, 481 and 367 s; an evaluation starts
     # over when cut), so they run as four quarters, each a step of its own.
@@ -371,6 +371,21 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
             "eval", "--expert", "--thread", "sdf", "--trials", str(quarter), "--seed", str(DAGGER_EVAL_SEED), "--device", dev,
             "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", *physics, "--out", str(evals / f"expert-sdf-{name}"),
         ]))  # fmt: skip
+    # The same on the sdf thread with the helix scene's nut for the fingers (sdf.grip_shape
+    # "prism"): what is left of the gap when the two thread models differ in the thread alone.
+    prism_policy = work / "cpu-dart-sdf-prism.pt"
+    prism_extra = ", 'grip_shape': 'prism'"
+    steps.append(("sdf-prism-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=prism_policy, pairs=SDF_TRIANGLE_PAIRS, extra=prism_extra)]))
+    for seed in range(DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + 4 * quarter, quarter):
+        steps.append((f"eval-cpu-dart-sdf-prism-{seed}", CLI + [
+            "eval", "--checkpoint", str(prism_policy), "--trials", str(quarter), "--seed", str(seed), "--device", dev, "--thread", "sdf",
+            "--out", str(evals / f"cpu-dart-sdf-prism-{seed}"),
+        ]))  # fmt: skip
+    steps.append(("eval-expert-sdf-prism", CLI + [
+        "eval", "--expert", "--thread", "sdf", "--trials", str(quarter), "--seed", str(DAGGER_EVAL_SEED), "--device", dev,
+        "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", "--set", 'sdf.grip_shape="prism"', *fine_physics,
+        "--out", str(evals / "expert-sdf-prism"),
+    ]))  # fmt: skip
     # Issue 19: the rate against the contact gap and the narrow phase every k-th substep (the
     # mesh and grid axes ran on 2026-12-21), then each candidate setting measured for fidelity with
     # the helix cross-check's torque sweep and timed at 256-4096 worlds.

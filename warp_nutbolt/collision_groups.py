@@ -12,6 +12,9 @@ GROUP_NUT = 1
 """The nut, and under the sdf model the threaded bolt, whose meshes meet."""
 GROUP_BOLT_HELIX = 2
 """The helix model's bolt (head and shank): the nut passes it, the thread is the model's."""
+GROUP_GRIP_PRISM = 3
+"""Under the sdf model's "prism" grip, the nut's outer flats for the fingers: they meet the robot
+(and the ground), never the threaded bolt."""
 
 
 def newton_mesh(mesh) -> newton.Mesh:

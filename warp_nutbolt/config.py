@@ -199,6 +199,11 @@ class SdfParams:
     """Narrow-phase triangle-pair and contact-reduction budget per world: 1.8x over the worst
     seen on a GPU under random actions, where Newton's default and 4,096 per world overflowed
     (docs/performance.md, "Contact capacity"); check_capacity raises if it is still too small."""
+    grip_shape: str = "mesh"
+    """What the finger pads meet on the nut. "mesh": the threaded mesh itself, through its SDF.
+    "prism": the helix scene's convex hex prism of the outer flats (`thread_models.grip_prism`),
+    the thread mesh then meeting the bolt alone, so that the two thread models differ in the
+    thread only. The best helix-trained policy's grip failed on "mesh" (docs/results.md)."""
 
 
 @dataclass(frozen=True)
@@ -276,6 +281,9 @@ class SimConfig:
         return dataclasses.replace(self, **changes)
 
 
+SDF_GRIP_SHAPES = ("mesh", "prism")
+"""`SdfParams.grip_shape`'s choices."""
+
 NEWTON_SORTED_TRIANGLE_PAIRS_MAX = (1 << 20) - 1
 """Newton packs a mesh-contact reducer's buffer index into 20 bits of a sorted contact's id, so
 with sorting its triangle-pair buffer, shared by all worlds, holds at most this many."""
@@ -316,6 +324,8 @@ def validate(cfg: SimConfig) -> None:
             f"{NEWTON_SORTED_TRIANGLE_PAIRS_MAX:,} (Newton's sorted mesh-contact reduction), not {pairs:,}; "
             "use fewer worlds or deterministic_contacts=false"
         )
+    if cfg.sdf.grip_shape not in SDF_GRIP_SHAPES:
+        raise ConfigError(f"sdf.grip_shape={cfg.sdf.grip_shape!r} is not a grip shape; allowed: {', '.join(SDF_GRIP_SHAPES)}")
     spec = cfg.nut_bolt
     if spec.segments_per_turn % 12 or spec.segments_per_turn < 12:
         raise ConfigError(f"nut_bolt.segments_per_turn={spec.segments_per_turn} must be a multiple of 12")

@@ -74,7 +74,8 @@ class ThreadModel:
 
     @staticmethod
     def add_nut_shape(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, nut_body: int) -> int:
-        """Add the nut's collision shape to its body; return its index."""
+        """Add the nut's collision shapes to its body; return the index of the one the fingers
+        meet (the pads' grip impedance goes to it, `Simulator._stiffen_grip_contacts`)."""
         raise NotImplementedError
 
     def __init__(self, sim):

@@ -15,6 +15,7 @@ from warp_nutbolt.collision_groups import GROUP_BOLT_HELIX, GROUP_NUT, newton_me
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.helix import helix_reset_friction_kernel, helix_thread_kernel
 from warp_nutbolt.thread_models.base import ThreadModel
+from warp_nutbolt.thread_models.grip_prism import add_grip_prism
 
 
 class HelixThread(ThreadModel):
@@ -39,11 +40,7 @@ class HelixThread(ThreadModel):
 
     @staticmethod
     def add_nut_shape(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, nut_body: int) -> int:
-        # The fingers meet only the outer flats: a convex hex prism is exact there and cheap.
-        spec = cfg.nut_bolt
-        nut_cfg = newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=0.5)
-        prism = newton_mesh(build_hex_prism(spec.nut_across_flats, spec.nut_height, -0.5 * spec.nut_height))
-        return builder.add_shape_convex_hull(nut_body, mesh=prism, cfg=nut_cfg, label="nut")
+        return add_grip_prism(builder, cfg, nut_body, GROUP_NUT, label="nut")
 
     def __init__(self, sim):
         super().__init__(sim)

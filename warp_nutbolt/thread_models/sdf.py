@@ -1,5 +1,6 @@
 """The sdf thread model: the nut's and the bolt's procedural thread meshes meet through Newton's
-SDF mesh contact, and the solver alone turns the nut on the thread (CUDA only). Nothing runs
+SDF mesh contact, and the solver alone turns the nut on the thread (CUDA only). The fingers meet
+the thread mesh too, or with `sdf.grip_shape="prism"` the helix scene's prism. Nothing runs
 after a step; the thread angle is the one a reset placed the nut at (the nut's pose is the state)."""
 
 from __future__ import annotations
@@ -7,9 +8,10 @@ from __future__ import annotations
 import newton
 import warp as wp
 
-from warp_nutbolt.collision_groups import GROUP_NUT, newton_mesh
+from warp_nutbolt.collision_groups import GROUP_GRIP_PRISM, GROUP_NUT, GROUP_ROBOT, newton_mesh
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.thread_models.base import ThreadModel
+from warp_nutbolt.thread_models.grip_prism import add_grip_prism
 
 
 def _thread_shape_config(cfg: SimConfig) -> newton.ModelBuilder.ShapeConfig:
@@ -38,4 +40,12 @@ class SdfThread(ThreadModel):
 
     @staticmethod
     def add_nut_shape(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, nut_body: int) -> int:
-        return builder.add_shape_mesh(nut_body, mesh=_sdf_mesh(cfg, meshes["nut"]), cfg=_thread_shape_config(cfg), label="nut")
+        thread = builder.add_shape_mesh(nut_body, mesh=_sdf_mesh(cfg, meshes["nut"]), cfg=_thread_shape_config(cfg), label="nut")
+        if cfg.sdf.grip_shape == "mesh":
+            return thread
+        # "prism": the fingers get the helix scene's nut, and the thread mesh meets the bolt alone.
+        grip = add_grip_prism(builder, cfg, nut_body, GROUP_GRIP_PRISM, label="nut_grip")
+        for shape, group in enumerate(builder.shape_collision_group):
+            if group == GROUP_ROBOT:
+                builder.add_shape_collision_filter_pair(thread, shape)
+        return grip
