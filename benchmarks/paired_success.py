@@ -15,6 +15,11 @@ it beside the per-seed table, whose direction is what a new seed would be expect
     python benchmarks/paired_success.py --cell rt-ir 0 A/rt-ir/eval-600 --cell rt-ir 1 B/rt-ir/eval-600 \
         --cell ppo 0 A/ppo/eval-600 --cell ppo 1 B/ppo/eval-600 --out DIR
 
+An EVAL_DIR may join several evaluations of the same policy on disjoint blocks of trials with
+commas (`A/eval-700000,A/eval-700100`): their trials are concatenated in that order, so a policy
+is compared over more trials than one evaluation holds. Every cell must then give the same
+blocks.
+
 writes DIR/paired.json and DIR/paired.md. The per-seed successes are Wilson intervals over 100
 trials each; the sum over seeds is not a rate over independent trials (the trials repeat), so it
 gets no interval.
@@ -57,6 +62,28 @@ def read_trials(directory: Path) -> dict:
         "successes": [bool(t["success"]) for t in e["per_trial"]],
         "trials_key": (e["seed"], e["trials"], e["time_limit_s"], e["start"], e.get("thread")),
         "separation_s": e["separation_time_s"],
+        "separations": [t["separation_time_s"] for t in e["per_trial"] if t.get("separation_time_s") is not None],
+    }
+
+
+def read_blocks(directories: list[Path]) -> dict:
+    """Evaluations of one policy on disjoint blocks of trials, as one: their trials concatenated."""
+    blocks = [read_trials(d) for d in directories]
+    if len(blocks) == 1:
+        return blocks[0]
+    spans = sorted((b["trials_key"][0], b["trials_key"][0] + b["trials_key"][1], b["eval"]) for b in blocks)
+    for (lo, hi, first), (lo2, _, second) in zip(spans, spans[1:]):
+        if lo2 < hi:
+            raise PairingError(f"{first} and {second} share trials (seeds {lo2}-{hi - 1}): join evaluations of disjoint seed blocks")
+    if len({b["trials_key"][2:] for b in blocks}) > 1:
+        raise PairingError(f"{', '.join(b['eval'] for b in blocks)}: blocks of one cell must share the limit, start and thread")
+    separations = [s for b in blocks for s in b["separations"]]
+    return {
+        "eval": ",".join(b["eval"] for b in blocks),
+        "successes": [s for b in blocks for s in b["successes"]],
+        "trials_key": tuple(b["trials_key"] for b in blocks),
+        "separation_s": sum(separations) / len(separations) if separations else None,
+        "separations": separations,
     }
 
 
@@ -113,7 +140,10 @@ def markdown(summary: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cell", nargs=3, action="append", required=True, metavar=("VARIANT", "SEED", "EVAL_DIR"), help="a policy: its variant, training seed and eval folder")
+    ap.add_argument(
+        "--cell", nargs=3, action="append", required=True, metavar=("VARIANT", "SEED", "EVAL_DIR"),
+        help="a policy: its variant, training seed and eval folder (or folders of disjoint trial blocks, joined with commas)",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, required=True, help="folder for paired.json and paired.md")
     args = ap.parse_args(argv)
     cells: dict[tuple[str, int], dict] = {}
@@ -125,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         if key in cells:
             ap.error(f"--cell {variant} {seed} is given twice: one evaluation per variant and seed")
         try:
-            cells[key] = read_trials(Path(directory))
+            cells[key] = read_blocks([Path(d) for d in directory.split(",")])
         except PairingError as e:
             ap.error(str(e))
     try:

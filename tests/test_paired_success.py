@@ -87,3 +87,24 @@ def test_misuse_exits_2(tmp_path):
     with pytest.raises(SystemExit) as e:
         main(["--cell", "a", "0", str(tmp_path / "missing"), "--out", str(tmp_path / "out")])
     assert e.value.code == 2
+
+
+def test_disjoint_trial_blocks_of_a_policy_join_and_overlapping_ones_are_refused(tmp_path, capsys):
+    # Block 700000 (4 trials): a solves 0-2, b 0 -> 2 / 0. Block 700004: a solves 0, b 0-3 -> 0 / 3.
+    a = [write_eval(tmp_path / "a-0", [i < 3 for i in range(4)]), write_eval(tmp_path / "a-4", [i == 0 for i in range(4)], seed=700004)]
+    b = [write_eval(tmp_path / "b-0", [i == 0 for i in range(4)]), write_eval(tmp_path / "b-4", [True] * 4, seed=700004)]
+    out = tmp_path / "out"
+    assert main(["--cell", "a", "0", f"{a[0]},{a[1]}", "--cell", "b", "0", f"{b[0]},{b[1]}", "--out", str(out)]) == 0
+    summary = json.loads((out / "paired.json").read_text())
+    assert summary["variants"]["a"]["per_seed"]["0"]["trials"] == 8
+    assert (summary["variants"]["a"]["sum"], summary["variants"]["b"]["sum"]) == (4, 5)
+    (pair,) = summary["pairs"]
+    assert (pair["only_first"], pair["only_second"]) == (2, 3)
+    # Blocks must be the same in every cell, and one cell's blocks must not share trials.
+    with pytest.raises(SystemExit) as info:
+        main(["--cell", "a", "0", f"{a[0]},{a[1]}", "--cell", "b", "0", str(b[0]), "--out", str(tmp_path / "x")])
+    assert info.value.code == 2 and "played different trials" in capsys.readouterr().err
+    overlap = write_eval(tmp_path / "a-2", [True] * 4, seed=700002)
+    with pytest.raises(SystemExit) as info:
+        main(["--cell", "a", "0", f"{a[0]},{overlap}", "--cell", "b", "0", f"{b[0]},{b[1]}", "--out", str(tmp_path / "y")])
+    assert info.value.code == 2 and "share trials (seeds 700002-700003)" in capsys.readouterr().err
