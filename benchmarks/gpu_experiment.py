@@ -251,7 +251,7 @@ SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
     "from pathlib import Path; from warp_nutbolt.checkpoint import load_checkpoint, save_checkpoint; "
     "s = load_checkpoint(Path('{source}')); "
-    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {{'triangle_pairs_per_world': {pairs}{extra}}}; "
+    "s['config'].setdefault('env_overrides', {{}})['sdf'] = {sdf!r}; "
     "save_checkpoint(Path('{out}'), s, keep_previous=False)"
 )
 
@@ -306,13 +306,20 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     # triangle pairs per world (docs/results/gpu-h200-2026-12-19/): the sdf evaluation runs a copy
     # of the policy whose config asks for SDF_TRIANGLE_PAIRS.
     sdf_policy = work / "cpu-dart-sdf.pt"
-    steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, pairs=SDF_TRIANGLE_PAIRS, extra="")]))
+    sdf_settings = {"triangle_pairs_per_world": SDF_TRIANGLE_PAIRS}
+    steps.append(("sdf-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=sdf_policy, sdf=sdf_settings)]))
     steps.append(("eval-cpu-dart-helix", CLI + ["eval", "--checkpoint", str(CPU_DART_POLICY), "--trials", str(scale.trials), "--seed", str(DAGGER_EVAL_SEED), "--device", dev, "--thread", "helix", "--out", str(evals / "cpu-dart-helix")]))
     # On the sdf thread 100 trials ran past three calls (95, 481 and 367 s; an evaluation starts
     # over when cut), so they run as four quarters, each a step of its own.
     quarter = max(1, scale.trials // 4)
-    for seed in range(DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + 4 * quarter, quarter):
-        steps.append((f"eval-cpu-dart-sdf-{seed}", CLI + ["eval", "--checkpoint", str(sdf_policy), "--trials", str(quarter), "--seed", str(seed), "--device", dev, "--thread", "sdf", "--out", str(evals / f"cpu-dart-sdf-{seed}")]))
+
+    def sdf_quarters(policy: Path, name: str) -> list[tuple[str, list[str]]]:
+        return [
+            (f"eval-{name}-{seed}", CLI + ["eval", "--checkpoint", str(policy), "--trials", str(quarter), "--seed", str(seed), "--device", dev, "--thread", "sdf", "--out", str(evals / f"{name}-{seed}")])
+            for seed in range(DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + 4 * quarter, quarter)
+        ]
+
+    steps += sdf_quarters(sdf_policy, "cpu-dart-sdf")
     # 2026-12-17 (fifth session): DAgger from the expert, then PPO from the paper's start; rt-ir
     # first (issue 18, item 1), then the other four variants at the same settings and totals.
     for v in ("rt-ir", *(x for x in VARIANTS if x != "rt-ir")):
@@ -364,28 +371,21 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
     steps.append(("table1-seed-1", CLI + ["table", *(str(evals / f"table1-{v}-seed-1") for v in VARIANTS), "--out", str(work / "table1-seed-1")]))
     # The sdf transfer failed, 2 of 100, with the pads holding the nut in 1.7% of steps
     # (docs/results/gpu-h100-2026-12-21-table1/): does the scripted expert, which closes the grip
-    # deliberately, hold the sdf nut? At the DART policy's physics and at the default.
+    # deliberately, hold the sdf nut? At the DART policy's physics and at the default, and with
+    # the helix scene's nut for the fingers (below).
     fine_physics = ["--set", f"physics_dt={1 / 480!r}", "--set", "substeps=24"]
-    for name, physics in (("fine", fine_physics), ("default", [])):
+    prism_grip = ["--set", 'sdf.grip_shape="prism"']
+    for name, settings in (("fine", fine_physics), ("default", []), ("prism", prism_grip + fine_physics)):
         steps.append((f"eval-expert-sdf-{name}", CLI + [
             "eval", "--expert", "--thread", "sdf", "--trials", str(quarter), "--seed", str(DAGGER_EVAL_SEED), "--device", dev,
-            "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", *physics, "--out", str(evals / f"expert-sdf-{name}"),
+            "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", *settings, "--out", str(evals / f"expert-sdf-{name}"),
         ]))  # fmt: skip
-    # The same on the sdf thread with the helix scene's nut for the fingers (sdf.grip_shape
+    # The policy on the sdf thread with the helix scene's nut for the fingers (sdf.grip_shape
     # "prism"): what is left of the gap when the two thread models differ in the thread alone.
     prism_policy = work / "cpu-dart-sdf-prism.pt"
-    prism_extra = ", 'grip_shape': 'prism'"
-    steps.append(("sdf-prism-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=prism_policy, pairs=SDF_TRIANGLE_PAIRS, extra=prism_extra)]))
-    for seed in range(DAGGER_EVAL_SEED, DAGGER_EVAL_SEED + 4 * quarter, quarter):
-        steps.append((f"eval-cpu-dart-sdf-prism-{seed}", CLI + [
-            "eval", "--checkpoint", str(prism_policy), "--trials", str(quarter), "--seed", str(seed), "--device", dev, "--thread", "sdf",
-            "--out", str(evals / f"cpu-dart-sdf-prism-{seed}"),
-        ]))  # fmt: skip
-    steps.append(("eval-expert-sdf-prism", CLI + [
-        "eval", "--expert", "--thread", "sdf", "--trials", str(quarter), "--seed", str(DAGGER_EVAL_SEED), "--device", dev,
-        "--set", f"sdf.triangle_pairs_per_world={SDF_TRIANGLE_PAIRS}", "--set", 'sdf.grip_shape="prism"', *fine_physics,
-        "--out", str(evals / "expert-sdf-prism"),
-    ]))  # fmt: skip
+    prism_settings = sdf_settings | {"grip_shape": "prism"}
+    steps.append(("sdf-prism-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=prism_policy, sdf=prism_settings)]))
+    steps += sdf_quarters(prism_policy, "cpu-dart-sdf-prism")
     # Issue 19: the rate against the contact gap and the narrow phase every k-th substep (the
     # mesh and grid axes ran on 2026-12-21), then each candidate setting measured for fidelity with
     # the helix cross-check's torque sweep and timed at 256-4096 worlds.

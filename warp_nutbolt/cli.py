@@ -72,7 +72,7 @@ def _put_setting(env: dict, path: list[str], value) -> None:
     group[path[-1]] = value
 
 
-EVAL_FLAG_SETTINGS = {"thread": "--thread", "episode_length": "--episode-length", "worlds": "--trials", "seed": "--seed", "device": "--device", "variant": "the expert's rt-ir"}
+EVAL_FLAG_SETTINGS = {"thread": "--thread", "episode_length": "--episode-length", "worlds": "--trials", "seed": "--seed", "device": "--device", "variant": "--checkpoint with a policy of that variant (the expert plays rt-ir)"}
 """Env fields that eval sets from its own flags, so `--set` may not."""
 
 
