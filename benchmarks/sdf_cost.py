@@ -77,7 +77,8 @@ def kernel_profile(cfg: SimConfig, steps: int = 2, top: int = 15) -> dict:
     total = sum(k["gpu_ms_per_policy_step"] for k in kernels)
     for k in kernels:
         k["share"] = k["gpu_ms_per_policy_step"] / total if total else 0.0
-    return {"worlds": cfg.worlds, "gpu_ms_per_policy_step": total, "kernels": kernels[:top], "kernel_names": len(kernels)}
+    # "calls" count every launch of the `steps` profiled policy steps; the times are per policy step.
+    return {"worlds": cfg.worlds, "policy_steps_profiled": steps, "gpu_ms_per_policy_step": total, "kernels": kernels[:top], "kernel_names": len(kernels)}
 
 
 def main() -> None:
