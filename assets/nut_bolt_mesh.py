@@ -21,9 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .corner_helix_band import corner_helix_band
 from .thread_profile import profile_radius
 
 GENERATOR_VERSION = 1
+MESH_DETAILS = ("fine", "coarse")
+"""Levels of detail of the threaded surfaces: "fine", rows P/N apart (the viewer's and the USD
+export's mesh); "coarse", only the profile's corner points on each column (`corner_helix_band`),
+the same column polylines with about 12x fewer triangles at N = 48, for the sdf contact."""
 CACHE_DIR = Path.home() / ".cache" / "warp_nutbolt" / "meshes"
 
 
@@ -88,58 +93,64 @@ def _rows_along(length: float, spec) -> int:
     return max(2, int(round(length / (spec.pitch / spec.segments_per_turn))))
 
 
-def build_bolt_mesh(spec) -> TriangleMesh:
+def _threaded_band(z_lo: float, z_hi: float, spec, offset: float, detail: str) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """A threaded band facing away from the axis: (vertices, triangles, start of the ring at z_lo,
+    start of the ring at z_hi), each ring N vertices counter-clockwise from angle 0."""
+    n = spec.segments_per_turn
+    if detail == "coarse":
+        vertices, triangles = corner_helix_band(z_lo, z_hi, spec, offset)
+        return vertices, triangles, 0, n
+    if detail != "fine":
+        raise ValueError(f"mesh detail {detail!r} unknown; allowed: {', '.join(MESH_DETAILS)}")
+    theta = 2 * math.pi * np.arange(n) / n
+    rows = _rows_along(z_hi - z_lo, spec)
+    z_values = z_lo + (z_hi - z_lo) * np.arange(rows + 1) / rows
+    triangles = np.concatenate([_quads(i * n, (i + 1) * n, n) for i in range(rows)])
+    return _threaded_rows(z_values, theta, spec, offset), triangles, 0, rows * n
+
+
+def build_bolt_mesh(spec, detail: str = "fine") -> TriangleMesh:
     """Hex-head bolt, base at z = 0, threaded shank from the head's top to `spec.thread_top`."""
     n = spec.segments_per_turn
     theta = 2 * math.pi * np.arange(n) / n
-    rows = _rows_along(spec.shank_length, spec)
-    z_thread = spec.head_height + spec.shank_length * np.arange(rows + 1) / rows
+    band, band_tris, band_bottom, band_top = _threaded_band(spec.head_height, spec.thread_top, spec, 0.0, detail)
     head = hex_radius(theta, spec.head_across_flats)
     vertices = np.concatenate(
         [
             _ring(head, theta, 0.0),  # head underside rim
             _ring(head, theta, spec.head_height),  # head top rim
-            _threaded_rows(z_thread, theta, spec, 0.0),
+            band,
             [[0.0, 0.0, 0.0], [0.0, 0.0, spec.thread_top]],
         ]
     )
     bottom_centre, top_centre = len(vertices) - 2, len(vertices) - 1
     thread0 = 2 * n
-    thread_last = thread0 + rows * n
     faces = [
         _fan(bottom_centre, 0, n)[:, [0, 2, 1]],  # underside faces -z
         _quads(0, n, n),  # head flats
-        _quads(thread0, n, n)[:, [0, 2, 1]],  # head top annulus, facing +z (inner ring "below")
+        _quads(thread0 + band_bottom, n, n)[:, [0, 2, 1]],  # head top annulus, facing +z (inner ring "below")
+        thread0 + band_tris,
+        _fan(top_centre, thread0 + band_top, n),
     ]
-    faces += [_quads(thread0 + i * n, thread0 + (i + 1) * n, n) for i in range(rows)]
-    faces.append(_fan(top_centre, thread_last, n))
     return TriangleMesh(vertices, np.concatenate(faces).astype(np.int32))
 
 
-def build_nut_mesh(spec) -> TriangleMesh:
+def build_nut_mesh(spec, detail: str = "fine") -> TriangleMesh:
     """Hex nut centred at the origin, threaded bore meshing with `build_bolt_mesh` at yaw 0, z 0 (mod P)."""
     n = spec.segments_per_turn
     theta = 2 * math.pi * np.arange(n) / n
     h = spec.nut_height
-    rows = _rows_along(h, spec)
-    z_bore = -0.5 * h + h * np.arange(rows + 1) / rows
+    band, band_tris, band_bottom, band_top = _threaded_band(-0.5 * h, 0.5 * h, spec, spec.radial_clearance, detail)
     outer = hex_radius(theta, spec.nut_across_flats)
-    vertices = np.concatenate(
-        [
-            _ring(outer, theta, -0.5 * h),
-            _ring(outer, theta, 0.5 * h),
-            _threaded_rows(z_bore, theta, spec, spec.radial_clearance),
-        ]
-    )
+    vertices = np.concatenate([_ring(outer, theta, -0.5 * h), _ring(outer, theta, 0.5 * h), band])
     bore0 = 2 * n
-    bore_last = bore0 + rows * n
     faces = [
         _quads(0, n, n),  # outer flats
-        _quads(bore_last, n, n)[:, [0, 2, 1]],  # top annulus: outer rim above the bore's last row
-        _quads(bore0, 0, n),  # bottom annulus, facing -z
+        _quads(bore0 + band_top, n, n)[:, [0, 2, 1]],  # top annulus: outer rim above the bore's last row
+        _quads(bore0 + band_bottom, 0, n),  # bottom annulus, facing -z
+        # The bore faces the axis: reverse the outward winding.
+        (bore0 + band_tris)[:, [0, 2, 1]],
     ]
-    # The bore faces the axis: reverse the outward winding.
-    faces += [_quads(bore0 + i * n, bore0 + (i + 1) * n, n)[:, [0, 2, 1]] for i in range(rows)]
     return TriangleMesh(vertices, np.concatenate(faces).astype(np.int32))
 
 
@@ -154,25 +165,27 @@ def build_hex_prism(across_flats: float, height: float, z_bottom: float) -> Tria
     return TriangleMesh(vertices, np.concatenate(faces).astype(np.int32))
 
 
-def _cache_key(kind: str, spec) -> str:
-    payload = json.dumps({"kind": kind, "v": GENERATOR_VERSION, "spec": asdict(spec)}, sort_keys=True)
+def _cache_key(kind: str, spec, detail: str) -> str:
+    payload = json.dumps({"kind": kind, "v": GENERATOR_VERSION, "spec": asdict(spec), "detail": detail}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
 
-def cached_mesh(kind: str, spec, cache_dir: Path | None = None) -> TriangleMesh:
-    """The nut ("nut") or bolt ("bolt") mesh for `spec`, generated once and cached atomically."""
+def cached_mesh(kind: str, spec, cache_dir: Path | None = None, detail: str = "fine") -> TriangleMesh:
+    """The nut ("nut") or bolt ("bolt") mesh for `spec` at `detail`, generated once and cached atomically."""
     builders = {"nut": build_nut_mesh, "bolt": build_bolt_mesh}
     if kind not in builders:
         raise ValueError(f"mesh kind {kind!r} unknown; allowed: {', '.join(builders)}")
+    if detail not in MESH_DETAILS:
+        raise ValueError(f"mesh detail {detail!r} unknown; allowed: {', '.join(MESH_DETAILS)}")
     folder = Path(cache_dir) if cache_dir is not None else CACHE_DIR
-    path = folder / f"{kind}-{_cache_key(kind, spec)}.npz"
+    path = folder / f"{kind}-{_cache_key(kind, spec, detail)}.npz"
     if path.exists():
         try:
             with np.load(path) as data:
                 return TriangleMesh(data["vertices"], data["triangles"])
         except (OSError, KeyError, ValueError):
             path.unlink(missing_ok=True)  # a damaged cache entry is rebuilt
-    mesh = builders[kind](spec)
+    mesh = builders[kind](spec, detail)
     folder.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, suffix=".npz.tmp")
     with os.fdopen(fd, "wb") as f:

@@ -234,18 +234,25 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
 
 
 SDF_CANDIDATES = {
-    "24-256": ["--segments-per-turn", "24", "--sdf-max-resolution", "256"],
-    "24-512": ["--segments-per-turn", "24", "--sdf-max-resolution", "512"],
-    "48-256": ["--segments-per-turn", "48", "--sdf-max-resolution", "256"],
-    "every-2": ["--collide-every", "2"],
-    "every-3": ["--collide-every", "3"],
-    "every-6": ["--collide-every", "6"],
-    "gap-2mm": ["--contact-gap", "0.002"],
-    "24-256-every-2": ["--segments-per-turn", "24", "--sdf-max-resolution", "256", "--collide-every", "2"],
+    "fine-reference": ([], ["4096"]),
+    "coarse": (["--thread-mesh", "coarse"], None),
+    "coarse-gap-1mm": (["--thread-mesh", "coarse", "--contact-gap", "0.001"], None),
+    "coarse-every-2": (["--thread-mesh", "coarse", "--collide-every", "2"], None),
+    "coarse-gap-1mm-every-2": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--collide-every", "2"], None),
+    "coarse-96-gap-1mm": (["--thread-mesh", "coarse", "--segments-per-turn", "96", "--contact-gap", "0.001"], None),
+    "coarse-gap-1mm-256": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--sdf-max-resolution", "256"], None),
+    "coarse-gap-1mm-every-3": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--collide-every", "3"], None),
+    "24-256": (["--segments-per-turn", "24", "--sdf-max-resolution", "256"], None),
+    "every-2": (["--collide-every", "2"], None),
+    "gap-2mm": (["--contact-gap", "0.002"], None),
+    "24-256-every-2": (["--segments-per-turn", "24", "--sdf-max-resolution", "256", "--collide-every", "2"], None),
 }
-"""Issue 19's faster sdf settings under test (`gpu_plan.py` flags): the thread meshes at 24 segments
-per turn and the SDF grid at 256 (3.5x together at 1024 worlds on an H200, 2026-12-21), the narrow
-phase on every k-th substep, a narrower contact gap, and the mesh with k = 2."""
+"""Issue 19's sdf settings under test (`gpu_plan.py` flags, and world counts where not 256, 1024
+and 4096): the fine scene as the reference for the grasp check and the rate (4096 worlds only);
+the coarse thread meshes (the profile's corners only, 11x fewer triangles), with a 1 mm contact
+gap, the narrow phase on every k-th substep, 96 segments per turn or a 256 grid; then the grid
+mesh at 24 segments per turn with a 256 grid (3.5x at 1024 worlds on an H200, 2026-12-21), k = 2
+and a 2 mm gap on the fine mesh."""
 
 SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
@@ -393,9 +400,9 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         sys.executable, "benchmarks/sdf_cost.py", "--out", str(work / "sdf_cost_axes"), "--worlds", "1024", "--device", dev,
         "--skip-profile", "--axes", "contact_gaps", "collide_every",
     ]))  # fmt: skip
-    for name, flags in SDF_CANDIDATES.items():
+    for name, (flags, worlds) in SDF_CANDIDATES.items():
         steps.append((f"sdf-fidelity-{name}", [
-            sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / f"sdf-{name}"), "--threads", "sdf", "--worlds", "256", "1024", "4096",
+            sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / f"sdf-{name}"), "--threads", "sdf", "--worlds", *(worlds or ["256", "1024", "4096"]),
             "--train-worlds", "0", "--steps", "20", *flags, "--device", dev,
         ]))  # fmt: skip
     # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I

@@ -11,6 +11,10 @@
 3. Training throughput: a few PPO iterations of `rt-ir` at `--train-worlds` worlds
    (transitions/s including the update, and the update's share of an iteration).
 
+The sweep stage also plays the scripted grasp cycles (`demo`) in a few worlds: whether a nut held
+by the finger pads turns as it should. Candidate flags (`--thread-mesh`, `--contact-gap`, ...)
+change the sdf scene for all three stages (issue 19).
+
 Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep] [--train-worlds 4096]
 """
 
@@ -25,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 import warp as wp
-from sdf_cost import with_contact_gap, with_resolution  # benchmarks/, this script's own folder
 
+from warp_nutbolt.assets.nut_bolt_mesh import MESH_DETAILS
 from warp_nutbolt.atomic_write import write_json_atomic
 from warp_nutbolt.bench import run_bench
 from warp_nutbolt.config import SimConfig
@@ -42,12 +46,16 @@ class Candidate:
     sdf_max_resolution: int | None = None
     contact_gap: float | None = None
     collide_every: int | None = None
+    thread_mesh: str | None = None
 
     def apply(self, cfg: SimConfig) -> SimConfig:
+        nut_bolt, sdf = cfg.nut_bolt, cfg.sdf
         if self.segments_per_turn is not None:
-            cfg = with_resolution(cfg, self.segments_per_turn, self.sdf_max_resolution)
-        if self.contact_gap is not None:
-            cfg = with_contact_gap(cfg, self.contact_gap)
+            nut_bolt = dataclasses.replace(nut_bolt, segments_per_turn=self.segments_per_turn)
+        for name, field in (("sdf_max_resolution", "max_resolution"), ("contact_gap", "contact_gap"), ("thread_mesh", "thread_mesh")):
+            if getattr(self, name) is not None:
+                sdf = dataclasses.replace(sdf, **{field: getattr(self, name)})
+        cfg = dataclasses.replace(cfg, nut_bolt=nut_bolt, sdf=sdf)
         if self.collide_every is not None:
             cfg = dataclasses.replace(cfg, collide_every=self.collide_every)
         return cfg
@@ -57,8 +65,19 @@ def scene_record(cfg: SimConfig) -> dict:
     """The settings a candidate can change, as the scene ran them."""
     return {
         "segments_per_turn": cfg.nut_bolt.segments_per_turn, "sdf_max_resolution": cfg.sdf.max_resolution,
-        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every,
+        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every, "thread_mesh": cfg.sdf.thread_mesh,
     }  # fmt: skip
+
+
+def grasp_check(thread: str, worlds: int, grasps: int, device: str, candidate: Candidate = Candidate()) -> dict:
+    """The scripted grasp-turn-release cycles (`demo`): does a nut held by the finger pads turn,
+    and rise one pitch per turn, as with the fine mesh (issue 19's third fidelity check)?"""
+    from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
+
+    cfg = candidate.apply(SimConfig(worlds=worlds, device=device, thread=thread))
+    t0 = time.perf_counter()
+    result = ScriptedUnscrew(Simulator(cfg), DemoPlan(grasps=grasps)).run()
+    return result | scene_record(cfg) | {"grasps": grasps, "turns_commanded": grasps * 0.5, "wall_s": time.perf_counter() - t0}
 
 
 def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str, candidate: Candidate = Candidate()) -> dict:
@@ -128,12 +147,13 @@ def main() -> None:
     ap.add_argument("--sdf-max-resolution", type=int, default=None, help="SDF grid resolution (default: the scene's)")
     ap.add_argument("--contact-gap", type=float, default=None, help="the thread meshes' contact gap [m] (default: the scene's)")
     ap.add_argument("--collide-every", type=int, default=None, help="the narrow phase on every k-th physics step (default 1)")
+    ap.add_argument("--thread-mesh", choices=MESH_DETAILS, default=None, help="the sdf thread's collision mesh detail (default: the scene's)")
+    ap.add_argument("--grasp-worlds", type=int, default=4, help="worlds of the scripted grasp check (0 skips it)")
+    ap.add_argument("--grasps", type=int, default=2, help="grasp cycles of half a turn in the grasp check")
     args = ap.parse_args()
-    if (args.segments_per_turn is None) != (args.sdf_max_resolution is None):
-        ap.error("--segments-per-turn and --sdf-max-resolution go together (a mesh candidate is both)")
-    candidate = Candidate(args.segments_per_turn, args.sdf_max_resolution, args.contact_gap, args.collide_every)
+    candidate = Candidate(args.segments_per_turn, args.sdf_max_resolution, args.contact_gap, args.collide_every, args.thread_mesh)
     wp.init()
-    results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "bench": [], "train": None}
+    results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "grasps": [], "bench": [], "train": None}
     out = args.out / "gpu_results.json"
     torques = np.logspace(-5, -2, args.sweep_worlds)
     if not args.skip_sweep:
@@ -143,6 +163,14 @@ def main() -> None:
             except Exception as err:  # keep measuring the rest; the error goes into the record
                 traceback.print_exc()
                 results["sweeps"].append({"thread": thread, "error": repr(err)})
+            write_json_atomic(out, results)
+    if args.grasp_worlds:
+        for thread in args.threads:
+            try:
+                results["grasps"].append(grasp_check(thread, args.grasp_worlds, args.grasps, args.device, candidate))
+            except Exception as err:
+                traceback.print_exc()
+                results["grasps"].append({"thread": thread, "error": repr(err)})
             write_json_atomic(out, results)
     for thread in args.threads:
         for worlds in args.worlds:
@@ -168,6 +196,8 @@ def main() -> None:
         print(f"train rt-ir {tr['worlds']} worlds: {tr.get('transitions_per_s', 0):,.0f} transitions/s, update share {tr.get('update_fraction')}, error {tr.get('error')}")
     for s in results["sweeps"]:
         print(f"sweep {s['thread']:5s}: torque to turn {s.get('torque_to_turn_Nm')}, rise/turn {s.get('rise_per_turn_mm')} mm, error {s.get('error')}")
+    for g in results["grasps"]:
+        print(f"grasp {g['thread']:5s}: turns {g.get('turns')} of {g.get('turns_commanded')}, rise/turn {g.get('rise_per_turn_mm')} mm, per world {g.get('turns_per_world')}, error {g.get('error')}")
     print(f"{'thread':6s} {'worlds':>6s} {'policy steps/s':>15s} {'physics steps/s':>16s} {'env steps/s':>12s} {'task kern %':>11s} {'peak MiB':>9s}")
     for r in results["bench"]:
         if "error" in r:

@@ -25,7 +25,7 @@ def _world_with_two_robot_shapes():
 @pytest.fixture
 def no_sdf(monkeypatch):
     """The thread mesh without its SDF (which only CUDA builds)."""
-    monkeypatch.setattr(sdf_model, "_sdf_mesh", lambda cfg, mesh: newton_mesh(mesh))
+    monkeypatch.setattr(sdf_model, "_sdf_mesh", lambda cfg, kind: newton_mesh(cached_mesh(kind, cfg.nut_bolt, detail=cfg.sdf.thread_mesh)))
 
 
 def _add(grip_shape: str):

@@ -14,6 +14,7 @@ import types
 import typing
 from dataclasses import dataclass, field
 
+from warp_nutbolt.assets.nut_bolt_mesh import MESH_DETAILS
 from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.thread_models import REGISTRY as THREAD_MODEL_REGISTRY
 
@@ -188,6 +189,11 @@ class HelixParams:
 class SdfParams:
     """Newton SDF mesh contact between nut and bolt (CUDA only)."""
 
+    thread_mesh: str = "fine"
+    """Level of detail of the nut's and the bolt's collision meshes (`assets.nut_bolt_mesh.MESH_DETAILS`):
+    "fine", rows P/N apart; "coarse", only the thread profile's corner points on each of the N
+    columns, the same surface with about 11x fewer triangles, which the narrow phase's cost
+    follows (docs/performance.md). The viewer and the USD export show the fine mesh either way."""
     max_resolution: int = 512
     narrow_band: tuple[float, float] = (-0.005, 0.005)
     contact_gap: float = 0.005
@@ -324,6 +330,8 @@ def validate(cfg: SimConfig) -> None:
             f"{NEWTON_SORTED_TRIANGLE_PAIRS_MAX:,} (Newton's sorted mesh-contact reduction), not {pairs:,}; "
             "use fewer worlds or deterministic_contacts=false"
         )
+    if cfg.sdf.thread_mesh not in MESH_DETAILS:
+        raise ConfigError(f"sdf.thread_mesh={cfg.sdf.thread_mesh!r} is not a mesh detail; allowed: {', '.join(MESH_DETAILS)}")
     if cfg.sdf.grip_shape not in SDF_GRIP_SHAPES:
         raise ConfigError(f"sdf.grip_shape={cfg.sdf.grip_shape!r} is not a grip shape; allowed: {', '.join(SDF_GRIP_SHAPES)}")
     spec = cfg.nut_bolt

@@ -8,6 +8,7 @@ from __future__ import annotations
 import newton
 import warp as wp
 
+from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh
 from warp_nutbolt.collision_groups import GROUP_GRIP_PRISM, GROUP_NUT, GROUP_ROBOT, newton_mesh
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.thread_models.base import ThreadModel
@@ -19,8 +20,10 @@ def _thread_shape_config(cfg: SimConfig) -> newton.ModelBuilder.ShapeConfig:
     return newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0)
 
 
-def _sdf_mesh(cfg: SimConfig, mesh) -> newton.Mesh:
-    out = newton_mesh(mesh)
+def _sdf_mesh(cfg: SimConfig, kind: str) -> newton.Mesh:
+    """The thread's collision mesh at `sdf.thread_mesh` detail, with its SDF; the scene's own
+    meshes (the viewer's and the USD export's) stay fine."""
+    out = newton_mesh(cached_mesh(kind, cfg.nut_bolt, detail=cfg.sdf.thread_mesh))
     out.build_sdf(max_resolution=cfg.sdf.max_resolution, narrow_band_range=cfg.sdf.narrow_band, margin=cfg.sdf.contact_gap)
     return out
 
@@ -36,11 +39,11 @@ class SdfThread(ThreadModel):
 
     @staticmethod
     def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
-        return (builder.add_shape_mesh(-1, xform=bolt_xf, mesh=_sdf_mesh(cfg, meshes["bolt"]), cfg=_thread_shape_config(cfg), label="bolt"),)
+        return (builder.add_shape_mesh(-1, xform=bolt_xf, mesh=_sdf_mesh(cfg, "bolt"), cfg=_thread_shape_config(cfg), label="bolt"),)
 
     @staticmethod
     def add_nut_shape(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, nut_body: int) -> int:
-        thread = builder.add_shape_mesh(nut_body, mesh=_sdf_mesh(cfg, meshes["nut"]), cfg=_thread_shape_config(cfg), label="nut")
+        thread = builder.add_shape_mesh(nut_body, mesh=_sdf_mesh(cfg, "nut"), cfg=_thread_shape_config(cfg), label="nut")
         if cfg.sdf.grip_shape == "mesh":
             return thread
         # "prism": the fingers get the helix scene's nut, and the thread mesh meets the bolt alone.
