@@ -242,6 +242,8 @@ SDF_CANDIDATES = {
     "coarse-96-gap-1mm": (["--thread-mesh", "coarse", "--segments-per-turn", "96", "--contact-gap", "0.001"], None),
     "coarse-gap-1mm-256": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--sdf-max-resolution", "256"], None),
     "coarse-gap-1mm-every-3": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--collide-every", "3"], None),
+    "hydro-coarse-256": (["--thread-mesh", "coarse", "--contact-model", "hydroelastic", "--sdf-max-resolution", "256"], None),
+    "hydro-coarse-128": (["--thread-mesh", "coarse", "--contact-model", "hydroelastic", "--sdf-max-resolution", "128"], None),
     "24-256": (["--segments-per-turn", "24", "--sdf-max-resolution", "256"], None),
     "every-2": (["--collide-every", "2"], None),
     "gap-2mm": (["--contact-gap", "0.002"], None),
@@ -250,7 +252,8 @@ SDF_CANDIDATES = {
 """Issue 19's sdf settings under test (`gpu_plan.py` flags, and world counts where not 256, 1024
 and 4096): the fine scene as the reference for the grasp check and the rate (4096 worlds only);
 the coarse thread meshes (the profile's corners only, 11x fewer triangles), with a 1 mm contact
-gap, the narrow phase on every k-th substep, 96 segments per turn or a 256 grid; then the grid
+gap, the narrow phase on every k-th substep, 96 segments per turn or a 256 grid; Newton's
+hydroelastic contact on the coarse meshes' SDFs at 256 and 128 (its own example's); then the grid
 mesh at 24 segments per turn with a 256 grid (3.5x at 1024 worlds on an H200, 2026-12-21), k = 2
 and a 2 mm gap on the fine mesh."""
 

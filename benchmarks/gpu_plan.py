@@ -33,7 +33,7 @@ import warp as wp
 from warp_nutbolt.assets.nut_bolt_mesh import MESH_DETAILS
 from warp_nutbolt.atomic_write import write_json_atomic
 from warp_nutbolt.bench import run_bench
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config import SDF_CONTACT_MODELS, SimConfig
 from warp_nutbolt.simulator import Simulator
 from warp_nutbolt.turn_counter import TurnCounter
 
@@ -47,12 +47,13 @@ class Candidate:
     contact_gap: float | None = None
     collide_every: int | None = None
     thread_mesh: str | None = None
+    contact_model: str | None = None
 
     def apply(self, cfg: SimConfig) -> SimConfig:
         nut_bolt, sdf = cfg.nut_bolt, cfg.sdf
         if self.segments_per_turn is not None:
             nut_bolt = dataclasses.replace(nut_bolt, segments_per_turn=self.segments_per_turn)
-        for name, field in (("sdf_max_resolution", "max_resolution"), ("contact_gap", "contact_gap"), ("thread_mesh", "thread_mesh")):
+        for name, field in (("sdf_max_resolution", "max_resolution"), ("contact_gap", "contact_gap"), ("thread_mesh", "thread_mesh"), ("contact_model", "contact_model")):
             if getattr(self, name) is not None:
                 sdf = dataclasses.replace(sdf, **{field: getattr(self, name)})
         cfg = dataclasses.replace(cfg, nut_bolt=nut_bolt, sdf=sdf)
@@ -65,7 +66,7 @@ def scene_record(cfg: SimConfig) -> dict:
     """The settings a candidate can change, as the scene ran them."""
     return {
         "segments_per_turn": cfg.nut_bolt.segments_per_turn, "sdf_max_resolution": cfg.sdf.max_resolution,
-        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every, "thread_mesh": cfg.sdf.thread_mesh,
+        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every, "thread_mesh": cfg.sdf.thread_mesh, "contact_model": cfg.sdf.contact_model,
     }  # fmt: skip
 
 
@@ -148,10 +149,11 @@ def main() -> None:
     ap.add_argument("--contact-gap", type=float, default=None, help="the thread meshes' contact gap [m] (default: the scene's)")
     ap.add_argument("--collide-every", type=int, default=None, help="the narrow phase on every k-th physics step (default 1)")
     ap.add_argument("--thread-mesh", choices=MESH_DETAILS, default=None, help="the sdf thread's collision mesh detail (default: the scene's)")
+    ap.add_argument("--contact-model", choices=SDF_CONTACT_MODELS, default=None, help="how the thread meshes meet (default: the scene's)")
     ap.add_argument("--grasp-worlds", type=int, default=4, help="worlds of the scripted grasp check (0 skips it)")
     ap.add_argument("--grasps", type=int, default=2, help="grasp cycles of half a turn in the grasp check")
     args = ap.parse_args()
-    candidate = Candidate(args.segments_per_turn, args.sdf_max_resolution, args.contact_gap, args.collide_every, args.thread_mesh)
+    candidate = Candidate(args.segments_per_turn, args.sdf_max_resolution, args.contact_gap, args.collide_every, args.thread_mesh, args.contact_model)
     wp.init()
     results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "grasps": [], "bench": [], "train": None}
     out = args.out / "gpu_results.json"

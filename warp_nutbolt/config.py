@@ -205,6 +205,17 @@ class SdfParams:
     """Narrow-phase triangle-pair and contact-reduction budget per world: 1.8x over the worst
     seen on a GPU under random actions, where Newton's default and 4,096 per world overflowed
     (docs/performance.md, "Contact capacity"); check_capacity raises if it is still too small."""
+    contact_model: str = "point"
+    """How the thread meshes meet (`SDF_CONTACT_MODELS`). "point": Newton's mesh-SDF contact, a
+    point per mesh edge near the other mesh's surface. "hydroelastic": Newton's pressure-field
+    contact (`example_nut_bolt_hydro`), a patch where the two meshes' SDF pressure fields balance,
+    its stiffness `hydroelastic_stiffness`."""
+    hydroelastic_stiffness: float = 1e11
+    """Hydroelastic pressure per unit depth, Newton's `kh` [Pa/m]: the value of Newton's own
+    nut-and-bolt example under MuJoCo, whose 1e10 default left its nut cocked on the thread."""
+    hydroelastic_buffer_fraction: float = 1.0
+    """Fraction of Newton's estimated hydroelastic buffers to allocate (0, 1]; an overflow raises
+    in `check_capacity`."""
     grip_shape: str = "mesh"
     """What the finger pads meet on the nut. "mesh": the threaded mesh itself, through its SDF.
     "prism": the helix scene's convex hex prism of the outer flats (`thread_models.grip_prism`),
@@ -288,6 +299,7 @@ class SimConfig:
 
 
 SDF_GRIP_SHAPES = ("mesh", "prism")
+SDF_CONTACT_MODELS = ("point", "hydroelastic")
 """`SdfParams.grip_shape`'s choices."""
 
 NEWTON_SORTED_TRIANGLE_PAIRS_MAX = (1 << 20) - 1
@@ -332,6 +344,12 @@ def validate(cfg: SimConfig) -> None:
         )
     if cfg.sdf.thread_mesh not in MESH_DETAILS:
         raise ConfigError(f"sdf.thread_mesh={cfg.sdf.thread_mesh!r} is not a mesh detail; allowed: {', '.join(MESH_DETAILS)}")
+    if cfg.sdf.contact_model not in SDF_CONTACT_MODELS:
+        raise ConfigError(f"sdf.contact_model={cfg.sdf.contact_model!r} is not a contact model; allowed: {', '.join(SDF_CONTACT_MODELS)}")
+    if not 0.0 < cfg.sdf.hydroelastic_buffer_fraction <= 1.0:
+        raise ConfigError(f"sdf.hydroelastic_buffer_fraction={cfg.sdf.hydroelastic_buffer_fraction!r} must be in (0, 1]")
+    if not cfg.sdf.hydroelastic_stiffness > 0.0:
+        raise ConfigError(f"sdf.hydroelastic_stiffness={cfg.sdf.hydroelastic_stiffness!r} must be positive [Pa/m]")
     if cfg.sdf.grip_shape not in SDF_GRIP_SHAPES:
         raise ConfigError(f"sdf.grip_shape={cfg.sdf.grip_shape!r} is not a grip shape; allowed: {', '.join(SDF_GRIP_SHAPES)}")
     spec = cfg.nut_bolt

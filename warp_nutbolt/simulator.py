@@ -17,7 +17,11 @@ import warp as wp
 from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.config import SimConfig
 from warp_nutbolt.kernels.nut_drive import nut_torque_kernel
-from warp_nutbolt.kernels.overflow import accumulate_overflow_kernel, latch_reduction_overflow_kernel
+from warp_nutbolt.kernels.overflow import (
+    accumulate_overflow_kernel,
+    latch_hydroelastic_overflow_kernel,
+    latch_reduction_overflow_kernel,
+)
 from warp_nutbolt.kernels.solver_state import clear_warmstart_kernel
 from warp_nutbolt.scene import build_scene
 from warp_nutbolt.thread_models import thread_model_class
@@ -73,7 +77,12 @@ class Simulator:
         pairs = thread_model.triangle_pairs_per_world(cfg)
         pairs = pairs * worlds if pairs is not None else None
         self.collision = newton.CollisionPipeline(
-            model, rigid_contact_max=per_world * worlds, broad_phase="nxn", max_triangle_pairs=pairs, deterministic=cfg.sorts_contacts
+            model,
+            rigid_contact_max=per_world * worlds,
+            broad_phase="nxn",
+            max_triangle_pairs=pairs,
+            deterministic=cfg.sorts_contacts,
+            sdf_hydroelastic_config=thread_model.hydroelastic_config(cfg),
         )
         self.contacts = self.collision.contacts()
         # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
@@ -112,6 +121,7 @@ class Simulator:
             """External torque about the bolt axis applied to each world's nut [N m], float32."""
             self.overflow_seen = wp.zeros(worlds, dtype=wp.int32)
             self.reduction_overflow_seen = wp.zeros(1, dtype=wp.int32)
+            self.hydroelastic_overflow_seen = wp.zeros(1, dtype=wp.int32)
         self.thread = thread_model(self)
         self._stiffen_grip_contacts()
         self._step = CapturedStep(self.policy_step, self.device, cfg.graph_capture)
@@ -160,6 +170,19 @@ class Simulator:
         # Newton's narrow phase drops mesh contacts when its reduction buffer is full and only
         # prints a warning (a GPU run lost millions this way, docs/performance.md): latch it.
         wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[self.contacts.contact_counters], outputs=[self.reduction_overflow_seen])
+        hydro = getattr(self.collision, "hydroelastic_sdf", None)
+        if collide and hydro is not None:  # its buffers drop contacts with a printed warning too
+            counts, maxes = hydro.iso_buffer_counts, hydro.iso_max_dims
+            wp.launch(
+                latch_hydroelastic_overflow_kernel,
+                dim=1,
+                inputs=[
+                    counts[0], hydro.max_num_blocks_broad, counts[1], maxes[0], counts[2], maxes[1], counts[3], maxes[2],
+                    counts[4], hydro.max_num_iso_voxels, hydro.contact_reduction.contact_count, hydro.max_num_face_contacts,
+                    hydro.contact_reduction.reducer.ht_insert_failures,
+                ],
+                outputs=[self.hydroelastic_overflow_seen],
+            )  # fmt: skip
         self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=self.observables)
         wp.launch(accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow, self.overflow_mask], outputs=[self.overflow_seen])
         self.thread.after_physics_step(self.state_1, dt)
@@ -211,6 +234,7 @@ class Simulator:
             "nut_torque": self.nut_torque,
             "overflow_seen": self.overflow_seen,
             "reduction_overflow_seen": self.reduction_overflow_seen,
+            "hydroelastic_overflow_seen": self.hydroelastic_overflow_seen,
             "dof_frictionloss": mjw_model.dof_frictionloss,
             "dof_damping": mjw_model.dof_damping,
             "qacc_warmstart": self.solver.mjw_data.qacc_warmstart,
@@ -222,6 +246,11 @@ class Simulator:
             raise CapacityOverflow(
                 "Newton's contact reduction dropped mesh contact candidates (its buffer was full); raise "
                 f"sdf.triangle_pairs_per_world (now {self.cfg.sdf.triangle_pairs_per_world})"
+            )
+        if self.hydroelastic_overflow_seen.numpy()[0]:
+            raise CapacityOverflow(
+                "Newton's hydroelastic contact overflowed a buffer and dropped contacts; raise "
+                f"sdf.hydroelastic_buffer_fraction (now {self.cfg.sdf.hydroelastic_buffer_fraction}, at most 1) or sdf.contacts_per_world"
             )
         seen = self.overflow_seen.numpy()
         bad = np.flatnonzero(seen)

@@ -67,6 +67,11 @@ class ThreadModel:
         """The narrow phase's mesh triangle-pair budget per world (None: no mesh contact)."""
         return None
 
+    @classmethod
+    def hydroelastic_config(cls, cfg: SimConfig):
+        """Newton's hydroelastic contact settings for the collision pipeline (None: no hydroelastic shapes)."""
+        return None
+
     @staticmethod
     def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
         """Add the bolt's collision shapes to one world's builder; return their indices."""

@@ -17,7 +17,12 @@ from warp_nutbolt.thread_models.grip_prism import add_grip_prism
 
 def _thread_shape_config(cfg: SimConfig) -> newton.ModelBuilder.ShapeConfig:
     sdf = cfg.sdf
-    return newton.ModelBuilder.ShapeConfig(density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0)
+    return newton.ModelBuilder.ShapeConfig(
+        density=0.0, collision_group=GROUP_NUT, mu=sdf.thread_friction, gap=sdf.contact_gap, mu_torsional=0.0, mu_rolling=0.0,
+        # Both thread meshes hydroelastic: Newton meets them through their pressure fields' contact
+        # patch; the fingers (not hydroelastic) still meet the nut through point contacts.
+        is_hydroelastic=sdf.contact_model == "hydroelastic", kh=sdf.hydroelastic_stiffness,
+    )  # fmt: skip
 
 
 def _sdf_mesh(cfg: SimConfig, kind: str) -> newton.Mesh:
@@ -36,6 +41,14 @@ class SdfThread(ThreadModel):
     @classmethod
     def triangle_pairs_per_world(cls, cfg: SimConfig) -> int | None:
         return cfg.sdf.triangle_pairs_per_world
+
+    @classmethod
+    def hydroelastic_config(cls, cfg: SimConfig):
+        if cfg.sdf.contact_model != "hydroelastic":
+            return None
+        from newton.geometry import HydroelasticSDF
+
+        return HydroelasticSDF.Config(buffer_fraction=cfg.sdf.hydroelastic_buffer_fraction)
 
     @staticmethod
     def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
