@@ -234,7 +234,7 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
 
 
 SDF_CANDIDATES = {
-    "fine-reference": ([], ["4096"]),
+    "fine-reference": ([], ["1024"]),
     "coarse": (["--thread-mesh", "coarse"], None),
     "coarse-gap-1mm": (["--thread-mesh", "coarse", "--contact-gap", "0.001"], None),
     "coarse-every-2": (["--thread-mesh", "coarse", "--collide-every", "2"], None),
@@ -250,7 +250,8 @@ SDF_CANDIDATES = {
     "24-256-every-2": (["--segments-per-turn", "24", "--sdf-max-resolution", "256", "--collide-every", "2"], None),
 }
 """Issue 19's sdf settings under test (`gpu_plan.py` flags, and world counts where not 256, 1024
-and 4096): the fine scene as the reference for the grasp check and the rate (4096 worlds only);
+and 4096): the fine scene as the reference for the grasp check and the rate (1024 worlds only: flat
+from 256 up, docs/performance.md);
 the coarse thread meshes (the profile's corners only, 11x fewer triangles), with a 1 mm contact
 gap, the narrow phase on every k-th substep, 96 segments per turn or a 256 grid; Newton's
 hydroelastic contact on the coarse meshes' SDFs at 256 and 128 (its own example's); then the grid
