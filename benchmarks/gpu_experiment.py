@@ -258,6 +258,25 @@ hydroelastic contact on the coarse meshes' SDFs at 256 and 128 (its own example'
 mesh at 24 segments per turn with a 256 grid (3.5x at 1024 worlds on an H200, 2026-12-21), k = 2
 and a 2 mm gap on the fine mesh."""
 
+CANDIDATE_FLAG_SETTINGS = {
+    "--thread-mesh": "sdf.thread_mesh", "--contact-gap": "sdf.contact_gap", "--collide-every": "collide_every",
+    "--segments-per-turn": "nut_bolt.segments_per_turn", "--sdf-max-resolution": "sdf.max_resolution", "--contact-model": "sdf.contact_model",
+}  # fmt: skip
+"""Each `gpu_plan.py` candidate flag as the `warp-nutbolt bench --set` key it stands for."""
+
+
+def candidate_settings(flags: list[str]) -> list[str]:
+    """A candidate's `gpu_plan.py` flags as `bench --set KEY=VALUE` arguments (VALUE in JSON)."""
+    out = []
+    for flag, value in zip(flags[::2], flags[1::2]):
+        try:
+            json.loads(value)
+        except json.JSONDecodeError:
+            value = json.dumps(value)  # a word, such as coarse, is a JSON string
+        out += ["--set", f"{CANDIDATE_FLAG_SETTINGS[flag]}={value}"]
+    return out
+
+
 SDF_TRIANGLE_PAIRS = 131072
 SDF_COPY = (
     "from pathlib import Path; from warp_nutbolt.checkpoint import load_checkpoint, save_checkpoint; "
@@ -409,6 +428,15 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
             sys.executable, "benchmarks/gpu_plan.py", "--out", str(work / f"sdf-{name}"), "--threads", "sdf", "--worlds", *(worlds or ["256", "1024", "4096"]),
             "--train-worlds", "0", "--steps", "20", *flags, "--device", dev,
         ]))  # fmt: skip
+    # Issue 19's "must show", as the command itself: `warp-nutbolt bench` at 4096 worlds with
+    # each candidate's settings (`--set`), check_capacity passing, for the one the fidelity table
+    # (benchmarks/sdf_fidelity_table.py) names.
+    for name, (flags, _) in SDF_CANDIDATES.items():
+        if flags:
+            steps.append((f"sdf-bench-cli-{name}", [
+                *CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", *candidate_settings(flags),
+                "--out", str(work / "sdf-bench-cli" / f"{name}.json"),
+            ]))  # fmt: skip
     # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I
     # runs' setting (1024 worlds, 1/480 s physics), and that the sort replays in a CUDA graph.
     steps.append(("sorted-contacts-cost", [

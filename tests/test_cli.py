@@ -23,6 +23,10 @@ def _cli(*args):
         (["demo", "--device", "tpu"], "use cpu, cuda or cuda:N"),
         (["bench", "--device", "cuda"], "no CUDA device"),
         (["train", "--set", "reward.bogus=1", "--out", "unused"], "unknown setting(s) reward.bogus"),
+        (["bench", "--set", "sdf.bogus=1"], "unknown setting(s) sdf.bogus"),
+        (["bench", "--set", 'sdf.thread_mesh="medium"'], "allowed: fine, coarse"),
+        (["demo", "--set", "worlds=8"], "demo has its own flag for it; use --worlds"),
+        (["bench", "--set", "collide_every=1.5"], "collide_every=1.5: expected"),
         (["train", "--set", "reward.im_near_nut_only", "--out", "unused"], "is not KEY=VALUE"),
         ([], "required"),
     ],
@@ -55,6 +59,15 @@ def test_bench_command_writes_json(tmp_path, capsys):
     assert written["env_graph_captured"] and written["env_steps_per_s"] > 0
     expected = written["env_seconds"] / written["seconds"] - 1.0
     assert abs(written["env_cost_over_physics"] - expected) < 1e-9
+
+
+def test_bench_set_changes_the_scene_and_is_recorded(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    argv = ["bench", "--device", "cpu", "--worlds", "1", "--steps", "2", "--warmup", "1", "--physics-only", "--out", str(out)]
+    assert main(argv + ["--set", "substeps=3", "--set", "collide_every=3"]) == 0
+    written = json.loads(out.read_text())
+    assert written["substeps"] == 3 and written["settings"] == {"substeps": 3, "collide_every": 3}
+    assert abs(written["physics_steps_per_s"] - 3 * written["policy_steps_per_s"]) < 1e-6 * written["physics_steps_per_s"]
 
 
 def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsys):

@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig
+from warp_nutbolt.config import THREAD_MODELS, ConfigError, SimConfig, config_from_dict
 from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD
 from warp_nutbolt.hardware.limits import add_motion_limit_arguments
 from warp_nutbolt.sysid.commands import SYSID_COMMANDS, add_sysid_parsers, check_sysid_args
@@ -103,6 +103,13 @@ def _common(p: argparse.ArgumentParser, worlds: int) -> None:
     p.add_argument("--thread", choices=THREAD_MODELS, default="helix", help="thread model (default helix; sdf needs CUDA)")
 
 
+def _scene_settings(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+        help='set a scene (SimConfig) field, nested with dots, VALUE in JSON (e.g. sdf.thread_mesh="coarse", collide_every=2); repeatable',
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="warp-nutbolt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -110,6 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="scripted grasp / turn / release / re-grasp unscrewing; last line is JSON")
     _common(demo, worlds=4)
     demo.add_argument("--grasps", type=_positive_int, default=3, help="grasp cycles of half a turn each (default 3)")
+    _scene_settings(demo)
 
     bench = sub.add_parser("bench", help="time the full scene; prints and writes JSON")
     _common(bench, worlds=4)
@@ -125,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="JSON file to write (default runs/bench-<device>-<thread>-<worlds>.json; committed records live in benchmarks/results/)",
     )
+    _scene_settings(bench)
 
     train = sub.add_parser("train", help="train PPO on the task; writes config.json, metrics.jsonl, tb/ and checkpoints/")
     train.add_argument("--variant", choices=VARIANT_NAMES, default=None, help="time-limit variant (default rt-ir)")
@@ -459,9 +468,19 @@ def _train_config(args):
     return cfg
 
 
+SCENE_FLAG_SETTINGS = {"worlds": "--worlds", "device": "--device", "thread": "--thread", "graph_capture": "--no-graph (bench)"}
+"""SimConfig fields that demo and bench set from their own flags, so `--set` may not."""
+
+
 def _config(args) -> SimConfig:
+    """The scene demo and bench build: their flags, then `--set` SimConfig fields."""
+    sim: dict = {}
+    for path, value in getattr(args, "settings", None) or ():
+        if path[0] in SCENE_FLAG_SETTINGS:
+            raise ConfigError(f"--set {path[0]}: {args.command} has its own flag for it; use {SCENE_FLAG_SETTINGS[path[0]]}")
+        _put_setting(sim, path, value)
     graph = not getattr(args, "no_graph", False)
-    return SimConfig(worlds=args.worlds, device=args.device, thread=args.thread, graph_capture=graph)
+    return config_from_dict(SimConfig, sim | {"worlds": args.worlds, "device": args.device, "thread": args.thread, "graph_capture": graph}, strict=True)
 
 
 def _check_device(parser: argparse.ArgumentParser, device: str) -> None:
@@ -476,7 +495,7 @@ def cmd_demo(args) -> dict:
     from warp_nutbolt.simulator import Simulator
 
     sim = Simulator(_config(args))
-    return ScriptedUnscrew(sim, DemoPlan(grasps=args.grasps)).run()
+    return ScriptedUnscrew(sim, DemoPlan(grasps=args.grasps)).run() | {"settings": {".".join(path): value for path, value in args.settings}}
 
 
 def cmd_bench(args) -> dict:
@@ -484,6 +503,7 @@ def cmd_bench(args) -> dict:
     from warp_nutbolt.bench import run_bench
 
     result = run_bench(_config(args), steps=args.steps, warmup=args.warmup, env=not args.physics_only)
+    result["settings"] = {".".join(path): value for path, value in args.settings}
     # runs/, not benchmarks/results/: a plain `bench` must not overwrite the committed records.
     out = args.out or Path("runs") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"
     write_json_atomic(out, result)
