@@ -25,8 +25,9 @@ def test_the_thread_meshes_are_hydroelastic_only_under_that_model(model, hydroel
 
 
 def test_the_pipeline_gets_hydroelastic_settings_only_from_the_sdf_thread_under_that_model():
-    hydro = SimConfig(sdf=SdfParams(contact_model="hydroelastic", hydroelastic_buffer_fraction=0.5))
-    assert sdf_model.SdfThread.hydroelastic_config(hydro).buffer_fraction == 0.5
+    hydro = SimConfig(sdf=SdfParams(contact_model="hydroelastic", hydroelastic_buffer_multiplier=3))
+    settings = sdf_model.SdfThread.hydroelastic_config(hydro)
+    assert (settings.buffer_mult_broad, settings.buffer_mult_iso, settings.buffer_mult_contact) == (3, 3, 3)
     assert sdf_model.SdfThread.hydroelastic_config(SimConfig()) is None
     assert HelixThread.hydroelastic_config(hydro) is None
 
@@ -51,7 +52,7 @@ def test_the_latch_sets_on_any_stage_over_its_capacity_or_a_refused_insert():
 
 @pytest.mark.parametrize(
     "field, value, message",
-    [("contact_model", "soft", "sdf.contact_model='soft'.*allowed: point, hydroelastic"), ("hydroelastic_buffer_fraction", 1.5, "in \\(0, 1\\]"), ("hydroelastic_stiffness", 0.0, "must be positive")],
+    [("contact_model", "soft", "sdf.contact_model='soft'.*allowed: point, hydroelastic"), ("hydroelastic_buffer_multiplier", 0, "an integer of at least 1"), ("hydroelastic_stiffness", 0.0, "must be positive")],
 )
 def test_bad_hydroelastic_settings_are_refused(field, value, message):
     with pytest.raises(ConfigError, match=message):

@@ -213,9 +213,9 @@ class SdfParams:
     hydroelastic_stiffness: float = 1e11
     """Hydroelastic pressure per unit depth, Newton's `kh` [Pa/m]: the value of Newton's own
     nut-and-bolt example under MuJoCo, whose 1e10 default left its nut cocked on the thread."""
-    hydroelastic_buffer_fraction: float = 1.0
-    """Fraction of Newton's estimated hydroelastic buffers to allocate (0, 1]; an overflow raises
-    in `check_capacity`."""
+    hydroelastic_buffer_multiplier: int = 1
+    """Newton's hydroelastic buffers (broad phase, iso-surface, face contacts) at this many times
+    its own estimates; an overflow raises in `check_capacity`, which then says to raise it."""
     grip_shape: str = "mesh"
     """What the finger pads meet on the nut. "mesh": the threaded mesh itself, through its SDF.
     "prism": the helix scene's convex hex prism of the outer flats (`thread_models.grip_prism`),
@@ -346,8 +346,8 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"sdf.thread_mesh={cfg.sdf.thread_mesh!r} is not a mesh detail; allowed: {', '.join(MESH_DETAILS)}")
     if cfg.sdf.contact_model not in SDF_CONTACT_MODELS:
         raise ConfigError(f"sdf.contact_model={cfg.sdf.contact_model!r} is not a contact model; allowed: {', '.join(SDF_CONTACT_MODELS)}")
-    if not 0.0 < cfg.sdf.hydroelastic_buffer_fraction <= 1.0:
-        raise ConfigError(f"sdf.hydroelastic_buffer_fraction={cfg.sdf.hydroelastic_buffer_fraction!r} must be in (0, 1]")
+    if not isinstance(cfg.sdf.hydroelastic_buffer_multiplier, int) or cfg.sdf.hydroelastic_buffer_multiplier < 1:
+        raise ConfigError(f"sdf.hydroelastic_buffer_multiplier={cfg.sdf.hydroelastic_buffer_multiplier!r} must be an integer of at least 1")
     if not cfg.sdf.hydroelastic_stiffness > 0.0:
         raise ConfigError(f"sdf.hydroelastic_stiffness={cfg.sdf.hydroelastic_stiffness!r} must be positive [Pa/m]")
     if cfg.sdf.grip_shape not in SDF_GRIP_SHAPES:

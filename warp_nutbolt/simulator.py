@@ -250,7 +250,7 @@ class Simulator:
         if self.hydroelastic_overflow_seen.numpy()[0]:
             raise CapacityOverflow(
                 "Newton's hydroelastic contact overflowed a buffer and dropped contacts; raise "
-                f"sdf.hydroelastic_buffer_fraction (now {self.cfg.sdf.hydroelastic_buffer_fraction}, at most 1) or sdf.contacts_per_world"
+                f"sdf.hydroelastic_buffer_multiplier (now {self.cfg.sdf.hydroelastic_buffer_multiplier})"
             )
         seen = self.overflow_seen.numpy()
         bad = np.flatnonzero(seen)

@@ -48,7 +48,8 @@ class SdfThread(ThreadModel):
             return None
         from newton.geometry import HydroelasticSDF
 
-        return HydroelasticSDF.Config(buffer_fraction=cfg.sdf.hydroelastic_buffer_fraction)
+        k = cfg.sdf.hydroelastic_buffer_multiplier
+        return HydroelasticSDF.Config(buffer_mult_broad=k, buffer_mult_iso=k, buffer_mult_contact=k)
 
     @staticmethod
     def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
