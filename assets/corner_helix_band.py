@@ -40,13 +40,15 @@ def _column_heights(z_lo: float, z_hi: float, turn: float, spec) -> np.ndarray:
     return np.sort(np.asarray(heights))
 
 
-def _strip(left: np.ndarray, right: np.ndarray, left_z: np.ndarray, right_z: np.ndarray) -> list[tuple[int, int, int]]:
-    """Triangles joining two neighbouring columns (vertex indices, heights ascending), outward
-    facing when `right` lies counter-clockwise of `left` about +z. The next vertex taken is the
-    lower one, so each triangle spans the column gap and none folds over."""
+def _strip(left: list[int], right: list[int], left_key: np.ndarray, right_key: np.ndarray) -> list[tuple[int, int, int]]:
+    """Triangles joining two neighbouring columns (vertex indices, ascending), outward facing
+    when `right` lies counter-clockwise of `left` about +z. Any merge that walks both columns
+    upwards tiles the strip without folds; taking the next vertex of lower thread phase (the
+    keys) joins points of one corner helix, so that no diagonal cuts across a crease of the
+    profile, at the end planes either."""
     tris, i, j = [], 0, 0
     while i < len(left) - 1 or j < len(right) - 1:
-        take_left = j == len(right) - 1 or (i < len(left) - 1 and left_z[i + 1] <= right_z[j + 1])
+        take_left = j == len(right) - 1 or (i < len(left) - 1 and left_key[i + 1] <= right_key[j + 1])
         if take_left:
             tris.append((left[i], right[j], left[i + 1]))
             i += 1
@@ -56,12 +58,51 @@ def _strip(left: np.ndarray, right: np.ndarray, left_z: np.ndarray, right_z: np.
     return tris
 
 
-def corner_helix_band(z_lo: float, z_hi: float, spec, offset: float) -> tuple[np.ndarray, np.ndarray]:
+def _end_crossings(z_end: float, ring: list[int], spec, offset: float, first_index: int) -> tuple[np.ndarray, list[tuple[int, int, int]]]:
+    """Where the profile's corner helices cross an end plane between columns: one vertex each
+    (on the profile, so the end's chord does not cut the corner's crease) and the ring chord it
+    splits, as (ring vertex j, ring vertex j + 1, new vertex)."""
+    n, sign = spec.segments_per_turn, 1.0 if spec.right_hand else -1.0
+    points, splits = [], []
+    for c in PROFILE_CORNERS:
+        turn = math.fmod(sign * (z_end / spec.pitch - c), 1.0) % 1.0
+        column = turn * n
+        if abs(column - round(column)) < 1e-6:
+            continue  # on a column: that column's end vertex is the corner
+        j = int(math.floor(column))
+        radius = profile_radius(np.array([c]), spec.major_diameter, spec.pitch)[0] + offset
+        theta = 2 * math.pi * turn
+        splits.append((ring[j], ring[(j + 1) % n], first_index + len(points)))
+        points.append((radius * math.cos(theta), radius * math.sin(theta), z_end))
+    return np.asarray(points, dtype=float).reshape(-1, 3), splits
+
+
+def split_edges(triangles: np.ndarray, splits: list[tuple[int, int, int]]) -> np.ndarray:
+    """Each triangle with an edge (p, q) of `splits` (either direction) as two, through the
+    edge's new vertex x, winding kept; a mesh stays closed when every triangle on the edge is split."""
+    at = {frozenset((p, q)): x for p, q, x in splits}
+    out = []
+    for tri in triangles.tolist():
+        for e in range(3):
+            p, q, r = tri[e], tri[(e + 1) % 3], tri[(e + 2) % 3]
+            x = at.get(frozenset((p, q)))
+            if x is not None:
+                out += [(p, x, r), (x, q, r)]
+                break
+        else:
+            out.append(tuple(tri))
+    return np.asarray(out, dtype=triangles.dtype)
+
+
+def corner_helix_band(z_lo: float, z_hi: float, spec, offset: float) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int, int]]]:
     """A threaded band from z_lo to z_hi of radius `profile_radius + offset`, facing away from the axis.
 
-    Returns (vertices, triangles). The first N vertices are the ring at z_lo and the next N the
-    ring at z_hi, counter-clockwise from angle 0 as `nut_bolt_mesh` lays out its rings, so that
-    caps join the band as they join the fine one; the corner points follow."""
+    Returns (vertices, triangles, end splits). The first N vertices are the ring at z_lo and the
+    next N the ring at z_hi, counter-clockwise from angle 0 as `nut_bolt_mesh` lays out its rings,
+    so that caps join the band as they join the fine one; the corner points follow, then the
+    corners' crossings of the two end planes. The end splits, (ring vertex, next ring vertex,
+    crossing), name the end chords those crossings divide: `split_edges` must divide them in the
+    whole mesh, band and caps alike."""
     n = spec.segments_per_turn
     turns = np.arange(n) / n
     sign = 1.0 if spec.right_hand else -1.0
@@ -76,9 +117,19 @@ def corner_helix_band(z_lo: float, z_hi: float, spec, offset: float) -> tuple[np
     points_z = np.concatenate([np.full(n, z_lo), np.full(n, z_hi)] + [z[1:-1] for z in columns_z])
     theta = 2 * math.pi * points_turn
     radius = profile_radius(points_z / spec.pitch - sign * points_turn, spec.major_diameter, spec.pitch) + offset
-    vertices = np.stack([radius * np.cos(theta), radius * np.sin(theta), points_z], axis=1)
+    vertices = [np.stack([radius * np.cos(theta), radius * np.sin(theta), points_z], axis=1)]
     triangles = []
     for j in range(n):
         k = (j + 1) % n
-        triangles += _strip(columns[j], columns[k], columns_z[j], columns_z[k])
-    return vertices, np.asarray(triangles, dtype=np.int64)
+        # The thread phase z / P - s turn along each column, the right one at turn (j + 1) / N
+        # (1 for the strip that closes the ring).
+        left_key = columns_z[j] / spec.pitch - sign * j / n
+        right_key = columns_z[k] / spec.pitch - sign * (j + 1) / n
+        triangles += _strip(columns[j], columns[k], left_key, right_key)
+    splits = []
+    for z_end, ring in ((z_lo, bottom), (z_hi, top)):
+        points, end_splits = _end_crossings(z_end, ring, spec, offset, next_index)
+        vertices.append(points)
+        splits += end_splits
+        next_index += len(points)
+    return np.concatenate(vertices), np.asarray(triangles, dtype=np.int64), splits

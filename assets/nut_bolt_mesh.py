@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .corner_helix_band import corner_helix_band
+from .corner_helix_band import corner_helix_band, split_edges
 from .thread_profile import profile_radius
 
 GENERATOR_VERSION = 1
@@ -93,27 +93,28 @@ def _rows_along(length: float, spec) -> int:
     return max(2, int(round(length / (spec.pitch / spec.segments_per_turn))))
 
 
-def _threaded_band(z_lo: float, z_hi: float, spec, offset: float, detail: str) -> tuple[np.ndarray, np.ndarray, int, int]:
+def _threaded_band(z_lo: float, z_hi: float, spec, offset: float, detail: str) -> tuple[np.ndarray, np.ndarray, int, int, list]:
     """A threaded band facing away from the axis: (vertices, triangles, start of the ring at z_lo,
-    start of the ring at z_hi), each ring N vertices counter-clockwise from angle 0."""
+    start of the ring at z_hi, end splits), each ring N vertices counter-clockwise from angle 0;
+    the end splits (`corner_helix_band`) are the ring chords to divide in the caps too."""
     n = spec.segments_per_turn
     if detail == "coarse":
-        vertices, triangles = corner_helix_band(z_lo, z_hi, spec, offset)
-        return vertices, triangles, 0, n
+        vertices, triangles, splits = corner_helix_band(z_lo, z_hi, spec, offset)
+        return vertices, triangles, 0, n, splits
     if detail != "fine":
         raise ValueError(f"mesh detail {detail!r} unknown; allowed: {', '.join(MESH_DETAILS)}")
     theta = 2 * math.pi * np.arange(n) / n
     rows = _rows_along(z_hi - z_lo, spec)
     z_values = z_lo + (z_hi - z_lo) * np.arange(rows + 1) / rows
     triangles = np.concatenate([_quads(i * n, (i + 1) * n, n) for i in range(rows)])
-    return _threaded_rows(z_values, theta, spec, offset), triangles, 0, rows * n
+    return _threaded_rows(z_values, theta, spec, offset), triangles, 0, rows * n, []
 
 
 def build_bolt_mesh(spec, detail: str = "fine") -> TriangleMesh:
     """Hex-head bolt, base at z = 0, threaded shank from the head's top to `spec.thread_top`."""
     n = spec.segments_per_turn
     theta = 2 * math.pi * np.arange(n) / n
-    band, band_tris, band_bottom, band_top = _threaded_band(spec.head_height, spec.thread_top, spec, 0.0, detail)
+    band, band_tris, band_bottom, band_top, splits = _threaded_band(spec.head_height, spec.thread_top, spec, 0.0, detail)
     head = hex_radius(theta, spec.head_across_flats)
     vertices = np.concatenate(
         [
@@ -132,7 +133,8 @@ def build_bolt_mesh(spec, detail: str = "fine") -> TriangleMesh:
         thread0 + band_tris,
         _fan(top_centre, thread0 + band_top, n),
     ]
-    return TriangleMesh(vertices, np.concatenate(faces).astype(np.int32))
+    faces = split_edges(np.concatenate(faces), [(thread0 + p, thread0 + q, thread0 + x) for p, q, x in splits])
+    return TriangleMesh(vertices, faces.astype(np.int32))
 
 
 def build_nut_mesh(spec, detail: str = "fine") -> TriangleMesh:
@@ -140,7 +142,7 @@ def build_nut_mesh(spec, detail: str = "fine") -> TriangleMesh:
     n = spec.segments_per_turn
     theta = 2 * math.pi * np.arange(n) / n
     h = spec.nut_height
-    band, band_tris, band_bottom, band_top = _threaded_band(-0.5 * h, 0.5 * h, spec, spec.radial_clearance, detail)
+    band, band_tris, band_bottom, band_top, splits = _threaded_band(-0.5 * h, 0.5 * h, spec, spec.radial_clearance, detail)
     outer = hex_radius(theta, spec.nut_across_flats)
     vertices = np.concatenate([_ring(outer, theta, -0.5 * h), _ring(outer, theta, 0.5 * h), band])
     bore0 = 2 * n
@@ -151,7 +153,8 @@ def build_nut_mesh(spec, detail: str = "fine") -> TriangleMesh:
         # The bore faces the axis: reverse the outward winding.
         (bore0 + band_tris)[:, [0, 2, 1]],
     ]
-    return TriangleMesh(vertices, np.concatenate(faces).astype(np.int32))
+    faces = split_edges(np.concatenate(faces), [(bore0 + p, bore0 + q, bore0 + x) for p, q, x in splits])
+    return TriangleMesh(vertices, faces.astype(np.int32))
 
 
 def build_hex_prism(across_flats: float, height: float, z_bottom: float) -> TriangleMesh:

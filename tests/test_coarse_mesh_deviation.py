@@ -1,7 +1,6 @@
 """How far the coarse thread mesh lies from the thread: against a 96-segment fine mesh (4 um from
-a 192-segment one), the coarse bolt's interior is as close as the 48-segment fine bolt's, which
-is bound by the chords between columns; only within 0.6 mm of its end planes, where a column's
-end joins corners up to 5/16 pitch away, does the coarse mesh deviate more."""
+a 192-segment one), the coarse bolt is as close as the 48-segment fine bolt, which the chords
+between columns bound, at its end planes too, since its diagonals follow the corner helices."""
 
 import dataclasses
 
@@ -38,14 +37,15 @@ def reference():
     return build_bolt_mesh(dataclasses.replace(SPEC, segments_per_turn=96))
 
 
-def _interior(z: np.ndarray) -> np.ndarray:
-    return (z > SPEC.head_height + 6e-4) & (z < SPEC.thread_top - 6e-4)
-
-
-def test_the_coarse_bolt_is_as_close_to_the_thread_as_the_fine_one_away_from_its_ends(reference):
-    fine, fine_z = _deviation(build_bolt_mesh(SPEC), reference)
-    coarse, coarse_z = _deviation(build_bolt_mesh(SPEC, "coarse"), reference)
+def test_the_coarse_bolt_is_as_close_to_the_thread_as_the_fine_one(reference):
+    fine, _ = _deviation(build_bolt_mesh(SPEC), reference)
+    coarse, _ = _deviation(build_bolt_mesh(SPEC, "coarse"), reference)
     # The chord between columns bounds both: r (1 - cos(pi / 48)) = 17 um at the 8 mm crest.
-    assert 10e-6 < fine[_interior(fine_z)].max() < 20e-6
-    assert coarse[_interior(coarse_z)].max() < fine[_interior(fine_z)].max() + 1e-6
-    assert coarse.max() < 65e-6  # the end bands: under the 0.1 mm radial clearance
+    assert 10e-6 < fine.max() < 20e-6
+    assert coarse.max() < fine.max() + 1e-6
+
+
+def test_a_left_hand_coarse_bolt_is_as_close_as_a_right_hand_one():
+    left = dataclasses.replace(SPEC, right_hand=False)
+    coarse, _ = _deviation(build_bolt_mesh(left, "coarse"), build_bolt_mesh(dataclasses.replace(left, segments_per_turn=96)))
+    assert coarse.max() < 20e-6
