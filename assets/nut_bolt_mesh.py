@@ -24,7 +24,8 @@ import numpy as np
 from .corner_helix_band import corner_helix_band, split_edges
 from .thread_profile import profile_radius
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
+"""Part of every cache key: raised whenever a mesh the generator builds changes (2: the coarse detail)."""
 MESH_DETAILS = ("fine", "coarse")
 """Levels of detail of the threaded surfaces: "fine", rows P/N apart (the viewer's and the USD
 export's mesh); "coarse", only the profile's corner points on each column (`corner_helix_band`),
