@@ -46,10 +46,8 @@ class SdfThread(ThreadModel):
     def hydroelastic_config(cls, cfg: SimConfig):
         if cfg.sdf.contact_model != "hydroelastic":
             return None
-        from newton.geometry import HydroelasticSDF
-
         k = cfg.sdf.hydroelastic_buffer_multiplier
-        return HydroelasticSDF.Config(buffer_mult_broad=k, buffer_mult_iso=k, buffer_mult_contact=k)
+        return newton.geometry.HydroelasticSDF.Config(buffer_mult_broad=k, buffer_mult_iso=k, buffer_mult_contact=k)
 
     @staticmethod
     def add_bolt_shapes(builder: newton.ModelBuilder, cfg: SimConfig, meshes: dict, bolt_xf: wp.transform) -> tuple[int, ...]:
