@@ -80,6 +80,8 @@ def _end_crossings(z_end: float, ring: list[int], spec, offset: float, first_ind
 def split_edges(triangles: np.ndarray, splits: list[tuple[int, int, int]]) -> np.ndarray:
     """Each triangle with an edge (p, q) of `splits` (either direction) as two, through the
     edge's new vertex x, winding kept; a mesh stays closed when every triangle on the edge is split."""
+    if not splits:
+        return triangles
     at = {frozenset((p, q)): x for p, q, x in splits}
     out = []
     for tri in triangles.tolist():

@@ -158,21 +158,18 @@ def main() -> None:
     results = {"device_name": wp.get_device(args.device).name, "date": time.strftime("%Y-%m-%d"), "sweeps": [], "grasps": [], "bench": [], "train": None}
     out = args.out / "gpu_results.json"
     torques = np.logspace(-5, -2, args.sweep_worlds)
+    stages = []
     if not args.skip_sweep:
+        stages.append(("sweeps", lambda thread: torque_sweep(thread, torques, args.seconds, args.device, candidate)))
+    if args.grasp_worlds:
+        stages.append(("grasps", lambda thread: grasp_check(thread, args.grasp_worlds, args.grasps, args.device, candidate)))
+    for key, measure in stages:
         for thread in args.threads:
             try:
-                results["sweeps"].append(torque_sweep(thread, torques, args.seconds, args.device, candidate))
+                results[key].append(measure(thread))
             except Exception as err:  # keep measuring the rest; the error goes into the record
                 traceback.print_exc()
-                results["sweeps"].append({"thread": thread, "error": repr(err)})
-            write_json_atomic(out, results)
-    if args.grasp_worlds:
-        for thread in args.threads:
-            try:
-                results["grasps"].append(grasp_check(thread, args.grasp_worlds, args.grasps, args.device, candidate))
-            except Exception as err:
-                traceback.print_exc()
-                results["grasps"].append({"thread": thread, "error": repr(err)})
+                results[key].append({"thread": thread, "error": repr(err)})
             write_json_atomic(out, results)
     for thread in args.threads:
         for worlds in args.worlds:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import torch
 import warp as wp
+from gpu_plan import Candidate  # benchmarks/, this script's own folder
 
 from warp_nutbolt.atomic_write import write_json_atomic
 from warp_nutbolt.bench import device_name, run_bench
@@ -38,18 +39,6 @@ first is the default): a narrower band gives the narrow phase fewer triangle pai
 
 COLLIDE_EVERY = (1, 2, 3, 6)
 """`collide_every`: the narrow phase on every k-th of a policy step's 6 physics steps."""
-
-
-def with_resolution(cfg: SimConfig, segments: int, sdf_resolution: int) -> SimConfig:
-    return dataclasses.replace(
-        cfg,
-        nut_bolt=dataclasses.replace(cfg.nut_bolt, segments_per_turn=segments),
-        sdf=dataclasses.replace(cfg.sdf, max_resolution=sdf_resolution),
-    )
-
-
-def with_contact_gap(cfg: SimConfig, gap: float) -> SimConfig:
-    return dataclasses.replace(cfg, sdf=dataclasses.replace(cfg.sdf, contact_gap=gap))
 
 
 def kernel_profile(cfg: SimConfig, steps: int = 2, top: int = 15) -> dict:
@@ -102,9 +91,9 @@ def main() -> None:
             result["profile"] = {"error": repr(err)}
         write_json_atomic(out, result)
     axes = {
-        "resolutions": [(with_resolution(base, s, g), {"segments_per_turn": s, "sdf_max_resolution": g}) for s, g in RESOLUTIONS],
-        "contact_gaps": [(with_contact_gap(base, gap), {"contact_gap": gap}) for gap in CONTACT_GAPS],
-        "collide_every": [(dataclasses.replace(base, collide_every=k), {"collide_every": k}) for k in COLLIDE_EVERY],
+        "resolutions": [(Candidate(segments_per_turn=s, sdf_max_resolution=g).apply(base), {"segments_per_turn": s, "sdf_max_resolution": g}) for s, g in RESOLUTIONS],
+        "contact_gaps": [(Candidate(contact_gap=gap).apply(base), {"contact_gap": gap}) for gap in CONTACT_GAPS],
+        "collide_every": [(Candidate(collide_every=k).apply(base), {"collide_every": k}) for k in COLLIDE_EVERY],
     }
     for axis in args.axes:
         result[axis] = []

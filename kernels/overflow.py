@@ -27,7 +27,6 @@ def latch_reduction_overflow_kernel(
         seen[0] = 1
 
 
-
 @wp.kernel
 def latch_hydroelastic_overflow_kernel(
     broad: wp.array[wp.int32],

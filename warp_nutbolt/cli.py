@@ -483,6 +483,11 @@ def _config(args) -> SimConfig:
     return config_from_dict(SimConfig, sim | {"worlds": args.worlds, "device": args.device, "thread": args.thread, "graph_capture": graph}, strict=True)
 
 
+def _settings_record(args) -> dict:
+    """The `--set` settings as a command's JSON records them: dotted key to value."""
+    return {".".join(path): value for path, value in args.settings}
+
+
 def _check_device(parser: argparse.ArgumentParser, device: str) -> None:
     import warp as wp
 
@@ -495,7 +500,7 @@ def cmd_demo(args) -> dict:
     from warp_nutbolt.simulator import Simulator
 
     sim = Simulator(_config(args))
-    return ScriptedUnscrew(sim, DemoPlan(grasps=args.grasps)).run() | {"settings": {".".join(path): value for path, value in args.settings}}
+    return ScriptedUnscrew(sim, DemoPlan(grasps=args.grasps)).run() | {"settings": _settings_record(args)}
 
 
 def cmd_bench(args) -> dict:
@@ -503,7 +508,7 @@ def cmd_bench(args) -> dict:
     from warp_nutbolt.bench import run_bench
 
     result = run_bench(_config(args), steps=args.steps, warmup=args.warmup, env=not args.physics_only)
-    result["settings"] = {".".join(path): value for path, value in args.settings}
+    result["settings"] = _settings_record(args)
     # runs/, not benchmarks/results/: a plain `bench` must not overwrite the committed records.
     out = args.out or Path("runs") / f"bench-{args.device.replace(':', '')}-{args.thread}-{args.worlds}.json"
     write_json_atomic(out, result)
