@@ -233,30 +233,37 @@ def eval_cmd(scale: Scale, run: Path, out: Path, limit: int | None = None, seed:
     return cmd + (["--episode-length", str(limit)] if limit else [])
 
 
+FINE, COARSE = ["--thread-mesh", "fine"], ["--thread-mesh", "coarse"]
+EVERY = {k: ["--collide-every", str(k)] for k in (1, 2, 3)}
+GAP_1MM = ["--contact-gap", "0.001"]
 SDF_CANDIDATES = {
-    "fine-reference": ([], ["1024"]),
-    "coarse": (["--thread-mesh", "coarse"], None),
-    "coarse-gap-1mm": (["--thread-mesh", "coarse", "--contact-gap", "0.001"], None),
-    "coarse-every-2": (["--thread-mesh", "coarse", "--collide-every", "2"], None),
-    "coarse-gap-1mm-every-2": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--collide-every", "2"], None),
-    "coarse-96-gap-1mm": (["--thread-mesh", "coarse", "--segments-per-turn", "96", "--contact-gap", "0.001"], None),
-    "coarse-gap-1mm-256": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--sdf-max-resolution", "256"], None),
-    "coarse-gap-1mm-every-3": (["--thread-mesh", "coarse", "--contact-gap", "0.001", "--collide-every", "3"], None),
-    "hydro-coarse-256": (["--thread-mesh", "coarse", "--contact-model", "hydroelastic", "--sdf-max-resolution", "256"], None),
-    "hydro-coarse-128": (["--thread-mesh", "coarse", "--contact-model", "hydroelastic", "--sdf-max-resolution", "128"], None),
-    "24-256": (["--segments-per-turn", "24", "--sdf-max-resolution", "256"], None),
-    "every-2": (["--collide-every", "2"], None),
-    "gap-2mm": (["--contact-gap", "0.002"], None),
-    "24-256-every-2": (["--segments-per-turn", "24", "--sdf-max-resolution", "256", "--collide-every", "2"], None),
+    "fine-reference": (FINE + EVERY[1], ["1024"]),
+    "coarse": (COARSE + EVERY[1], None),
+    "coarse-gap-1mm": (COARSE + GAP_1MM + EVERY[1], None),
+    "coarse-every-2": (COARSE + EVERY[2], None),
+    "coarse-gap-1mm-every-2": (COARSE + GAP_1MM + EVERY[2], None),
+    "coarse-96-gap-1mm": (COARSE + ["--segments-per-turn", "96"] + GAP_1MM + EVERY[1], None),
+    "coarse-gap-1mm-256": (COARSE + GAP_1MM + ["--sdf-max-resolution", "256"] + EVERY[1], None),
+    "coarse-gap-1mm-every-3": (COARSE + GAP_1MM + EVERY[3], None),
+    "hydro-coarse-256": (COARSE + ["--contact-model", "hydroelastic", "--sdf-max-resolution", "256"] + EVERY[1], None),
+    "hydro-coarse-128": (COARSE + ["--contact-model", "hydroelastic", "--sdf-max-resolution", "128"] + EVERY[1], None),
+    "24-256": (FINE + ["--segments-per-turn", "24", "--sdf-max-resolution", "256"] + EVERY[1], None),
+    "every-2": (FINE + EVERY[2], None),
+    "gap-2mm": (FINE + ["--contact-gap", "0.002"] + EVERY[1], None),
+    "24-256-every-2": (FINE + ["--segments-per-turn", "24", "--sdf-max-resolution", "256"] + EVERY[2], None),
+    "defaults": ([], None),
 }
 """Issue 19's sdf settings under test (`gpu_plan.py` flags, and world counts where not 256, 1024
-and 4096): the fine scene as the reference for the grasp check and the rate (1024 worlds only: flat
+and 4096), each spelt out in full since the sdf defaults became the winner's (coarse, every 2):
+the fine scene as the reference for the grasp check and the rate (1024 worlds only: flat
 from 256 up, docs/performance.md);
 the coarse thread meshes (the profile's corners only, 11x fewer triangles), with a 1 mm contact
 gap, the narrow phase on every k-th substep, 96 segments per turn or a 256 grid; Newton's
 hydroelastic contact on the coarse meshes' SDFs at 256 and 128 (its own example's); then the grid
 mesh at 24 segments per turn with a 256 grid (3.5x at 1024 worlds on an H200, 2026-12-21), k = 2
-and a 2 mm gap on the fine mesh."""
+and a 2 mm gap on the fine mesh. All ran on an H100 on 2026-12-22 (docs/performance.md). Then the
+sdf defaults as they are now (coarse-every-2 since that run), once more: how repeatable its rise
+per turn is."""
 
 CANDIDATE_FLAG_SETTINGS = {
     "--thread-mesh": "sdf.thread_mesh", "--contact-gap": "sdf.contact_gap", "--collide-every": "collide_every",
@@ -437,6 +444,15 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
                 *CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", *candidate_settings(flags),
                 "--out", str(work / "sdf-bench-cli" / f"{name}.json"),
             ]))  # fmt: skip
+    # The must-show command as it is typed, on the defaults that the fidelity table chose, the
+    # per-kernel profile of one policy step on them, and the helix-trained DART policy on them
+    # (2 of 100 on the fine mesh, docs/results/gpu-h100-2026-12-21-table1/).
+    steps.append(("sdf-bench-cli-defaults", [*CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", "--out", str(work / "sdf-bench-cli" / "defaults.json")]))
+    steps.append(("sdf-cost-profile-defaults", [sys.executable, "benchmarks/sdf_cost.py", "--out", str(work / "sdf_cost_defaults"), "--worlds", "4096", "--device", dev, "--axes"]))
+    # (The restored work folder has no copy of the policy: the copy step is its own here.)
+    defaults_policy = work / "cpu-dart-sdf-defaults.pt"
+    steps.append(("sdf-defaults-policy-copy", [sys.executable, "-c", SDF_COPY.format(source=CPU_DART_POLICY, out=defaults_policy, sdf=sdf_settings)]))
+    steps += sdf_quarters(defaults_policy, "cpu-dart-sdf-defaults")
     # Fourteenth session: contacts are sorted on the helix thread; what that costs in the Table I
     # runs' setting (1024 worlds, 1/480 s physics), and that the sort replays in a CUDA graph.
     steps.append(("sorted-contacts-cost", [

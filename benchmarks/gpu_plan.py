@@ -66,7 +66,7 @@ def scene_record(cfg: SimConfig) -> dict:
     """The settings a candidate can change, as the scene ran them."""
     return {
         "segments_per_turn": cfg.nut_bolt.segments_per_turn, "sdf_max_resolution": cfg.sdf.max_resolution,
-        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collide_every, "thread_mesh": cfg.sdf.thread_mesh, "contact_model": cfg.sdf.contact_model,
+        "contact_gap": cfg.sdf.contact_gap, "collide_every": cfg.collision_interval, "thread_mesh": cfg.sdf.thread_mesh, "contact_model": cfg.sdf.contact_model,
     }  # fmt: skip
 
 

@@ -8,7 +8,7 @@ do that work (torch's profiler sees Warp's launches through CUPTI; the step runs
 so each kernel is its own launch) and measures how the rate moves with the two resolutions that
 set the work: the meshes' segments per turn (triangles per thread) and the SDF grid.
 
-Usage: python benchmarks/sdf_cost.py --out DIR [--worlds 1024] [--device cuda] [--skip-profile] [--axes contact_gaps collide_every]
+Usage: python benchmarks/sdf_cost.py --out DIR [--worlds 1024] [--device cuda] [--skip-profile] [--axes [contact_gaps collide_every ...]]
 (`--thread helix --device cpu --worlds 2` checks the script itself on a CPU.)
 """
 
@@ -78,7 +78,7 @@ def main() -> None:
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--skip-profile", action="store_true", help="only the rates (the profile is the call's longest part)")
-    ap.add_argument("--axes", nargs="+", default=["resolutions", "contact_gaps", "collide_every"], choices=["resolutions", "contact_gaps", "collide_every"])
+    ap.add_argument("--axes", nargs="*", default=["resolutions", "contact_gaps", "collide_every"], choices=["resolutions", "contact_gaps", "collide_every"], help="the rates to measure (none given: the profile alone)")
     args = ap.parse_args()
     base = SimConfig(worlds=args.worlds, device=args.device, thread=args.thread)
     out = args.out / "sdf_cost.json"

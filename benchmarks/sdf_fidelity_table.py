@@ -7,9 +7,12 @@ The checks (issue 19, "Fidelity of each candidate"):
 - torque to start the nut turning within 25% of the helix model's (one step of the sweep's
   log-spaced torque grid, whose ratio is 1.25);
 - a nut grasped by the pads turns as with the fine mesh: the scripted grasp cycles' mean turns
-  within 10% of the fine reference's, which must itself turn the nut.
+  within 10% of the fine reference's, which must itself turn the nut. Where the fine mesh's own
+  grasp cannot run (its contacts overflowing the capacity, as on 2026-12-22), `--grasp-reference
+  helix` judges the grasp against the helix model's scripted grasp instead, and says so.
 
-Usage: python benchmarks/sdf_fidelity_table.py --helix HELIX.json --reference DIR --candidates DIR... --out OUT.json [--markdown OUT.md]
+Usage: python benchmarks/sdf_fidelity_table.py --helix HELIX.json --reference DIR --candidates DIR... --out OUT.json
+       [--markdown OUT.md] [--grasp-reference fine|helix]
 """
 
 from __future__ import annotations
@@ -63,25 +66,31 @@ def judge(name: str, record: dict, helix_torque: float, reference_turns: float |
         "fidelity_ok": rise_ok and torque_ok and grasp_ok and not errors,
         "policy_steps_per_s": {w: r.get("policy_steps_per_s") for w, r in sorted(bench.items())},
         "env_steps_per_s": {w: r.get("env_steps_per_s") for w, r in sorted(bench.items())},
-        "peak_device_memory_MiB": {w: (r.get("peak_device_memory_bytes") or 0) / 2**20 for w, r in sorted(bench.items())},
+        "peak_device_memory_MiB": {w: _mib(r.get("peak_device_memory_bytes")) for w, r in sorted(bench.items())},
         "errors": errors,
     }
+
+
+def _mib(nbytes: int | None) -> float | None:
+    return None if nbytes is None else nbytes / 2**20
 
 
 def _fmt(x, spec: str) -> str:
     return "-" if x is None else format(x, spec)
 
 
-def markdown(rows: list[dict], device: str, date: str) -> str:
+def markdown(rows: list[dict], device: str, date: str, grasp_reference: str) -> str:
     lines = [
-        f"sdf candidates on {device}, {date}: fidelity against the helix model and the fine sdf scene, rates from `warp-nutbolt bench`'s run_bench",
+        f"sdf candidates on {device}, {date}: fidelity against the helix model (rise, torque) and the {grasp_reference} (grasp), "
+        "rates from `warp-nutbolt bench`'s run_bench",
         "",
         "| candidate | rise/turn mm | torque / helix | grasp turns | fidelity | physics policy steps/s 256 / 1024 / 4096 | `env.step` 4096 | peak MiB 4096 |",
         "|---|---:|---:|---:|:---:|---:|---:|---:|",
     ]
     for r in rows:
         rates = " / ".join(_fmt(r["policy_steps_per_s"].get(w), ",.0f") for w in (256, 1024, 4096))
-        verdict = "yes" if r["fidelity_ok"] else "no (" + ", ".join(k for k in ("rise", "torque", "grasp") if not r[f"{k}_ok"]) + ")"
+        failed = [k for k in ("rise", "torque", "grasp") if not r[f"{k}_ok"]] + (["errors"] if r["errors"] else [])
+        verdict = "yes" if r["fidelity_ok"] else "no (" + ", ".join(failed) + ")"
         lines.append(
             f"| {r['candidate']} | {_fmt(r['rise_per_turn_mm'], '.3f')} | {_fmt(r['torque_over_helix'], '.2f')} | {_fmt(r['grasp_turns'], '.3f')} | {verdict} "
             f"| {rates} | {_fmt(r['env_steps_per_s'].get(4096), ',.0f')} | {_fmt(r['peak_device_memory_MiB'].get(4096), ',.0f')} |"
@@ -96,12 +105,21 @@ def main() -> None:
     ap.add_argument("--candidates", type=Path, nargs="+", required=True, help="candidate folders, each named after its candidate")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--markdown", type=Path, default=None)
+    ap.add_argument("--grasp-reference", choices=("fine", "helix"), default="fine", help="whose scripted grasp the candidates' grasps must match (default: the fine sdf scene's)")
     args = ap.parse_args()
-    helix = next((s for s in json.loads(args.helix.read_text())["sweeps"] if s.get("thread") == "helix"), None)
+    helix_record = json.loads(args.helix.read_text())
+    helix = next((s for s in helix_record["sweeps"] if s.get("thread") == "helix"), None)
     if helix is None or helix.get("torque_to_turn_Nm") is None:
         raise SystemExit(f"{args.helix}: no helix sweep with a torque to turn")
     reference = _load(args.reference)
-    reference_grasp = _sdf(reference.get("grasps", [])) or {}
+    if args.grasp_reference == "helix":
+        reference_grasp = next((g for g in helix_record.get("grasps", []) if g.get("thread") == "helix" and g.get("turns") is not None), None)
+        if reference_grasp is None:
+            raise SystemExit(f"{args.helix}: no helix grasp check with turns; run gpu_plan.py --threads helix with --grasp-worlds > 0")
+        grasp_reference = "helix model's scripted grasp"
+    else:
+        reference_grasp = _sdf(reference.get("grasps", [])) or {}
+        grasp_reference = "fine sdf scene's scripted grasp"
     rows = [judge(args.reference.name, reference, helix["torque_to_turn_Nm"], reference_grasp.get("turns"))]
     rows += [judge(folder.name, _load(folder), helix["torque_to_turn_Nm"], reference_grasp.get("turns")) for folder in args.candidates]
     passing = [r for r in rows if r["fidelity_ok"] and r["policy_steps_per_s"].get(4096)]
@@ -110,13 +128,14 @@ def main() -> None:
         "device_name": reference["device_name"],
         "date": reference["date"],
         "helix_torque_to_turn_Nm": helix["torque_to_turn_Nm"],
+        "grasp_reference": args.grasp_reference,
         "reference_grasp_turns": reference_grasp.get("turns"),
         "tolerances": {"rise": RISE_TOLERANCE, "torque": TORQUE_TOLERANCE, "grasp": GRASP_TOLERANCE},
         "candidates": rows,
         "fastest_keeping_fidelity": fastest["candidate"] if fastest else None,
     }
     write_json_atomic(args.out, result)
-    table = markdown(rows, reference["device_name"], reference["date"])
+    table = markdown(rows, reference["device_name"], reference["date"], grasp_reference)
     if args.markdown:
         write_text_atomic(args.markdown, table)
     print(table + f"\nfastest keeping fidelity: {result['fastest_keeping_fidelity']}")

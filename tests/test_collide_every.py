@@ -22,7 +22,7 @@ def _counted(sim: Simulator) -> list[int]:
     return calls
 
 
-@pytest.mark.parametrize("every, runs", [(1, 6), (2, 3), (3, 2), (4, 2), (6, 1)])
+@pytest.mark.parametrize("every, runs", [(None, 6), (1, 6), (2, 3), (3, 2), (4, 2), (6, 1)])
 def test_the_narrow_phase_runs_ceil_substeps_over_k_times_a_policy_step(every, runs):
     sim = Simulator(SimConfig(worlds=1, substeps=6, collide_every=every, graph_capture=False))
     calls = _counted(sim)
@@ -45,7 +45,18 @@ def test_a_grasp_turns_the_nut_with_the_narrow_phase_on_every_second_substep():
     assert abs(turns[2] - turns[1]) < 0.02
 
 
-@pytest.mark.parametrize("every", [0, 7, 1.5])
+@pytest.mark.parametrize(
+    "thread, substeps, every, interval",
+    [("helix", 6, None, 1), ("sdf", 6, None, 2), ("sdf", 1, None, 1), ("sdf", 3, None, 2), ("sdf", 6, 1, 1), ("helix", 6, 3, 3)],
+)
+def test_unset_collide_every_is_the_thread_models_default_within_the_substeps(thread, substeps, every, interval):
+    """None takes the thread's registry default (sdf: 2, issue 19's study; helix: 1), never more
+    than the policy step's substeps; a value given is kept as it is."""
+    cfg = SimConfig(thread=thread, device="cuda" if thread == "sdf" else "cpu", substeps=substeps, collide_every=every)
+    assert cfg.collision_interval == interval
+
+
+@pytest.mark.parametrize("every", [0, 7, 1.5, True])
 def test_collide_every_outside_one_to_substeps_is_refused(every):
     with pytest.raises(ConfigError, match="collide_every"):
         SimConfig(substeps=6, collide_every=every)

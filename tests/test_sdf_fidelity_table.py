@@ -56,3 +56,35 @@ def test_a_folder_without_a_record_is_named(tmp_path):
     cmd = [sys.executable, str(ROOT / "benchmarks" / "sdf_fidelity_table.py"), "--helix", str(helix), "--reference", str(tmp_path / "missing")]
     run = subprocess.run(cmd + ["--candidates", str(tmp_path), "--out", str(tmp_path / "t.json")], capture_output=True, text=True, cwd=ROOT)
     assert run.returncode == 1 and "missing/gpu_results.json: no gpu_plan.py record" in run.stderr
+
+
+def test_the_helix_grasp_is_the_reference_where_the_fine_meshs_grasp_could_not_run(tmp_path):
+    """As on 2026-12-22: the fine scene's grasp overflowed its contact capacity, so it gives no
+    turns; `--grasp-reference helix` judges the candidates' grasps against the helix model's."""
+    helix = tmp_path / "helix.json"
+    helix.write_text(json.dumps({
+        "sweeps": [{"thread": "helix", "torque_to_turn_Nm": HELIX_TORQUE}],
+        "grasps": [{"thread": "helix", "turns": 1.0}],
+    }))  # fmt: skip
+    reference = _record(tmp_path / "fine", 1.871, 3.53e-4, None, 3556.0)
+    holds = _record(tmp_path / "holds", 1.987, 3.53e-4, 0.997, 86000.0)  # 0.3% fewer turns than the helix's
+    loses = _record(tmp_path / "loses", 1.939, 3.53e-4, 0.620, 90000.0)  # one world of four lost the nut
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "sdf_fidelity_table.py"), "--helix", str(helix), "--reference", str(reference)]
+    cmd += ["--candidates", str(holds), str(loses), "--markdown", str(tmp_path / "t.md")]
+    for grasp_reference, fastest in (("fine", None), ("helix", "holds")):
+        out = tmp_path / f"{grasp_reference}.json"
+        run = subprocess.run(cmd + ["--out", str(out), "--grasp-reference", grasp_reference], capture_output=True, text=True, cwd=ROOT)
+        assert run.returncode == 0, run.stderr
+        result = json.loads(out.read_text())
+        assert result["grasp_reference"] == grasp_reference and result["fastest_keeping_fidelity"] == fastest
+    assert result["reference_grasp_turns"] == 1.0
+    assert "helix model's scripted grasp" in (tmp_path / "t.md").read_text()
+
+
+def test_a_helix_record_without_a_grasp_cannot_be_the_grasp_reference(tmp_path):
+    helix = tmp_path / "helix.json"
+    helix.write_text(json.dumps({"sweeps": [{"thread": "helix", "torque_to_turn_Nm": HELIX_TORQUE}]}))
+    reference = _record(tmp_path / "fine", 1.871, 3.53e-4, None, 3556.0)
+    cmd = [sys.executable, str(ROOT / "benchmarks" / "sdf_fidelity_table.py"), "--helix", str(helix), "--reference", str(reference)]
+    run = subprocess.run(cmd + ["--candidates", str(reference), "--out", str(tmp_path / "t.json"), "--grasp-reference", "helix"], capture_output=True, text=True, cwd=ROOT)
+    assert run.returncode == 1 and "no helix grasp check with turns" in run.stderr

@@ -189,14 +189,19 @@ class HelixParams:
 class SdfParams:
     """Newton SDF mesh contact between nut and bolt (CUDA only)."""
 
-    thread_mesh: str = "fine"
+    thread_mesh: str = "coarse"
     """Level of detail of the nut's and the bolt's collision meshes (`assets.nut_bolt_mesh.MESH_DETAILS`):
     "fine", rows P/N apart; "coarse", only the thread profile's corner points on each of the N
     columns, the same surface with about 11x fewer triangles, which the narrow phase's cost
-    follows (docs/performance.md). The viewer and the USD export show the fine mesh either way."""
+    follows (docs/performance.md). The viewer and the USD export show the fine mesh either way.
+    With "fine", a grasp needs more than the default `triangle_pairs_per_world`."""
     max_resolution: int = 512
     narrow_band: tuple[float, float] = (-0.005, 0.005)
     contact_gap: float = 0.005
+    """Distance below which the thread meshes (and the pads on the nut's mesh) report a contact [m].
+    The narrow phase's work grows with it; 1 mm was faster, but the grasp check lost a nut with
+    it, so the default keeps a margin over how far the pads move between two collision runs
+    (issue 19's study, docs/performance.md, "The sdf thread's defaults")."""
     thread_friction: float = 0.05
     """Steel-on-steel (oiled) friction coefficient on the thread flanks [-]."""
     contacts_per_world: int = 500
@@ -254,12 +259,13 @@ class SimConfig:
     """Physics step [s] (paper: 1/120 s)."""
     substeps: int = 6
     """Physics steps per policy step (paper: 20 Hz policy)."""
-    collide_every: int = 1
+    collide_every: int | None = None
     """Run the collision pipeline on every k-th physics step of a policy step (1: on every one).
     Between runs the solver keeps the last contact set and recomputes each contact's distance and
     position from the bodies' poses (Newton's path for an unchanged contact generation), so the
     narrow phase, most of an sdf step (docs/performance.md), runs substeps / k times; a contact
-    that would appear in between waits for the next run."""
+    that would appear in between waits for the next run. None: the thread model's default (its
+    registry entry's `collide_every`: 1 for helix, 2 for sdf), at most `substeps`."""
     solver_iterations: int = 20
     solver_ls_iterations: int = 50
     contacts_per_world: int = 96
@@ -293,6 +299,14 @@ class SimConfig:
         if self.deterministic_contacts is None:
             return THREAD_MODEL_REGISTRY[self.thread].sorts_contacts
         return self.deterministic_contacts
+
+    @property
+    def collision_interval(self) -> int:
+        """Physics steps from one collision-pipeline run to the next: `collide_every`, or the
+        thread's default for it."""
+        if self.collide_every is None:
+            return min(THREAD_MODEL_REGISTRY[self.thread].collide_every, self.substeps)
+        return self.collide_every
 
     def replace(self, **changes) -> SimConfig:
         return dataclasses.replace(self, **changes)
@@ -331,8 +345,9 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
     if cfg.substeps < 1:
         raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
-    if not isinstance(cfg.collide_every, int) or not 1 <= cfg.collide_every <= cfg.substeps:
-        raise ConfigError(f"collide_every={cfg.collide_every!r} must be an integer from 1 to substeps ({cfg.substeps})")
+    every = cfg.collide_every
+    if every is not None and (not isinstance(every, int) or isinstance(every, bool) or not 1 <= every <= cfg.substeps):
+        raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
     if not (0.0 < cfg.physics_dt <= 0.05):
         raise ConfigError(f"physics_dt={cfg.physics_dt!r} must lie in (0, 0.05] s")
     pairs = cfg.worlds * cfg.sdf.triangle_pairs_per_world

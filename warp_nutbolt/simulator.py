@@ -162,7 +162,7 @@ class Simulator:
 
     def physics_step(self, collide: bool = True) -> None:
         """One physics step of `cfg.physics_dt`; swaps state_0 and state_1. `collide=False` keeps
-        the last step's contact set (`SimConfig.collide_every`)."""
+        the last step's contact set (`SimConfig.collision_interval`)."""
         dt = self.cfg.physics_dt
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.nut_torque], outputs=[self.state_0.body_f])
         if collide:
@@ -193,7 +193,7 @@ class Simulator:
         for k in range(self.cfg.substeps):
             if before_substep is not None:
                 before_substep(k)
-            self.physics_step(collide=k % self.cfg.collide_every == 0)
+            self.physics_step(collide=k % self.cfg.collision_interval == 0)
         if self.cfg.substeps % 2:
             # Keep state_0 the same array after every policy step, as a captured graph needs.
             self.state_1.assign(self.state_0)

@@ -16,13 +16,19 @@ class ThreadModelEntry:
     """Why the model cannot run on the CPU ('' where it can)."""
     sorts_contacts: bool = True
     """`SimConfig.deterministic_contacts`'s default on this thread."""
+    collide_every: int = 1
+    """`SimConfig.collide_every`'s default on this thread (at most the policy step's substeps)."""
 
 
 REGISTRY = {
     "helix": ThreadModelEntry("warp_nutbolt.thread_models.helix", "HelixThread"),
     # Sorted, Newton's mesh-contact reduction holds too few triangle pairs for more than a few
-    # dozen worlds (config.NEWTON_SORTED_TRIANGLE_PAIRS_MAX).
-    "sdf": ThreadModelEntry("warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA", sorts_contacts=False),
+    # dozen worlds (config.NEWTON_SORTED_TRIANGLE_PAIRS_MAX). The narrow phase on every second
+    # physics step: issue 19's fastest setting that kept the thread's fidelity
+    # (docs/performance.md, "The sdf thread's defaults").
+    "sdf": ThreadModelEntry(
+        "warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA", sorts_contacts=False, collide_every=2
+    ),
 }
 
 
