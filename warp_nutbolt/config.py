@@ -214,7 +214,8 @@ class SdfParams:
     """How the thread meshes meet (`SDF_CONTACT_MODELS`). "point": Newton's mesh-SDF contact, a
     point per mesh edge near the other mesh's surface. "hydroelastic": Newton's pressure-field
     contact (`example_nut_bolt_hydro`), a patch where the two meshes' SDF pressure fields balance,
-    its stiffness `hydroelastic_stiffness`."""
+    its stiffness `hydroelastic_stiffness`. Not the default: slower than "point" at the same
+    fidelity, and its buffers grow with the worlds until they outgrow the GPU (docs/performance.md)."""
     hydroelastic_stiffness: float = 1e11
     """Hydroelastic pressure per unit depth, Newton's `kh` [Pa/m]: the value of Newton's own
     nut-and-bolt example under MuJoCo, whose 1e10 default left its nut cocked on the thread."""
