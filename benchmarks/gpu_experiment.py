@@ -437,17 +437,15 @@ def plan(work: Path, scale: Scale) -> list[tuple[str, object]]:
         ]))  # fmt: skip
     # Issue 19's "must show", as the command itself: `warp-nutbolt bench` at 4096 worlds with
     # each candidate's settings (`--set`), check_capacity passing, for the one the fidelity table
-    # (benchmarks/sdf_fidelity_table.py) names.
+    # (benchmarks/sdf_fidelity_table.py) names; for "defaults", the command as it is typed.
     for name, (flags, _) in SDF_CANDIDATES.items():
-        if flags:
-            steps.append((f"sdf-bench-cli-{name}", [
-                *CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", *candidate_settings(flags),
-                "--out", str(work / "sdf-bench-cli" / f"{name}.json"),
-            ]))  # fmt: skip
-    # The must-show command as it is typed, on the defaults that the fidelity table chose, the
-    # per-kernel profile of one policy step on them, and the helix-trained DART policy on them
-    # (2 of 100 on the fine mesh, docs/results/gpu-h100-2026-12-21-table1/).
-    steps.append(("sdf-bench-cli-defaults", [*CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", "--out", str(work / "sdf-bench-cli" / "defaults.json")]))
+        steps.append((f"sdf-bench-cli-{name}", [
+            *CLI, "bench", "--device", dev, "--worlds", "4096", "--thread", "sdf", "--steps", "20", *candidate_settings(flags),
+            "--out", str(work / "sdf-bench-cli" / f"{name}.json"),
+        ]))  # fmt: skip
+    # The per-kernel profile of one policy step on the defaults that the fidelity table chose, and
+    # the helix-trained DART policy on them (2 of 100 on the fine mesh,
+    # docs/results/gpu-h100-2026-12-21-table1/).
     steps.append(("sdf-cost-profile-defaults", [sys.executable, "benchmarks/sdf_cost.py", "--out", str(work / "sdf_cost_defaults"), "--worlds", "4096", "--device", dev, "--axes"]))
     # (The restored work folder has no copy of the policy: the copy step is its own here.)
     defaults_policy = work / "cpu-dart-sdf-defaults.pt"
