@@ -8,6 +8,8 @@ both fingers pressing on the nut and the largest distance of the nut's centre fr
 centre point. A nut that stays gripped moves a millimetre or two; one that slips out falls away.
 
     python benchmarks/grip_hold.py --physics-dt 1/120 1/240 1/480 --noise 0.1 0.37 --out benchmarks/results/grip_hold.json
+
+`--speculative-contacts` runs the same with `SimConfig.speculative_contacts` on (docs/grip.md).
 """
 
 from __future__ import annotations
@@ -27,11 +29,11 @@ POLICY_DT = SimConfig().policy_dt
 """The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
 
 
-def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int) -> dict:
+def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False) -> dict:
     substeps = round(POLICY_DT / physics_dt)
     env = make_env(
         device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=steps + 20, physics_dt=physics_dt, substeps=substeps,
-        curriculum={"stages": [0], "source": "expert", "expert_episodes": 8},
+        curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, speculative_contacts=speculative_contacts,
     )  # fmt: skip
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
@@ -68,12 +70,16 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=8)
     ap.add_argument("--steps", type=int, default=25)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/grip_hold.json"))
     args = ap.parse_args()
     from warp_nutbolt.atomic_write import write_json_atomic
 
-    rows = [hold(dt, sigma, args.worlds, args.steps, args.seed) for dt in args.physics_dt for sigma in args.noise]
-    result = {"worlds": args.worlds, "steps": args.steps, "seed": args.seed, "lost_means": "nut centre over 10 mm from the TCP", "rows": rows}
+    rows = [hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts) for dt in args.physics_dt for sigma in args.noise]
+    result = {
+        "worlds": args.worlds, "steps": args.steps, "seed": args.seed, "speculative_contacts": args.speculative_contacts,
+        "lost_means": "nut centre over 10 mm from the TCP", "rows": rows,
+    }  # fmt: skip
     write_json_atomic(args.out, result)
     for r in rows:
         print(f"dt 1/{round(1 / r['physics_dt'])} s, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds}, max offset mm {r['max_offset_mm']}")

@@ -12,6 +12,9 @@ from warp_nutbolt.config import ConfigError, NutBoltSpec, SimConfig
         ({"thread": "sdf", "device": "cpu"}, "use thread='helix'"),
         ({"nut_bolt": NutBoltSpec(segments_per_turn=50)}, "segments_per_turn"),
         ({"nut_bolt": NutBoltSpec(nut_across_flats=0.06)}, "nut_across_flats"),
+        ({"speculative_contacts": 1}, "speculative_contacts=1"),
+        ({"speculative_gap_max": -0.001}, "speculative_gap_max=-0.001"),
+        ({"speculative_gap_max": float("inf")}, "speculative_gap_max=inf"),
         # 64 worlds x 16,384 triangle pairs overfill Newton's sorted reduction (2^20 - 1).
         ({"thread": "sdf", "device": "cuda", "worlds": 64, "deterministic_contacts": True}, "deterministic_contacts=false"),
     ],

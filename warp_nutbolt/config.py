@@ -273,6 +273,17 @@ class SimConfig:
     """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
     contact_gap: float = 0.002
     """Distance below which two shapes report a (speculative) contact [m]; the helix scene's own."""
+    speculative_contacts: bool = False
+    """Give the solver a normal constraint for every contact candidate still apart (Newton's
+    speculative contacts), bounding its closing speed by gap / physics_dt. MuJoCo admits only
+    touching contacts, so without this a finger pad that lifts off the nut for one step is driven
+    freely by its grip drive (target inside the nut) for the whole next step and lands millimetres
+    deep: at 1/120 s that kicks the held nut out of the grip (docs/grip.md). Off by default until
+    the grip holds under exploration with it and the thread, expert and reward checks are re-run
+    (docs/grip.md says what is left)."""
+    speculative_gap_max: float = 0.01
+    """Cap on the velocity-grown contact detection gap [m] with `speculative_contacts`: shapes
+    closing fast are paired up to this far apart, so one step's travel never skips a contact."""
     graph_capture: bool = True
     deterministic_contacts: bool | None = None
     """Sort each physics step's contacts (Newton's `deterministic`), so that a world's contacts,
@@ -349,6 +360,11 @@ def validate(cfg: SimConfig) -> None:
     every = cfg.collide_every
     if every is not None and (not isinstance(every, int) or isinstance(every, bool) or not 1 <= every <= cfg.substeps):
         raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
+    if not isinstance(cfg.speculative_contacts, bool):
+        raise ConfigError(f"speculative_contacts={cfg.speculative_contacts!r} must be true or false")
+    gap_max = cfg.speculative_gap_max
+    if isinstance(gap_max, bool) or not isinstance(gap_max, (int, float)) or not 0.0 <= gap_max < math.inf:
+        raise ConfigError(f"speculative_gap_max={gap_max!r} must be a finite distance of at least 0 [m]")
     if not (0.0 < cfg.physics_dt <= 0.05):
         raise ConfigError(f"physics_dt={cfg.physics_dt!r} must lie in (0, 0.05] s")
     pairs = cfg.worlds * cfg.sdf.triangle_pairs_per_world

@@ -83,6 +83,7 @@ class Simulator:
             max_triangle_pairs=pairs,
             deterministic=cfg.sorts_contacts,
             sdf_hydroelastic_config=thread_model.hydroelastic_config(cfg),
+            speculative_contact_gap_max=cfg.speculative_gap_max if cfg.speculative_contacts else None,
         )
         self.contacts = self.collision.contacts()
         # Size MuJoCo's buffers for the contact count: 3 rows per pyramid-free elliptic contact
@@ -98,6 +99,7 @@ class Simulator:
             iterations=cfg.solver_iterations,
             ls_iterations=cfg.solver_ls_iterations,
             strict_capacity=True,
+            use_speculative_contacts=cfg.speculative_contacts,
         )
         quiet_iteration_warnings(self.solver)
         kinds = {self.solver.ObservableKind.OVERFLOW, *observables}
@@ -166,7 +168,8 @@ class Simulator:
         dt = self.cfg.physics_dt
         wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.nut_torque], outputs=[self.state_0.body_f])
         if collide:
-            self.collision.collide(self.state_0, self.contacts)
+            # The contact set serves until the next collision run: grow speculative gaps over that horizon.
+            self.collision.collide(self.state_0, self.contacts, dt=dt * self.cfg.collision_interval)
         # Newton's narrow phase drops mesh contacts when its reduction buffer is full and only
         # prints a warning (a GPU run lost millions this way, docs/performance.md): latch it.
         wp.launch(latch_reduction_overflow_kernel, dim=1, inputs=[self.contacts.contact_counters], outputs=[self.reduction_overflow_seen])
