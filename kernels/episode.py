@@ -199,7 +199,10 @@ class ResetSpec:
     bank_theta: wp.array[float]
     """... the nut's thread angle [S] [rad] ..."""
     bank_height: wp.array[float]
-    """... and its centre's height above the bolt base [S] [m]."""
+    """... its centre's height above the bolt base [S] [m] ..."""
+    bank_nut_pose: wp.array[wp.transform]
+    """... and its pose [S]: centre relative to the bolt base [m], orientation (xyzw), where a nut
+    off the thread starts (in the pads as the expert held it, not where the thread let it go)."""
 
 
 @wp.kernel
@@ -294,7 +297,11 @@ def reset_worlds_kernel(
         height = spec.bank_height[pick]
         if height >= helix.separation_height:
             on_thread = 0
-    write_free_joint_pose(nut_pose_on_axis(helix, bolt_position[w], height, theta), nut_coord[w], joint_q)
+    pose = nut_pose_on_axis(helix, bolt_position[w], height, theta)
+    if on_thread == 0:
+        held = spec.bank_nut_pose[pick]
+        pose = wp.transform(bolt_position[w] + wp.transform_get_translation(held), wp.transform_get_rotation(held))
+    write_free_joint_pose(pose, nut_coord[w], joint_q)
     for i in range(6):
         joint_qd[nut_dof[w] + i] = 0.0
     engaged[w] = on_thread

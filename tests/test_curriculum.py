@@ -71,6 +71,14 @@ def test_expert_source_starts_from_the_experts_states():
     # ... and the expert's command with it: the finger target inside the nut, so they squeeze
     # from the first step (a target at the measured opening let the nut slip out).
     assert np.all(env.command.numpy()[:, 6] < obs[:, 20] - 1e-3)
+    # The nut starts where the expert held it in the pads (its pose from the bolt's base), not
+    # upright on the axis at the angle where the thread let it go.
+    nut = env.sim.state_0.body_q.numpy()[env.sim.indices.nut_body.numpy()]
+    from_bolt = nut[:, :3] - env.sim.indices.bolt_position.numpy()
+    for position, quat in zip(from_bolt, nut[:, 3:]):
+        same_position = np.abs(bank["nut_pose"][:, :3] - position).max(axis=1) < 1e-5
+        same_rotation = np.abs(np.abs(bank["nut_pose"][:, 3:] @ quat) - 1.0) < 1e-5
+        assert np.any(same_position & same_rotation)
     env.set_curriculum_stage(1)
     env.reset()
     left = turns_left(env)

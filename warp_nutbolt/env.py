@@ -208,13 +208,14 @@ class UnscrewEnv:
 
             bank = expert_start_bank(play_expert(sc, tc, cu.expert_episodes), sc.nut_bolt)
         self.start_bank = bank
-        empty = {"arm": np.zeros((1, 6), np.float32), "finger": np.zeros((1, 2), np.float32), "command": np.zeros((1, 7), np.float32), **{k: np.zeros(1, np.float32) for k in ("theta", "height")}}
+        empty = {"arm": np.zeros((1, 6), np.float32), "finger": np.zeros((1, 2), np.float32), "command": np.zeros((1, 7), np.float32), **{k: np.zeros(1, np.float32) for k in ("theta", "height")}, "nut_pose": np.zeros((1, 7), np.float32)}
         b = bank or empty
         rs.bank_arm = wp.array(b["arm"], dtype=float)
         rs.bank_finger = wp.array(b["finger"], dtype=float)
         rs.bank_command = wp.array(b["command"], dtype=float)
         rs.bank_theta = wp.array(b["theta"], dtype=float)
         rs.bank_height = wp.array(b["height"], dtype=float)
+        rs.bank_nut_pose = wp.array(b["nut_pose"], dtype=wp.transform)
         self.bank_count = wp.zeros(1, dtype=wp.int32)
         rs.bank_count = self.bank_count
         self.bank_band_first = wp.zeros(1, dtype=wp.int32)

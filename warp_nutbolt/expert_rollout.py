@@ -43,8 +43,9 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
     expert = PushUnscrewExpert(env)
     obs = env.reset()
     expert.reset()
-    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "theta", "success", "command", "fingers")}
+    out = {k: [] for k in ("obs", "actions", "rewards", "next_obs", "theta", "nut_pose", "success", "command", "fingers")}
     finger_coords = env.index["finger_coords"]
+    nut_body, bolt_base = env.sim.indices.nut_body.numpy(), env.sim.indices.bolt_position.numpy()
     g = torch.Generator(device=env.torch_device).manual_seed(seed)
     for _ in range(tc.episode_length):
         action = expert.act(obs)
@@ -57,16 +58,25 @@ def play_expert(sim_cfg, task_cfg, episodes: int, action_noise: float = 0.0, see
         out["success"].append(extras.metrics["success"].detach().cpu().numpy() > 0)
         out["next_obs"].append(obs.detach().cpu().numpy().copy())
         out["theta"].append(env.sim.thread.thread_angle.numpy().copy())
+        out["nut_pose"].append(nut_pose_from_bolt(env.sim.state_0.body_q.numpy()[nut_body], bolt_base))
         out["command"].append(env.command.numpy().copy())
         out["fingers"].append(env.sim.state_0.joint_q.numpy()[finger_coords])
     return {k: np.stack(v) for k, v in out.items()} | {"time_input": tc.time_input}
+
+
+def nut_pose_from_bolt(nut_body_q: np.ndarray, bolt_base: np.ndarray) -> np.ndarray:
+    """Each world's nut pose (position, xyzw quaternion) with its position taken from the bolt's
+    base [m], shape (worlds, 7), float32: the same in every world's frame."""
+    pose = nut_body_q.astype(np.float32).copy()
+    pose[:, :3] -= bolt_base
+    return pose
 
 
 def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     """Every state after an expert step before its first success, sorted by turns to separation
     (fewest first; negative once the nut is off the thread and on its way up to C): arm joints,
     each finger's opening, the controller's command (arm and fingers), the nut's thread angle (its yaw;
-    it stops at release) and height."""
+    it stops at release), height and pose from the bolt's base (where a nut off the thread is held)."""
     col = obs_columns(rollout["time_input"])
     o = rollout["next_obs"]
     before_success = ~np.maximum.accumulate(rollout["success"], axis=0)
@@ -80,6 +90,7 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
         "command": pick(rollout["command"]),
         "theta": pick(rollout["theta"]),
         "height": pick(height),
+        "nut_pose": pick(rollout["nut_pose"]),
         "turns_left": pick(left),
     }
 
