@@ -283,3 +283,36 @@ def test_dagger_flags_out_of_place_are_refused(tmp_path, capsys, extra, message)
     line = misuse([*argv, *extra], capsys)
     assert message in line, line
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [(["demo", "--worlds", "x"], "'x' is not an integer"), (["nosuch"], "invalid choice: 'nosuch'"), (["train", "--out"], "expected one argument")],
+)
+def test_argparse_misuse_is_one_line_with_the_reason_first(capsys, argv, message):
+    line = misuse(argv, capsys)
+    assert message in line and line.startswith("warp-nutbolt") and "--help" in line and "usage:" not in line
+
+
+def test_an_episode_file_with_pickled_objects_is_refused_without_numpys_unsafe_advice(tmp_path, capsys):
+    path = tmp_path / "pickled.npz"
+    np.savez(path, metadata_json=np.array([{"format": "warp_nutbolt.episode"}], dtype=object), time=np.zeros(2))
+    line = misuse(["export-usd", str(path), str(tmp_path / "out.usda")], capsys)
+    assert "pickled Python objects" in line and "unsafe" not in line and "allow_pickle" not in line
+    assert not (tmp_path / "out.usda").exists()
+
+
+def test_building_the_gymnasium_env_prints_nothing_on_stdout(tmp_path):
+    """Warp's banner and module-load lines show only with verbose=True (warp_messages.py)."""
+    code = (
+        "import warp_nutbolt, gymnasium as gym\n"
+        "env = gym.make_vec('WarpNutbolt/Unscrew-rt-ir-v0', num_envs=1, device='cpu')\n"
+        "env.reset(); env.step(env.action_space.sample())\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == ""
+    loud = subprocess.run(
+        [sys.executable, "-c", code.replace("device='cpu'", "device='cpu', verbose=True")], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert loud.returncode == 0 and "Warp" in loud.stdout  # the banner, when asked for

@@ -1,4 +1,4 @@
-"""`warp-nutbolt` command line: demo, bench and train.
+"""`warp-nutbolt` command line: simulate, train, evaluate, view and export the nut-unscrewing task.
 
 Misuse (bad flags or values) exits with status 2 and a message that names the problem and the
 fix; a physics failure (buffer overflow) exits with status 1.
@@ -110,8 +110,16 @@ def _scene_settings(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
 
 
+class ReasonFirstParser(argparse.ArgumentParser):
+    """Misuse prints one line, the reason, and where the usage is (argparse's default puts the
+    whole usage first); the sub-command parsers are of this class too."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="warp-nutbolt", description=__doc__.splitlines()[0])
+    parser = ReasonFirstParser(prog="warp-nutbolt", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     demo = sub.add_parser("demo", help="scripted grasp / turn / release / re-grasp unscrewing; last line is JSON")
@@ -341,6 +349,18 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("episode", type=Path)
     view.add_argument("--port", type=int, default=8080)
     view.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1: this machine only)")
+    ep = sub.add_parser("export-policy", help="write a checkpoint's policy as ONNX or TorchScript, with a JSON spec of its inputs and outputs")
+    ep.add_argument("checkpoint", type=Path, help="DIR/checkpoints/best.pt of a training run, or a released policy file")
+    ep.add_argument("--format", required=True, choices=("onnx", "torchscript"))
+    ep.add_argument("--out", required=True, type=Path, help="graph file to write; the spec goes beside it as FILE.json")
+    rc = sub.add_parser("render", help="render one recorded trial offscreen on the CPU to a GIF or MP4 clip")
+    rc.add_argument("episode", type=Path)
+    rc.add_argument("--out", required=True, type=Path, help="clip to write: .gif, or .mp4 (needs imageio-ffmpeg)")
+    rc.add_argument("--trial", type=int, default=0)
+    rc.add_argument("--width", type=int, default=320)
+    rc.add_argument("--height", type=int, default=240)
+    rc.add_argument("--every", type=int, default=5, help="show every N-th recorded policy step (default 5: 4x real time at --fps 20)")
+    rc.add_argument("--fps", type=float, default=20.0)
     usd = sub.add_parser("export-usd", help="write an episode (or its static scene) as a USD stage")
     usd.add_argument("episode", type=Path)
     usd.add_argument("out", type=Path, help="USD file to write (.usd, .usda or .usdc)")
@@ -734,6 +754,16 @@ def main(argv: list[str] | None = None) -> int:
             missing = [str(d) for d in args.dirs if not (d / "eval.json").is_file()]
             if missing:
                 raise ConfigError(f"no eval.json in {', '.join(missing)}; run `warp-nutbolt eval --out DIR` first")
+        elif args.command == "export-policy":
+            device = "cpu"
+            if not args.checkpoint.is_file():
+                raise ConfigError(f"{args.checkpoint}: no such checkpoint; pass DIR/checkpoints/best.pt of a training run")
+        elif args.command == "render":
+            device = "cpu"
+            if not args.episode.is_file():
+                raise ConfigError(f"{args.episode}: no such episode file (record one with `warp-nutbolt record`)")
+            if args.out.suffix not in (".gif", ".mp4"):
+                raise ConfigError(f"{args.out}: a clip is a .gif or an .mp4 file")
         elif args.command in ("view", "export-usd"):
             device = "cpu"
             if not args.episode.is_file():
@@ -822,6 +852,18 @@ def main(argv: list[str] | None = None) -> int:
             result = cmd_view(args)
         elif args.command == "export-usd":
             result = cmd_export_usd(args)
+        elif args.command == "render":
+            from warp_nutbolt.viewer.render_clip import ClipError, render_clip
+
+            try:
+                result = render_clip(args.episode, args.out, args.trial, args.width, args.height, args.every, args.fps)
+            except ClipError as err:
+                raise ConfigError(str(err)) from None
+        elif args.command == "export-policy":
+            from warp_nutbolt.policy_export import export_policy
+
+            graph, spec = export_policy(args.checkpoint, args.format, args.out)
+            result = {"written_to": str(graph), "spec": str(spec), "format": args.format}
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
     except (ConfigError, IncompatibleCheckpoint, CheckpointError, RunLocked, TrajectoryFileError, EpisodeFileError, LogError) as err:

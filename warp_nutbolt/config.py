@@ -355,6 +355,10 @@ def validate(cfg: SimConfig) -> None:
             raise ConfigError(f"{name}={value!r} must be positive")
     if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
+    from warp_nutbolt.memory_preflight import MAX_WORLDS
+
+    if cfg.worlds > MAX_WORLDS:
+        raise ConfigError(f"worlds={cfg.worlds:,} is more than one simulator builds ({MAX_WORLDS:,}); use fewer")
     if cfg.substeps < 1:
         raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
     every = cfg.collide_every

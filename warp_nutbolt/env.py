@@ -629,7 +629,13 @@ def env_configs(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", th
     return config_from_dict(SimConfig, sim, strict=True), config_from_dict(TaskConfig, task, strict=True)
 
 
-def make_env(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> UnscrewEnv:
+def make_env(
+    device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, verbose: bool = False, **overrides
+) -> UnscrewEnv:
     """Build the task. `overrides` may set any SimConfig or TaskConfig field by name
-    (e.g. `episode_length=100`, `substeps=6`, `reward={"im_near_nut_only": True}`)."""
+    (e.g. `episode_length=100`, `substeps=6`, `reward={"im_near_nut_only": True}`). Warp's own
+    info messages (banner, kernel module loads) show only with `verbose` (warp_messages.py)."""
+    from warp_nutbolt.warp_messages import quiet_warp
+
+    quiet_warp(verbose)
     return UnscrewEnv(*env_configs(device, worlds, variant, thread, seed, **overrides))

@@ -35,10 +35,17 @@ from warp_nutbolt.task_config import VARIANTS
 class WarpNutboltVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int = 4, device: str = "cpu", task: str = "nut", variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides):
+    def __init__(
+        self, num_envs: int = 4, device: str = "cpu", task: str = "nut", variant: str = "rt-ir", thread: str = "helix", seed: int = 0,
+        verbose: bool = False, **overrides,
+    ):  # fmt: skip
+        """`verbose`: show Warp's info messages (banner, kernel module loads), hidden otherwise."""
         if task not in ("nut", "point-mass"):
             raise ValueError(f"task={task!r}: use 'nut' or 'point-mass'")
-        self._spec = dict(num_envs=num_envs, device=device, task=task, variant=variant, thread=thread, overrides=overrides)
+        from warp_nutbolt.warp_messages import quiet_warp
+
+        quiet_warp(verbose)
+        self._spec = dict(num_envs=num_envs, device=device, task=task, variant=variant, thread=thread, verbose=verbose, overrides=overrides)
         self.env = self._build(seed)
         self.num_envs = num_envs
         self.device = self.env.torch_device
@@ -56,7 +63,9 @@ class WarpNutboltVectorEnv(VectorEnv):
             return PointMassEnv(device=s["device"], worlds=s["num_envs"], seed=seed, time_input=VARIANTS[s["variant"]].time_input, **s["overrides"])
         from warp_nutbolt.env import make_env
 
-        return make_env(device=s["device"], worlds=s["num_envs"], variant=s["variant"], thread=s["thread"], seed=seed, **s["overrides"])
+        return make_env(
+            device=s["device"], worlds=s["num_envs"], variant=s["variant"], thread=s["thread"], seed=seed, verbose=s["verbose"], **s["overrides"]
+        )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)  # seeds self.np_random, as Gymnasium's own envs do

@@ -23,6 +23,7 @@ from warp_nutbolt.kernels.overflow import (
     latch_reduction_overflow_kernel,
 )
 from warp_nutbolt.kernels.solver_state import clear_warmstart_kernel
+from warp_nutbolt.memory_preflight import check_worlds_fit
 from warp_nutbolt.scene import build_scene
 from warp_nutbolt.thread_models import thread_model_class
 
@@ -67,6 +68,7 @@ class Simulator:
     def __init__(self, cfg: SimConfig, observables: frozenset = frozenset()):
         """`observables`: solver observables wanted beyond overflow (a contact sensor's kinds)."""
         self.cfg = cfg
+        check_worlds_fit(cfg)  # before anything is allocated
         self.device = wp.get_device(cfg.device)
         self.scene = build_scene(cfg)
         model = self.model = self.scene.model

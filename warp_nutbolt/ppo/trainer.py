@@ -262,10 +262,11 @@ class Trainer:
                     if self.loop.snapshot_every and self.iteration % self.loop.snapshot_every == 0:
                         self._save(snapshot_path(self.out, self.iteration))
                     bar.update(1)
+                    # The last iteration's values; the final JSON pools the whole run (run_summary.py).
                     bar.set_postfix(
-                        ret=f"{ret:.1f}" if ret is not None else "-",
-                        sr=rec["success_rate"],
-                        tps=f"{rec['transitions_per_s']:.0f}",
+                        last_it_return=f"{ret:.1f}" if ret is not None else "-",
+                        last_it_success=rec["success_rate"],
+                        last_it_tps=f"{rec['transitions_per_s']:.0f}",
                     )
                     if self.interrupted:
                         break
