@@ -29,8 +29,8 @@ def test_assets_do_not_import_upper_layers():
         assert not upper, (path, upper)
 
 
-GENERIC = {"warp_nutbolt.atomic_write", "warp_nutbolt.checkpoint", "warp_nutbolt.config_error"}
-"""Our modules that know nothing of a task: atomic files, checkpoint files, the config error."""
+GENERIC = {"warp_nutbolt.atomic_write", "warp_nutbolt.checkpoint", "warp_nutbolt.config_error", "warp_nutbolt.lineage"}
+"""Our modules that know nothing of a task: atomic files, checkpoint files, the config error, lineage."""
 
 
 def test_learner_imports_no_task_module():

@@ -108,7 +108,7 @@ def assign_saved_arrays(arrays: dict, saved: dict) -> None:
         arrays[name].assign(value.numpy())
 
 
-POLICY_KEYS = ("config", "iteration", "transitions", "best", "agent")
+POLICY_KEYS = ("config", "iteration", "transitions", "best", "agent", "lineage")
 
 
 def policy_state(state: dict) -> dict:

@@ -50,12 +50,16 @@ def evaluate(
         )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
+    from warp_nutbolt.lineage import lineage_of
+
     source = {"controller": "expert"} if expert else {"checkpoint": str(checkpoint)}
     start = "paper" if start_turns is None else {"expert_states_max_turns_to_go": float(start_turns)}
     result = {
         **source, "variant": ep.metadata["variant"], "seed": seed, "start": start, "episode_length": length,
         "time_limit_s": length * ep.metadata["policy_dt"], "thread": ep.metadata["sim_config"]["thread"], **table_one(ep),
     }  # fmt: skip
+    # Where the policy came from (warp_nutbolt/lineage.py); the scripted expert has none.
+    result["lineage"] = None if expert else lineage_of(state)
     if env_settings:
         result["env_settings"] = env_settings
     if start_turns is not None:
@@ -138,7 +142,24 @@ def markdown_table(results: list[dict], names: list[str], with_paper: bool = Tru
         s = None if "paper" in r else r.get("nut_rise_m")
         cells += [_cell(s, "mean"), _cell(s, "max"), _cell(s, "min")]
     lines.append("| Nut rise, first to last frame (m) | " + " | ".join(cells) + " |")
+    lines.append("| *Lineage* |" + " | | |" * len(cols))
+    for label, key in (("Expert actions in training", "expert_actions"), ("Starts from expert states", "expert_states"), ("Training transitions", "transitions")):
+        lines.append(f"| {label} | " + " | ".join(f"{_lineage_cell(r, key)} | | " for _, r in cols) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _lineage_cell(result: dict, key: str) -> str:
+    """One lineage field of an evaluation as the table shows it ('-': the paper, the expert, or
+    an eval.json written before lineage existed; '?': not recorded for that policy)."""
+    lineage = None if "paper" in result else result.get("lineage")
+    if lineage is None:
+        return "-"
+    value = lineage.get(key)
+    if value is None:
+        return "?"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    return f"{value:,}"
 
 
 def write_per_step_csv(ep, path: Path) -> None:

@@ -16,6 +16,7 @@ import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.evaluation import wilson_interval
+from warp_nutbolt.lineage import lineage_of
 
 
 def evaluate_point_mass(state: dict, checkpoint: Path, out: Path, trials: int, seed: int, device: str = "cpu", episode_length: int | None = None) -> dict:
@@ -45,6 +46,7 @@ def evaluate_point_mass(state: dict, checkpoint: Path, out: Path, trials: int, s
         "checkpoint": str(checkpoint), "task": "point-mass", "variant": cfg.variant, "learner": cfg.learner, "seed": seed,
         "episode_length": length, "trials": trials, "successes": successes, "success_rate": successes / trials,
         "success_rate_wilson95": [lo, hi], "return_mean": float(returns.mean()), "separation_time_s": None, "phase": None,
+        "lineage": lineage_of(state),
     }  # fmt: skip
     write_text_atomic(Path(out) / "eval.json", json.dumps(result, indent=2) + "\n")
     return result

@@ -15,6 +15,7 @@ import numpy as np
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import save_checkpoint
 from warp_nutbolt.config_error import ConfigError
+from warp_nutbolt.lineage import lineage_of, run_lineage
 from warp_nutbolt.ppo.distributed import from_environment
 from warp_nutbolt.ppo.trainer import Trainer
 from warp_nutbolt.task_config import VARIANTS
@@ -64,17 +65,20 @@ def make_trainer(cfg: TrainConfig, out: Path, resume: bool = False) -> Trainer:
     from out/checkpoints/latest.pt."""
     reducer, device = from_environment(cfg.device)
     env = build_env(cfg, device, reducer.rank)
-    trainer = Trainer(env, cfg.ppo, cfg.loop(), out, cfg.to_dict(), reducer=reducer, resume=resume)
+    trainer = Trainer(env, cfg.ppo, cfg.loop(), out, cfg.to_dict(), reducer=reducer, resume=resume, lineage=run_lineage(cfg.to_dict()))
     if not resume:
         record = config_record(cfg, env)
         if cfg.init_from is not None:
             record["init_from_source"] = start_from(trainer, Path(cfg.init_from), cfg.init_from_log_std)
+            trainer.lineage_start = run_lineage(cfg.to_dict(), parent=record["init_from_source"]["lineage"])
         if reducer.rank == 0:
             write_text_atomic(Path(out) / "config.json", json.dumps(record, indent=2) + "\n")
+        started = time.perf_counter()
         if cfg.pretrain_expert_episodes:
             pretrain(trainer, cfg)
         if cfg.dagger_rounds:
             imitate_expert(trainer, cfg)
+        trainer.train_seconds += time.perf_counter() - started
         if cfg.stagger_episodes:
             trainer.obs = env.stagger_episodes(np.random.default_rng([cfg.seed, reducer.rank]))
     elif cfg.stagger_episodes and trainer.worlds_restarted:
@@ -108,6 +112,7 @@ def start_from(trainer: Trainer, checkpoint: Path, log_std: float | None = None)
         "variant": state.get("config", {}).get("variant"),
         "iteration": int(state.get("iteration", 0)),
         "transitions": int(state.get("transitions", 0)),
+        "lineage": lineage_of(state),
     }
 
 

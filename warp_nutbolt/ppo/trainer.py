@@ -21,6 +21,7 @@ import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import load_resumable, save_checkpoint, saved_arrays
+from warp_nutbolt.lineage import with_progress
 from warp_nutbolt.ppo.agent import PPOAgent
 from warp_nutbolt.ppo.anchor import PolicyAnchor
 from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
@@ -137,8 +138,16 @@ class Trainer:
     `run_record` is what the checkpoints carry as "config" (the run's whole configuration, opaque
     here) so that an evaluation or a resume can rebuild the env."""
 
-    def __init__(self, env: VecEnv, ppo: PPOConfig, loop: LoopConfig, out: Path, run_record: dict, reducer=None, resume: bool = False):
+    def __init__(
+        self, env: VecEnv, ppo: PPOConfig, loop: LoopConfig, out: Path, run_record: dict, reducer=None, resume: bool = False,
+        lineage: dict | None = None,
+    ):  # fmt: skip
+        """`lineage`: where the run's policy came from as it starts (warp_nutbolt/lineage.py);
+        checkpoints carry it with this run's transitions and training time added."""
         self.env, self.ppo, self.loop, self.out, self.run_record = env, ppo, loop, Path(out), run_record
+        self.lineage_start = lineage
+        self.train_seconds = 0.0
+        """Wall time [s] this run has trained (PPO iterations, and imitation where training.py adds it)."""
         self.reducer = reducer or Reducer()
         self.rank = self.reducer.rank
         torch.manual_seed(loop.seed + self.rank)
@@ -244,7 +253,9 @@ class Trainer:
         try:
             with StopRequest() as stop, open(self.out / "metrics.jsonl", "a") if lead else open(os.devnull, "w") as log:
                 while self.iteration < self.loop.iterations:
+                    started = time.perf_counter()
                     rec = self.iterate()
+                    self.train_seconds += time.perf_counter() - started
                     records.append(rec)
                     log.write(json.dumps(rec) + "\n")
                     log.flush()
@@ -300,7 +311,11 @@ class Trainer:
             "generator": self.generator.get_state(),
             "tracker": {k: v.clone() for k, v in self.tracker.state().items()},
             "env": saved_arrays(self.env.state_arrays()),
+            "train_seconds": self.train_seconds,
         }
+        if self.lineage_start is not None:
+            state["lineage_start"] = self.lineage_start
+            state["lineage"] = with_progress(self.lineage_start, self.transitions, self.train_seconds)
         save_checkpoint(path, state, keep_previous=path.name == "latest.pt")
 
     def _load(self, path: Path) -> None:
@@ -310,6 +325,9 @@ class Trainer:
         # set_rng_state); load_state_dict and copy_ move the rest onto the learner's device.
         state = load_resumable(path)
         self.iteration, self.transitions, self.best = state["iteration"], state["transitions"], state["best"]
+        self.train_seconds = float(state.get("train_seconds", 0.0))
+        if state.get("lineage_start") is not None:  # the run's own start, not a rebuilt one
+            self.lineage_start = state["lineage_start"]
         self.agent.load_state_dict(state["agent"])
         self.agent.load_optimizer(state["optimizer"], state["lr"])
         if state.get("anchor") is not None:
