@@ -36,10 +36,11 @@ FOOTPRINTS = {
 
 
 def footprint(cfg) -> MemoryFootprint:
-    """The memory model for a SimConfig's device and thread model."""
+    """The memory model for a SimConfig's device and thread model; a thread model registered
+    without a measured figure counts as the helix model (the smallest scene)."""
     kind = "cpu" if cfg.device == "cpu" else "cuda"
     contact = cfg.sdf.contact_model if cfg.thread == "sdf" else "point"
-    return FOOTPRINTS[(kind, cfg.thread, contact)]
+    return FOOTPRINTS.get((kind, cfg.thread, contact), FOOTPRINTS[(kind, "helix", "point")])
 
 
 def free_bytes(device: str) -> int:
