@@ -216,7 +216,9 @@ def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
         assert torch.equal(value.cpu(), full["agent"][name]), name
     record = json.loads((tmp_path / "b" / "config.json").read_text())
     assert record["init_from"] == str(source)
-    assert record["init_from_source"] == {"checkpoint": str(source), "variant": "rt-ir", "iteration": 2, "transitions": full["transitions"]}
+    assert record["init_from_source"] == {
+        "checkpoint": str(source), "variant": "rt-ir", "iteration": 2, "transitions": full["transitions"], "lineage": full["lineage"],
+    }  # fmt: skip
     assert len(second.run(progress=False)) == 1
     # --init-log-std replaces only the exploration's width.
     narrow = make_trainer(nut_config(iterations=1, seed=9, init_from=str(source), init_from_log_std=-4.5), tmp_path / "n")
