@@ -1,6 +1,5 @@
 """`SimConfig.collide_every`: the narrow phase runs on every k-th physics step of a policy step,
-and the solver keeps the last contact set in between (issue 19's "narrow phase every k-th
-substep")."""
+and the solver keeps the last contact set in between."""
 
 import pytest
 
@@ -50,7 +49,7 @@ def test_a_grasp_turns_the_nut_with_the_narrow_phase_on_every_second_substep():
     [("helix", 6, None, 1), ("sdf", 6, None, 2), ("sdf", 1, None, 1), ("sdf", 3, None, 2), ("sdf", 6, 1, 1), ("helix", 6, 3, 3)],
 )
 def test_unset_collide_every_is_the_thread_models_default_within_the_substeps(thread, substeps, every, interval):
-    """None takes the thread's registry default (sdf: 2, issue 19's study; helix: 1), never more
+    """None takes the thread's registry default (sdf: 2, from the sdf study; helix: 1), never more
     than the policy step's substeps; a value given is kept as it is."""
     cfg = SimConfig(thread=thread, device="cuda" if thread == "sdf" else "cpu", substeps=substeps, collide_every=every)
     assert cfg.collision_interval == interval

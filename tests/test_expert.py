@@ -35,7 +35,7 @@ def test_eval_expert_succeeds_in_time(tmp_path, capsys):
 
 
 def test_eval_expert_set_plays_in_the_env_it_names(tmp_path, capsys):
-    """`eval --expert --set` is how the expert is judged at a policy's physics (issue 18's sdf
+    """`eval --expert --set` is how the expert is judged at a policy's physics (the sdf
     transfer asks whether the expert holds the nut at 1/480 s): the episode's own record of the
     scene, not the flag, shows the step it ran at."""
     out = tmp_path / "expert-fine"

@@ -1,4 +1,4 @@
-"""benchmarks/sdf_fidelity_table.py judges issue 19's candidates: rise per turn within 2% of the
+"""benchmarks/sdf_fidelity_table.py judges the sdf candidates: rise per turn within 2% of the
 pitch, torque to turn within 25% of the helix model's, grasp turns within 10% of the fine mesh's,
 and names the fastest candidate at 4096 worlds that passes all three."""
 

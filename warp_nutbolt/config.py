@@ -201,7 +201,7 @@ class SdfParams:
     """Distance below which the thread meshes (and the pads on the nut's mesh) report a contact [m].
     The narrow phase's work grows with it; 1 mm was faster, but the grasp check lost a nut with
     it, so the default keeps a margin over how far the pads move between two collision runs
-    (issue 19's study, docs/performance.md, "The sdf thread's defaults")."""
+    (the sdf candidates' study, docs/performance.md, "The sdf thread's defaults")."""
     thread_friction: float = 0.05
     """Steel-on-steel (oiled) friction coefficient on the thread flanks [-]."""
     contacts_per_world: int = 500

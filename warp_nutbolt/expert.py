@@ -45,7 +45,7 @@ class ExpertPlan:
     """Tool centre height above the nut centre while moving over it with open fingers [m]."""
     grip: float = -0.5
     """Gripper action while holding (a finger target 6 mm inside the flats); with A_g = -1 a
-    hand-written controller flung the nut off at separation on one of 8 seeds (issue 17)."""
+    hand-written controller flung the nut off at separation on one of 8 seeds."""
     close_steps: int = 6
     turn_rate: float = 1.0
     """R_z action while turning the grasped nut with the wrist (0 grips and holds)."""

@@ -24,7 +24,7 @@ REGISTRY = {
     "helix": ThreadModelEntry("warp_nutbolt.thread_models.helix", "HelixThread"),
     # Sorted, Newton's mesh-contact reduction holds too few triangle pairs for more than a few
     # dozen worlds (config.NEWTON_SORTED_TRIANGLE_PAIRS_MAX). The narrow phase on every second
-    # physics step: issue 19's fastest setting that kept the thread's fidelity
+    # physics step: the fastest setting of the sdf study that kept the thread's fidelity
     # (docs/performance.md, "The sdf thread's defaults").
     "sdf": ThreadModelEntry(
         "warp_nutbolt.thread_models.sdf", "SdfThread", needs_cuda="Newton's SDF mesh contact runs only on CUDA", sorts_contacts=False, collide_every=2
