@@ -762,8 +762,6 @@ def main(argv: list[str] | None = None) -> int:
             device = "cpu"
             if not args.episode.is_file():
                 raise ConfigError(f"{args.episode}: no such episode file (record one with `warp-nutbolt record`)")
-            if args.out.suffix not in (".gif", ".mp4"):
-                raise ConfigError(f"{args.out}: a clip is a .gif or an .mp4 file")
         elif args.command in ("view", "export-usd"):
             device = "cpu"
             if not args.episode.is_file():
@@ -810,6 +808,7 @@ def main(argv: list[str] | None = None) -> int:
     from warp_nutbolt.run_lock import RunLocked
     from warp_nutbolt.simulator import CapacityOverflow
     from warp_nutbolt.sysid.log import LogError
+    from warp_nutbolt.viewer.render_clip import ClipError
 
     try:
         if args.command == "train":
@@ -853,12 +852,9 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "export-usd":
             result = cmd_export_usd(args)
         elif args.command == "render":
-            from warp_nutbolt.viewer.render_clip import ClipError, render_clip
+            from warp_nutbolt.viewer.render_clip import render_clip
 
-            try:
-                result = render_clip(args.episode, args.out, args.trial, args.width, args.height, args.every, args.fps)
-            except ClipError as err:
-                raise ConfigError(str(err)) from None
+            result = render_clip(args.episode, args.out, args.trial, args.width, args.height, args.every, args.fps)
         elif args.command == "export-policy":
             from warp_nutbolt.policy_export import export_policy
 
@@ -866,7 +862,7 @@ def main(argv: list[str] | None = None) -> int:
             result = {"written_to": str(graph), "spec": str(spec), "format": args.format}
         else:
             result = {"demo": cmd_demo, "bench": cmd_bench}[args.command](args)
-    except (ConfigError, IncompatibleCheckpoint, CheckpointError, RunLocked, TrajectoryFileError, EpisodeFileError, LogError) as err:
+    except (ConfigError, IncompatibleCheckpoint, CheckpointError, RunLocked, TrajectoryFileError, EpisodeFileError, LogError, ClipError) as err:
         _misuse(err)  # bad input, exit 2
     except (CapacityOverflow, TrajectoryError) as err:  # the input was read and fails its check
         print(f"warp-nutbolt: {err}", file=sys.stderr)

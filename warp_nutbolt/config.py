@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 from warp_nutbolt.assets.nut_bolt_mesh import MESH_DETAILS
 from warp_nutbolt.config_error import ConfigError
+from warp_nutbolt.memory_preflight import MAX_WORLDS
 from warp_nutbolt.thread_models import REGISTRY as THREAD_MODEL_REGISTRY
 
 THREAD_MODELS = tuple(THREAD_MODEL_REGISTRY)
@@ -355,8 +356,6 @@ def validate(cfg: SimConfig) -> None:
             raise ConfigError(f"{name}={value!r} must be positive")
     if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
         raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
-    from warp_nutbolt.memory_preflight import MAX_WORLDS
-
     if cfg.worlds > MAX_WORLDS:
         raise ConfigError(f"worlds={cfg.worlds:,} is more than one simulator builds ({MAX_WORLDS:,}); use fewer")
     if cfg.substeps < 1:

@@ -88,14 +88,13 @@ def read_episode(path: Path) -> Episode:
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
-    except ValueError as err:
-        if "pickle" in str(err) or "Object arrays" in str(err):  # numpy's text advises loading it unsafely: never pass that on
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as err:
+        if isinstance(err, ValueError) and ("pickle" in str(err) or "Object arrays" in str(err)):
+            # numpy's text advises loading it unsafely: never pass that on.
             raise EpisodeFileError(
                 f"{path} holds pickled Python objects, which could run code when loaded, so it is refused; "
                 "use an episode file written by `warp-nutbolt record`"
             ) from None
-        raise EpisodeFileError(f"{path} is damaged or not an episode file ({err}); record it again") from None
-    except (zipfile.BadZipFile, OSError, EOFError) as err:
         raise EpisodeFileError(f"{path} is damaged or not an episode file ({err}); record it again") from None
     raw = arrays.pop("metadata_json", None)
     if raw is None:

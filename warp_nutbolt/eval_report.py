@@ -10,6 +10,7 @@ from warp_nutbolt.config_error import ConfigError
 from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.evaluation import PAPER_TABLE_I, POST, PRE, table_one
 from warp_nutbolt.kernels.curriculum_count import START_KIND_LABELS, START_KINDS
+from warp_nutbolt.lineage import lineage_of
 
 LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
 
@@ -50,8 +51,6 @@ def evaluate(
         )
     ep = read_episode(episode_path)
     length = ep.metadata["task_config"]["episode_length"]
-    from warp_nutbolt.lineage import lineage_of
-
     source = {"controller": "expert"} if expert else {"checkpoint": str(checkpoint)}
     start = "paper" if start_turns is None else {"expert_states_max_turns_to_go": float(start_turns)}
     result = {

@@ -69,8 +69,7 @@ def lineage_of(state: dict, depth: int = 0) -> dict:
         derived["expert_states"] = True if derived["expert_states"] else None
         derived["transitions"] = None
     else:
-        own = int(state.get("transitions") or 0)
-        derived["transitions"] = (derived["transitions"] or 0) + own if (own or derived["transitions"]) else None
+        derived["transitions"] = derived["transitions"] + int(state.get("transitions") or 0) or None
     derived["train_seconds"] = None  # not recorded before lineage existed
     return derived
 
