@@ -18,6 +18,7 @@ from torch import nn
 
 from warp_nutbolt.atomic_write import atomic_file, write_json_atomic
 from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, policy_observation_size
+from warp_nutbolt.kernels.controller import COMMANDS
 from warp_nutbolt.kernels.observations import OBS_FIELDS, TIME_FIELD
 
 EXPORT_FORMATS = ("onnx", "torchscript")
@@ -66,7 +67,7 @@ def _agent(state: dict):
     cfg = TrainConfig.from_dict(state["config"])
     if cfg.task != "nut":
         raise CheckpointError(f"the checkpoint's task is {cfg.task!r}; export-policy exports policies of the nut task")
-    agent = PPOAgent(cfg.ppo, policy_observation_size(state), 7, torch.device("cpu"))
+    agent = PPOAgent(cfg.ppo, policy_observation_size(state), COMMANDS, torch.device("cpu"))
     agent.load_state_dict(state["agent"])
     agent.eval()
     return agent, cfg
