@@ -1,6 +1,6 @@
 """Are two training runs bit-identical? Every non-timing field of metrics.jsonl and every tensor of
 the final checkpoint compared exactly: the check a refactor that must not change behaviour
-passes (issue 20).
+passes.
 
     python benchmarks/compare_runs.py RUN_A RUN_B [--out result.json]
 """

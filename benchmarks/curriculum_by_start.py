@@ -2,7 +2,7 @@
 
 metrics.jsonl logs, per iteration, the ended episodes that judged the curriculum by the state
 they started in (`curriculum_start/{kind}/episodes` and `.../success_rate`,
-kernels/curriculum_count.py); this sums them over windows, as docs/results.md's tables show them.
+kernels/curriculum_count.py); this sums them over windows, as docs/reproduction.md's tables show them.
 
 Usage: python benchmarks/curriculum_by_start.py METRICS.jsonl[.gz] [--first 102] [--window 51]
 """

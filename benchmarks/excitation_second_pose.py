@@ -1,12 +1,12 @@
-"""Would a second pose family make the link masses identifiable? (issue 21, docs/sysid.md)
+"""Would a second pose family make the link masses identifiable? (docs/sysid.md)
 
-The default excitation's series (docs/results/sysid-excitation-2026-12-16/excitation.json) around
+The default excitation's series (docs/results/sysid/excitation-first-pose/excitation.json) around
 its own centre and around three other centres (wrist joint 4 or 5 turned a quarter turn, elbow
 lowered and shoulder raised), each scaled to the bounds and the clearances again; then the
 identification Jacobians of pairs and of all four stacked, as one log of several segments would
 give them. Writes each one's condition number, sensitivities and collinearity.
 
-    python benchmarks/excitation_second_pose.py --out docs/results/sysid-excitation-2026-12-17/second_pose.json
+    python benchmarks/excitation_second_pose.py --out docs/results/sysid/excitation-second-pose/second_pose.json
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def summary(jac: np.ndarray, names: list[str]) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--design", default="docs/results/sysid-excitation-2026-12-16/excitation.json", help="an excitation sidecar")
+    ap.add_argument("--design", default="docs/results/sysid/excitation-first-pose/excitation.json", help="an excitation sidecar")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
     design = json.loads(Path(args.design).read_text())["design"]

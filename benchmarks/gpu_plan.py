@@ -13,7 +13,7 @@
 
 The sweep stage also plays the scripted grasp cycles (`demo`) in a few worlds: whether a nut held
 by the finger pads turns as it should. Candidate flags (`--thread-mesh`, `--contact-gap`, ...)
-change the sdf scene for all three stages (issue 19).
+change the sdf scene for all three stages.
 
 Usage: python benchmarks/gpu_plan.py --out DIR [--worlds 256 1024 4096] [--skip-sweep] [--train-worlds 4096]
 """
@@ -40,7 +40,7 @@ from warp_nutbolt.turn_counter import TurnCounter
 
 @dataclasses.dataclass(frozen=True)
 class Candidate:
-    """An sdf scene setting under test (issue 19); None keeps the scene's own."""
+    """An sdf scene setting under test; None keeps the scene's own."""
 
     segments_per_turn: int | None = None
     sdf_max_resolution: int | None = None
@@ -72,7 +72,7 @@ def scene_record(cfg: SimConfig) -> dict:
 
 def grasp_check(thread: str, worlds: int, grasps: int, device: str, candidate: Candidate = Candidate()) -> dict:
     """The scripted grasp-turn-release cycles (`demo`): does a nut held by the finger pads turn,
-    and rise one pitch per turn, as with the fine mesh (issue 19's third fidelity check)?"""
+    and rise one pitch per turn, as with the fine mesh (the third fidelity check)?"""
     from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
 
     cfg = candidate.apply(SimConfig(worlds=worlds, device=device, thread=thread))

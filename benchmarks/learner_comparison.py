@@ -6,7 +6,7 @@ own time-limit handling on the point mass), evaluates each final policy on held-
 (100000 + i) and writes, under --out: the runs, comparison.json (final training return and
 success, evaluation success with its Wilson interval, transitions/s) and learning_curves.png.
 
-Usage: python benchmarks/learner_comparison.py --out docs/results/learner-comparison-2026-12-16 [--only point-mass stage0]
+Usage: python benchmarks/learner_comparison.py --out runs/learner-comparison [--only point-mass stage0]
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ STAGE0 = [
     "--set", "ppo.init_log_std=-1.0", "--set", "ppo.init_action_mean=[0,0,0,0,0,0,-0.5]",
     "--set", "curriculum.stages=[0]", "--set", 'curriculum.source="expert"', "--set", "curriculum.expert_episodes=8",
 ]  # fmt: skip
-"""The 2026-12-16 CPU curriculum run's settings (docs/results.md), held at its first stage (the
+"""The 2026-12-16 CPU curriculum run's settings (docs/reproduction.md), held at its first stage (the
 nut just off the thread, in the hand): 48k transitions each."""
 
 CASES = {

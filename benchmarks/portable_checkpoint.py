@@ -1,7 +1,7 @@
-"""Shrink a nut-task training checkpoint to what a later device call needs to continue it.
+"""Shrink a nut-task training checkpoint to what another machine needs to continue it.
 
-A GPU run's latest.pt holds 4096 worlds' state (about 4.8 of its 6.1 MB); carried between
-sessions inside the repository, it would push every device call over its 64 MiB. The portable
+A GPU run's latest.pt holds 4096 worlds' state (about 4.8 of its 6.1 MB), which a preemptible
+job moving between machines, or a size-limited transfer, need not carry. The portable
 copy keeps the learner, its optimiser, the random generators and the env's global arrays (the
 curriculum stage); `train --resume` then continues the learner exactly, the worlds from new
 episodes.

@@ -1,8 +1,8 @@
-"""Issue 19's fidelity table: each sdf candidate's torque sweep, grasp check and rates
+"""The sdf fidelity table: each sdf candidate's torque sweep, grasp check and rates
 (`gpu_plan.py` records, one folder per candidate) judged against the helix model and the fine
 sdf scene, and the fastest candidate that keeps fidelity.
 
-The checks (issue 19, "Fidelity of each candidate"):
+The checks (docs/performance.md, "The sdf thread's defaults"):
 - rise per turn within 2% of the pitch (the sweep's median over the worlds that turned >= half a turn);
 - torque to start the nut turning within 25% of the helix model's (one step of the sweep's
   log-spaced torque grid, whose ratio is 1.25);

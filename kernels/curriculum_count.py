@@ -3,7 +3,7 @@
 Episodes run hundreds of policy steps, so the episodes that end in the iteration the curriculum
 advances (and for a whole episode length after it) started at the stage before. Judged on
 them, a curriculum moves on again before one episode of the new stage has ended, as a GPU run
-did (docs/results.md).
+did (docs/reproduction.md).
 Each world therefore carries the stage (its most turns to go) its episode started at, and an
 ended episode counts toward the current stage only if that is the current one.
 

@@ -75,7 +75,7 @@ def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsy
     with the reason, no traceback and nothing written."""
     from pathlib import Path
 
-    old = Path(__file__).resolve().parents[1] / "docs/results/gpu-h100-2026-12-12/policies/rt-ir.pt"
+    old = Path(__file__).resolve().parents[1] / "tests/data/policy-42-observations.pt"
     with pytest.raises(SystemExit) as info:
         main(["eval", "--checkpoint", str(old), "--trials", "1", "--out", str(tmp_path / "ev")])
     assert info.value.code == 2

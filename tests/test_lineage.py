@@ -62,15 +62,24 @@ def test_training_writes_it_and_carries_it_through_init_from_resume_and_eval(tmp
     assert "| Expert actions in training | no |" in table and "| Training transitions | 24 |" in table
 
 
-def test_a_policy_from_before_lineage_gets_it_from_its_config_and_its_parents():
+def test_a_policy_from_before_lineage_gets_it_from_its_config_and_its_parents(tmp_path):
     """Table I's rt-ir policy (CPU) was fine-tuned from a DART imitation: an ancestor learned
-    the expert's actions, which only its parent's config says."""
-    state = load_checkpoint(ROOT / "docs/results/cpu-table1-2026-12-20/rt-ir/policies/rt-ir-ppo-600.pt")
-    assert "lineage" not in state
+    the expert's actions, which only its parent's config says. Both files are written here as
+    they were before lineage existed (the released copies carry it)."""
+    parent = load_checkpoint(ROOT / "docs/results/policies/dart-cpu-rt-ir.pt")
+    child = load_checkpoint(ROOT / "docs/results/policies/table1-cpu-rt-ir.pt")
+    for old in (parent, child):
+        del old["lineage"]
+    save_checkpoint(tmp_path / "parent.pt", parent)
+    child["config"] = dict(child["config"], init_from=str(tmp_path / "parent.pt"))
+    save_checkpoint(tmp_path / "child.pt", child)
+    state = load_checkpoint(tmp_path / "child.pt")
+    assert "lineage" not in state and child["config"]["ppo"].get("anchor_coef", 0) > 0 and not child["config"].get("dagger_rounds")
     lineage = lineage_of(state)
     assert lineage["expert_actions"] is True and lineage["train_seconds"] is None
-    parent = load_checkpoint(ROOT / state["config"]["init_from"])
     assert lineage["transitions"] == state["transitions"] + parent["transitions"]
+    # The released file's own lineage says the same.
+    assert load_checkpoint(ROOT / "docs/results/policies/table1-cpu-rt-ir.pt")["lineage"]["transitions"] == lineage["transitions"]
     # With its parent gone, what the ancestry learned from is unknown, not false.
     orphan = lineage_of({"config": {"init_from": "/nonexistent/parent.pt", "seed": 0}, "transitions": 10, "agent": {}})
     assert orphan["expert_actions"] is None and orphan["transitions"] is None

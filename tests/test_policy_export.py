@@ -13,7 +13,7 @@ from warp_nutbolt.cli import main
 from warp_nutbolt.kernels.observations import OBS_FIELDS, TIME_FIELD
 from warp_nutbolt.recorder import policy_env
 
-RELEASED = Path(__file__).parents[1] / "docs/results/cpu-table1-2026-12-20/rt-ir/policies/rt-ir-ppo-300.pt"
+RELEASED = Path(__file__).parents[1] / "docs/results/policies/table1-cpu-rt-ir.pt"
 """Table I's rt-ir policy on the CPU (it observes the remaining time)."""
 
 

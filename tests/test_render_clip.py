@@ -10,7 +10,7 @@ import pytest
 from warp_nutbolt.cli import main
 from warp_nutbolt.viewer.render_clip import clip_frames
 
-EPISODE = Path(__file__).parents[1] / "docs/results/gpu-h100-2026-12-12/episodes/rt-ir-range-seed5-cpu.npz"
+EPISODE = Path(__file__).parents[1] / "tests/data/episode-rt-ir-range-seed5.npz"
 """A committed 35 s policy trial (701 recorded frames; the nut turns from -0.17 to +3.3)."""
 
 

@@ -13,7 +13,7 @@ pytest.importorskip("skrl")
 BUDGET = ["--task", "point-mass", "--worlds", "64", "--rollout-steps", "16", "--seed", "0", "--no-progress", "--set", "ppo.value_clip=0"]
 """Value clipping off: there the two learners define one algorithm. With it on, skrl's value loss
 is the clipped prediction's error alone where ours takes the larger of clipped and unclipped,
-and skrl ends 17% behind on this task (docs/results.md); that is a difference of definition,
+and skrl ends 17% behind on this task (docs/reproduction.md); that is a difference of definition,
 reported, not a fault either side."""
 
 

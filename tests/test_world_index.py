@@ -38,6 +38,6 @@ def test_the_last_of_52_worlds_plays_as_its_seed_alone():
 
 
 def test_unsorted_contacts_part_it_from_its_seed_alone():
-    # What made an evaluation's trial 51 fail where its seed alone succeeded (docs/results.md).
+    # What made an evaluation's trial 51 fail where its seed alone succeeded (docs/reproduction.md).
     # If a Newton release orders contacts by world, this fails: the sort may then default off.
     assert first_parting_step(sorted_contacts=False) is not None

@@ -227,7 +227,7 @@ class SdfParams:
     """What the finger pads meet on the nut. "mesh": the threaded mesh itself, through its SDF.
     "prism": the helix scene's convex hex prism of the outer flats (`thread_models.grip_prism`),
     the thread mesh then meeting the bolt alone, so that the two thread models differ in the
-    thread only. The best helix-trained policy's grip failed on "mesh" (docs/results.md)."""
+    thread only. The best helix-trained policy's grip failed on "mesh" (docs/reproduction.md)."""
 
 
 @dataclass(frozen=True)

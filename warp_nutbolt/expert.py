@@ -64,7 +64,7 @@ class ExpertPlan:
     """Aim the approach at the tool's own angle about the bolt and the orbit a fixed lead ahead of
     it, instead of at a remembered angle that advances while the tool keeps up: the expert's
     action is then a function of the observation, which a policy imitating it needs (DAgger,
-    ppo/dagger.py; docs/results.md). Off by default: the curriculum's states come from the
+    ppo/dagger.py; docs/reproduction.md). Off by default: the curriculum's states come from the
     remembered-angle expert, as they did for every run so far."""
     smooth_alignment: bool = False
     """Over the nut and around it, give actions that change continuously with the state: turn the
@@ -72,7 +72,7 @@ class ExpertPlan:
     lower the tool by how well it is aligned (over the axis, facing the flats, the fingers open)
     instead of switching from hovering to descending once it is. An imitating policy fits a
     switch or a jump with the average of both sides, and hovered where the two met (DAgger,
-    docs/results.md). Off by default, as `orbit_from_tool`."""
+    docs/reproduction.md). Off by default, as `orbit_from_tool`."""
     yaw_tolerance: float = 0.02
     """Pads' angle to the flats that counts as aligned [rad]."""
     open_width: float = 0.016

@@ -29,7 +29,7 @@ import numpy as np
 BRAKE = 0.5
 """Share of the acceleration and jerk bounds the plan (steps 1 and 2) uses: with all of them, or
 0.8, a step's target circles its command and never comes to rest; with half it overshoots by a
-few mrad and rests (tests/test_jerk_limited.py, docs/results.md)."""
+few mrad and rests (tests/test_jerk_limited.py, docs/reproduction.md)."""
 
 
 CLOSING_STEPS = 3

@@ -78,7 +78,7 @@ class RewardParams:
     """Beyond the paper: > 0 pays the post-separation terms (r_NT2, r_B, r_S, r_TL), which judge
     the nut by its height alone, only while it is this close to C's vertical axis [m]; 0 pays
     them anywhere (the paper). None: the preset's own (HELD_OVER_C_RADIUS). A CPU policy held
-    the nut at C's height and carried it 130 mm aside, paid all the way (docs/results.md)."""
+    the nut at C's height and carried it 130 mm aside, paid all the way (docs/reproduction.md)."""
 
     separation_band: float = 0.013
     """NU: the nut counts as unscrewed when it is within this z distance of target C (eq. 11) [m]."""
@@ -97,7 +97,7 @@ class RewardParams:
     im_near_nut_only: bool = False
     """Beyond the paper: pay r_IM only while the TCP is inside r_BB2's inner boundary. As printed,
     r_IM pays for turning and closing the gripper anywhere, which a CPU-scale run learned to farm
-    in the air (docs/results.md); True closes that loophole."""
+    in the air (docs/reproduction.md); True closes that loophole."""
     nt1_gate: str = "pre_separation"
     """When r_NT1 is active: 'pre_separation' (as described) or 'post_separation' (as printed)."""
     nt1_sign: float = -1.0
@@ -159,11 +159,11 @@ class CurriculumParams:
     """Past stage 0 ('expert' source), the share of starts drawn from the stage's new states
     alone (more turns to go than the stage before allowed), the rest from all its states: at a
     quarter turn most states are a free nut on its way to C, which the policy already carries
-    there, and the held nut on the thread is what it must learn (docs/results.md)."""
+    there, and the held nut on the thread is what it must learn (docs/reproduction.md)."""
     judge: str = "all"
     """Which of a stage's episodes judge it: 'all', or 'on_thread': past stage 0, only those that
     started with the nut still on the thread (held or not), so that a stage whose starts are
-    mostly a free nut on its way to C is not passed by lifting alone (docs/results.md)."""
+    mostly a free nut on its way to C is not passed by lifting alone (docs/reproduction.md)."""
     start_stage: int = 0
     """The stage the first episodes start at (0 .. len(stages), the last being the paper's start):
     a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages

@@ -34,7 +34,7 @@ class TrainConfig:
     snapshot_every: int = 0
     """Keep checkpoints/iteration-NNNNNN.pt every this many PPO iterations (0: only latest.pt and
     best.pt): a run read at more than one budget, as a ranking of variants may turn over between
-    budgets (docs/results.md, Table I on the CPU)."""
+    budgets (docs/reproduction.md, Table I on the CPU)."""
     pretrain_expert_episodes: int = 0
     """Before PPO, clone the scripted expert's behaviour (and fit the critic to its returns)
     from this many of its episodes (nut task only; 0: PPO from scratch)."""
@@ -64,14 +64,14 @@ class TrainConfig:
     """PPO's first episodes start a uniform 0 .. limit - 1 steps into their time limit (as rsl_rl's
     `init_at_random_ep_len`), so that the worlds' episodes end at different iterations. Without it
     every world resets together and each iteration's batch holds one 32-step window of the same
-    phase in all worlds (docs/results.md). The stagger is seen in RT I's remaining-time input."""
+    phase in all worlds (docs/reproduction.md). The stagger is seen in RT I's remaining-time input."""
     init_from: str | None = None
     """A checkpoint whose learner (actor, critic and their normalisers) this new run starts from;
     the optimiser, the random streams and the curriculum are the run's own (beyond the paper:
     continue a learner under another curriculum, e.g. `curriculum.start_stage`)."""
     init_from_log_std: float | None = None
     """With `init_from`: the policy's log standard deviation starts here, not at the checkpoint's
-    (the imitated policy loses its successes under wide exploration noise, docs/results.md)."""
+    (the imitated policy loses its successes under wide exploration noise, docs/reproduction.md)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -136,11 +136,11 @@ PRESETS = {
     "quick-cpu": dict(worlds=4, iterations=40, env_overrides={"episode_length": 100}, ppo=PPOConfig(rollout_steps=25)),
     # The paper's scale: 128 worlds; 250k environment steps is about 61 iterations of 32 steps.
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
-    # The learnable setup on one GPU (docs/results.md): 1/480 s physics, at which the
+    # The learnable setup on one GPU (docs/reproduction.md): 1/480 s physics, at which the
     # pads hold the nut under exploration (benchmarks/grip_hold.py), the expert-state curriculum,
     # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
-    # stage 1 on its free-nut starts alone (docs/results.md), and half of a stage's starts come
+    # stage 1 on its free-nut starts alone (docs/reproduction.md), and half of a stage's starts come
     # from its new, harder states: the one policy seen there lifted a held nut off its thread.
     "learnable-gpu": dict(
         worlds=4096,

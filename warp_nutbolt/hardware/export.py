@@ -10,7 +10,7 @@
    take to reach a speed. (`lookahead=0` is the former plan: the waypoint now due, passed with the
    velocity of the segment after it. From rest, arriving at speed a short way off needs a run-up,
    so under tight acceleration bounds the arm first turned the wrong way, then lagged its 20 Hz
-   path: docs/results.md.) Where a waypoint
+   path: docs/reproduction.md.) Where a waypoint
    comes while the gripper still moves it may run past its range: it then stops at its end stop,
    as the Hand-E does. The last waypoint is approached to rest.
 3. Check (hardware.check) and write only a passing trajectory: CSV (time, q1..q6 [rad], gripper
@@ -70,7 +70,7 @@ def onto_the_limits(arm: np.ndarray, limits: MotionLimits) -> np.ndarray:
 
 DEFAULT_LOOKAHEAD = 3
 """Waypoints aimed beyond the one due: fewer lag the 20 Hz path, more cut its corners (the
-comparison at the default limits is in docs/results.md)."""
+comparison at the default limits is in docs/reproduction.md)."""
 
 
 def passing_velocities(waypoints: np.ndarray, waypoint_dt: float, cap: np.ndarray) -> np.ndarray:

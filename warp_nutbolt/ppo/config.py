@@ -47,12 +47,12 @@ class PPOConfig:
     """Rollouts leave the observation normaliser as the run starts (from imitation or
     `--init-from`). The log-probabilities PPO compares are taken at the rollout and again at the
     update; for a narrow policy the normaliser's drift between the two alone reads as a large KL,
-    and the KL schedule cuts the learning rate to its floor (docs/results.md)."""
+    and the KL schedule cuts the learning rate to its floor (docs/reproduction.md)."""
     critic_warmup_iterations: int = 0
     """The run's first N iterations fit only the critic, at `critic_warmup_lr`: the actor, its
     exploration and the KL schedule stay as they are. For PPO after imitation, whose critic knows
     nothing of the imitated policy's returns: its advantages would be noise that walks a narrow
-    policy off its successes (docs/results.md)."""
+    policy off its successes (docs/reproduction.md)."""
     critic_warmup_lr: float = 5e-4
     anchor_coef: float = 0.0
     """Weight of KL(pi_anchor || pi) in the loss, pi_anchor the actor as the run's first PPO

@@ -2,7 +2,7 @@
 actions lead to, not only on the expert's.
 
 Cloning the expert's own episodes (ppo/pretrain.py) gave a policy that drifted off within a few
-steps from the paper's start (docs/results.md): off the expert's path it had seen no states, and
+steps from the paper's start (docs/reproduction.md): off the expert's path it had seen no states, and
 with the previous action in its observation it could copy that instead of reading the state. Here
 each round plays episodes in which every step's action comes from the expert with probability
 beta and from the actor's mean otherwise; every state is labelled with the expert's action, the
@@ -11,13 +11,13 @@ discounted returns, so that PPO after it starts with a value to go on). Beta fal
 the last rounds are the actor's own episodes and their success is the actor's.
 
 The actor that played a beta-0 round is the one fitted after the round before; the fits do not
-improve it monotonically (on the nut, docs/results.md). With `keep_best` the learner ends as the actor whose own episodes
+improve it monotonically (on the nut, docs/reproduction.md). With `keep_best` the learner ends as the actor whose own episodes
 succeeded most often (the later one on a tie), not as the last fit, which no round has played.
 
 With `action_noise` every executed action (the expert's or the actor's) gets Gaussian noise of
 that standard deviation, while the labels stay the expert's clean actions (DART, Laskey et al.
 2017): the pool then holds the states a perturbed policy reaches and how to come back from them.
-The imitated policy loses its successes under exploration noise (docs/results.md), and PPO
+The imitated policy loses its successes under exploration noise (docs/reproduction.md), and PPO
 explores with noise.
 
 The expert must be closed loop on the observation (`act(obs)`, `reset(mask)`): it is asked for
@@ -26,7 +26,7 @@ its action in states it did not choose.
 A run can be cut between rounds and continued: `on_state` is handed, after every round, all that
 the rounds after it depend on (`resume_state`), and `dagger(..., resume=that)` goes on from the next
 round as the uncut run would have (the same pool, records, kept actor, learner, random draws and
-env arrays). A round is one whole episode per world, so a device call's deadline falls inside
+env arrays). A round is one whole episode per world, so a job's time limit falls inside
 one; the rounds before it are kept.
 """
 

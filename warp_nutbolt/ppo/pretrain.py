@@ -1,7 +1,7 @@
 """Behaviour cloning from the scripted expert before PPO: the actor's mean fitted to the expert's
 actions and the critic to the expert's discounted returns, on the expert's own observations.
 
-PPO from scratch never closed the fingers on the nut in a CPU run (docs/results.md): the grasp is
+PPO from scratch never closed the fingers on the nut in a CPU run (docs/reproduction.md): the grasp is
 the exploration bottleneck. Started from the expert's behaviour, PPO has a policy that already
 unscrews some nuts and a critic that already knows what that is worth, and improves from there.
 """
