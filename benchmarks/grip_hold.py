@@ -22,7 +22,7 @@ from pathlib import Path
 import torch
 
 from warp_nutbolt.config import SimConfig
-from warp_nutbolt.env import make_env
+from warp_nutbolt.env_factory import make_env
 from warp_nutbolt.kernels.observations import obs_columns
 
 POLICY_DT = SimConfig().policy_dt

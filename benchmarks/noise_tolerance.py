@@ -22,7 +22,7 @@ import torch
 
 from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.checkpoint import load_checkpoint
-from warp_nutbolt.env import make_env
+from warp_nutbolt.env_factory import make_env
 from warp_nutbolt.expert import ExpertPlan, PushUnscrewExpert
 from warp_nutbolt.recorder import policy_env
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.env import make_env
+from warp_nutbolt.env_factory import make_env
 from warp_nutbolt.expert import TURN, ExpertPlan, PushUnscrewExpert
 from warp_nutbolt.kernels.observations import obs_columns
 from warp_nutbolt.ppo.config import PPOConfig

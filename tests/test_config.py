@@ -31,7 +31,7 @@ def test_paper_timing():
 
 
 def test_partial_nested_overrides_keep_the_other_defaults():
-    from warp_nutbolt.env import env_configs
+    from warp_nutbolt.env_factory import env_configs
     from warp_nutbolt.task_config import RewardParams
 
     sim, task = env_configs(worlds=3, variant="peb", reward={"im_near_nut_only": True}, episode_length_range=[500, 900])

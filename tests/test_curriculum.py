@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from warp_nutbolt.config import ConfigError
-from warp_nutbolt.env import env_configs, make_env
+from warp_nutbolt.env_factory import env_configs, make_env
 from warp_nutbolt.recorder import evaluation_overrides
 
 
@@ -44,6 +44,11 @@ def test_start_stage_sets_where_the_first_episodes_start():
     for bad in (3, -1, 1.0):
         with pytest.raises(ConfigError, match="curriculum.start_stage"):
             env_configs(curriculum={"stages": [0.5, 2.0], "start_stage": bad})
+    # The env itself does not play the expert: built directly, it asks for the bank.
+    from warp_nutbolt.env import UnscrewEnv
+
+    with pytest.raises(ConfigError, match="start bank"):
+        UnscrewEnv(*env_configs(worlds=1, curriculum={"stages": [0.0], "source": "expert", "expert_episodes": 1}))
 
 
 def test_bad_stages_are_refused_and_evaluation_drops_the_curriculum():

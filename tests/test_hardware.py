@@ -206,7 +206,7 @@ def test_replay_refuses_files_from_different_simulations(demo_episode, tmp_path,
 def test_replay_rebuilds_the_episodes_physics_step():
     """A policy trained at 1/480 s is replayed at 1/480 s, not at the default 1/120 s."""
     from warp_nutbolt.config import SimConfig
-    from warp_nutbolt.hardware.replay import episode_sim_config
+    from warp_nutbolt.hardware.sidecar import episode_sim_config
 
     recorded = dataclasses.asdict(SimConfig(physics_dt=1.0 / 480.0, substeps=24, worlds=16, device="cuda"))
     cfg = episode_sim_config({"sim_config": recorded}, "cpu", "helix")

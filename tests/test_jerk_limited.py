@@ -148,7 +148,7 @@ JERK_LIMITED = {"command_profile": "jerk-limited"}  # the profile at export-traj
 def profiled_run(tmp_path_factory):
     """The scripted expert for 40 policy steps with the profile, recorded, and the same run
     again with the PD targets read after every policy step (CPU runs repeat exactly)."""
-    from warp_nutbolt.env import make_env
+    from warp_nutbolt.env_factory import make_env
     from warp_nutbolt.expert import PushUnscrewExpert
     from warp_nutbolt.recorder import record_expert
 

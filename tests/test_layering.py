@@ -62,3 +62,56 @@ def test_env_does_not_touch_solver_internals():
     tree = ast.parse((ROOT / "warp_nutbolt" / "env.py").read_text())
     touched = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr in ("solver", "mjw_model", "mjw_data")}
     assert not touched
+
+
+PACKAGE_DIRS = {"warp_nutbolt": ROOT / "warp_nutbolt", "warp_nutbolt.kernels": ROOT / "kernels", "warp_nutbolt.assets": ROOT / "assets", "warp_nutbolt.viewer": ROOT / "viewer"}
+"""pyproject.toml's package-dir: kernels/, assets/ and viewer/ install inside warp_nutbolt."""
+
+
+def _our_modules() -> dict[str, Path]:
+    modules = {}
+    for prefix, folder in PACKAGE_DIRS.items():
+        for path in folder.rglob("*.py"):
+            rel = path.relative_to(folder)
+            if prefix == "warp_nutbolt" and rel.parts[0] in ("kernels", "assets", "viewer"):
+                continue  # links a copied checkout may hold to the folders above
+            modules[".".join([prefix] + [p for p in rel.with_suffix("").parts if p != "__init__"])] = path
+    return modules
+
+
+def _imported_modules(name: str, path: Path, modules: dict[str, Path]) -> set[str]:
+    """Every module of ours that `path` imports, at its top or inside a function."""
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+            module = ".".join(base + ([node.module] if node.module else []))
+            candidates = [module] + [f"{module}.{a.name}" for a in node.names]
+        elif isinstance(node, ast.Import):
+            candidates = [a.name for a in node.names]
+        else:
+            continue
+        found |= {c for c in candidates if c in modules and c != name}
+    return found
+
+
+def test_no_import_cycles():
+    """No module of ours reaches itself through the modules it imports, lazily or not: the env
+    knows nothing of the expert (env_factory hands it the expert's start bank), and the hardware
+    modules share the trajectory's sidecar through hardware/sidecar.py."""
+    modules = _our_modules()
+    graph = {name: _imported_modules(name, path, modules) for name, path in modules.items()}
+    cycles = []
+    for start in graph:
+        stack, seen = [(start, (start,))], set()
+        while stack:
+            node, path = stack.pop()
+            for nxt in graph[node]:
+                if nxt == start:
+                    cycles.append(" -> ".join(path + (start,)))
+                elif nxt not in seen:
+                    seen.add(nxt)
+                    stack.append((nxt, path + (nxt,)))
+    assert not cycles, "\n".join(sorted(cycles)[:10])
+    assert "warp_nutbolt.expert_rollout" not in graph["warp_nutbolt.env"] and "warp_nutbolt.expert" not in graph["warp_nutbolt.env"]

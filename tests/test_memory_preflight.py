@@ -6,7 +6,7 @@ import pytest
 from warp_nutbolt import memory_preflight
 from warp_nutbolt.cli import main
 from warp_nutbolt.config import ConfigError, SimConfig
-from warp_nutbolt.env import make_env
+from warp_nutbolt.env_factory import make_env
 from warp_nutbolt.memory_preflight import FOOTPRINTS, MAX_WORLDS, check_worlds_fit
 
 

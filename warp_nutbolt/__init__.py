@@ -7,8 +7,8 @@ __version__ = "0.1.0"
 
 
 def make_env(*args, **kwargs):
-    """Build the batched unscrewing task (see `warp_nutbolt.env.make_env`); imports torch on first use."""
-    from warp_nutbolt.env import make_env as _make_env
+    """Build the batched unscrewing task (see `warp_nutbolt.env_factory.make_env`); imports torch on first use."""
+    from warp_nutbolt.env_factory import make_env as _make_env
 
     return _make_env(*args, **kwargs)
 

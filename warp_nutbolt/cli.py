@@ -482,7 +482,7 @@ def _train_config(args):
     if args.gpus is not None and cfg.dagger_rounds:
         raise ConfigError("--dagger runs in one process; drop --gpus (train --dagger on one device, then --init-from its checkpoint under --gpus)")
     if cfg.task == "nut":
-        from warp_nutbolt.env import env_configs
+        from warp_nutbolt.env_factory import env_configs
 
         env_configs(cfg.device, cfg.worlds, cfg.variant, cfg.thread, cfg.seed, **cfg.env_overrides)  # validate early
     return cfg

@@ -11,7 +11,6 @@ or `reset`: clone what you keep.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 
 import newton
@@ -22,7 +21,7 @@ from newton.sensors import SensorContact
 
 from warp_nutbolt.captured_step import CapturedStep
 from warp_nutbolt.checkpoint import assign_saved_arrays
-from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
+from warp_nutbolt.config import ConfigError, SimConfig
 from warp_nutbolt.jerk_limited import profile_bounds
 from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.curriculum_count import (
@@ -77,8 +76,12 @@ GLOBAL_STATE_ARRAYS = ("log", "curriculum_turns", "reduction_overflow_seen")
 class UnscrewEnv:
     """Batched nut-unscrewing task over `sim_cfg.worlds` worlds."""
 
-    def __init__(self, sim_cfg: SimConfig, task_cfg: TaskConfig):
+    def __init__(self, sim_cfg: SimConfig, task_cfg: TaskConfig, start_bank: dict | None = None):
+        """`start_bank`: the expert's states an expert-state curriculum starts from
+        (expert_rollout.curriculum_start_bank; env_factory.make_env builds it); needed exactly when
+        the curriculum's source is the expert."""
         self.sim_cfg, self.task_cfg = sim_cfg, task_cfg
+        self._given_bank = start_bank
         sim = self.sim = Simulator(sim_cfg, observables=SensorContact.solver_observable_kinds)
         self.device = sim.device
         self.torch_device = torch.device("cpu" if self.device.is_cpu else f"cuda:{self.device.ordinal}")
@@ -202,11 +205,12 @@ class UnscrewEnv:
         rs.min_turns_left = cu.min_turns_left
         self.curriculum_turns = wp.array([cu.stages[0] if cu.stages else -1.0], dtype=float)
         rs.turns_left_max = self.curriculum_turns
-        bank = None
-        if cu.stages and cu.source == "expert":
-            from warp_nutbolt.expert_rollout import expert_start_bank, play_expert
-
-            bank = expert_start_bank(play_expert(sc, tc, cu.expert_episodes), sc.nut_bolt)
+        bank = self._given_bank
+        if cu.stages and cu.source == "expert" and bank is None:
+            raise ConfigError(
+                "an expert-state curriculum needs its start bank: build the env with make_env, or pass "
+                "start_bank=expert_rollout.curriculum_start_bank(sim_cfg, task_cfg)"
+            )
         self.start_bank = bank
         empty = {"arm": np.zeros((1, 6), np.float32), "finger": np.zeros((1, 2), np.float32), "command": np.zeros((1, 7), np.float32), **{k: np.zeros(1, np.float32) for k in ("theta", "height")}, "nut_pose": np.zeros((1, 7), np.float32)}
         b = bank or empty
@@ -609,33 +613,3 @@ class UnscrewEnv:
     @property
     def term_names(self) -> tuple[str, ...]:
         return TERM_NAMES
-
-
-SIM_FIELDS = {f.name for f in dataclasses.fields(SimConfig)} - {"worlds", "device", "thread"}
-TASK_FIELDS = {f.name for f in dataclasses.fields(TaskConfig)} - {"variant", "seed"}
-
-
-def env_configs(device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, **overrides) -> tuple[SimConfig, TaskConfig]:
-    """The SimConfig and TaskConfig that `overrides` describe, checked without building anything.
-    A nested group may be given whole (`reward=RewardParams(...)`) or as a partial dict
-    (`reward={"im_near_nut_only": True}`, as a run's config.json stores it)."""
-    unknown = sorted(set(overrides) - SIM_FIELDS - TASK_FIELDS)
-    if unknown:
-        raise ConfigError(
-            f"unknown override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(SIM_FIELDS | TASK_FIELDS))}"
-        )
-    sim = {k: v for k, v in overrides.items() if k in SIM_FIELDS} | {"worlds": worlds, "device": device, "thread": thread}
-    task = {k: v for k, v in overrides.items() if k in TASK_FIELDS} | {"variant": variant, "seed": seed}
-    return config_from_dict(SimConfig, sim, strict=True), config_from_dict(TaskConfig, task, strict=True)
-
-
-def make_env(
-    device: str = "cpu", worlds: int = 4, variant: str = "rt-ir", thread: str = "helix", seed: int = 0, verbose: bool = False, **overrides
-) -> UnscrewEnv:
-    """Build the task. `overrides` may set any SimConfig or TaskConfig field by name
-    (e.g. `episode_length=100`, `substeps=6`, `reward={"im_near_nut_only": True}`). Warp's own
-    info messages (banner, kernel module loads) show only with `verbose` (warp_messages.py)."""
-    from warp_nutbolt.warp_messages import quiet_warp
-
-    quiet_warp(verbose)
-    return UnscrewEnv(*env_configs(device, worlds, variant, thread, seed, **overrides))

@@ -72,6 +72,15 @@ def nut_pose_from_bolt(nut_body_q: np.ndarray, bolt_base: np.ndarray) -> np.ndar
     return pose
 
 
+def curriculum_start_bank(sim_cfg, task_cfg) -> dict | None:
+    """The start bank of an expert-state curriculum (`expert_start_bank` of the expert's
+    `curriculum.expert_episodes` episodes in this scene); None for any other curriculum."""
+    cu = task_cfg.curriculum
+    if not (cu.stages and cu.source == "expert"):
+        return None
+    return expert_start_bank(play_expert(sim_cfg, task_cfg, cu.expert_episodes), sim_cfg.nut_bolt)
+
+
 def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     """Every state after an expert step before its first success, sorted by turns to separation
     (fewest first; negative once the nut is off the thread and on its way up to C): arm joints,

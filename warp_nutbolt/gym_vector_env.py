@@ -61,7 +61,7 @@ class WarpNutboltVectorEnv(VectorEnv):
             from warp_nutbolt.point_mass_env import PointMassEnv
 
             return PointMassEnv(device=s["device"], worlds=s["num_envs"], seed=seed, time_input=VARIANTS[s["variant"]].time_input, **s["overrides"])
-        from warp_nutbolt.env import make_env
+        from warp_nutbolt.env_factory import make_env
 
         return make_env(
             device=s["device"], worlds=s["num_envs"], variant=s["variant"], thread=s["thread"], seed=seed, verbose=s["verbose"], **s["overrides"]

@@ -87,7 +87,7 @@ def exported_policy(state: dict) -> tuple[ExportedPolicy, object]:
 
 def policy_spec(cfg, obs_dim: int, checkpoint: Path, fmt: str) -> dict:
     """What the exported graph reads and returns, at what rate, and the robot limits it trained under."""
-    from warp_nutbolt.env import env_configs
+    from warp_nutbolt.env_factory import env_configs
 
     sim, task = env_configs(device="cpu", worlds=1, variant=cfg.variant, thread=cfg.thread, seed=cfg.seed, **cfg.env_overrides)
     fields = OBS_FIELDS + ((TIME_FIELD,) if task.time_input else ())

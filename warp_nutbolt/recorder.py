@@ -131,7 +131,7 @@ def policy_env(
     there; returns (env, act, train config).
     Refuses a policy that observes another layout than this version's variant."""
     from warp_nutbolt.checkpoint import policy_observation_size
-    from warp_nutbolt.env import make_env
+    from warp_nutbolt.env_factory import make_env
     from warp_nutbolt.ppo.agent import PPOAgent
     from warp_nutbolt.train_config import TrainConfig
 
@@ -174,7 +174,7 @@ def record_expert(
 ) -> Path:  # fmt: skip
     """Play the scripted expert (`warp_nutbolt.expert`) through the task's action interface,
     trials as in `record_policy`."""
-    from warp_nutbolt.env import make_env
+    from warp_nutbolt.env_factory import make_env
     from warp_nutbolt.expert import PushUnscrewExpert
 
     overrides = evaluation_overrides(env_overrides, episode_length, start_turns)

@@ -45,7 +45,7 @@ def build_env(cfg: TrainConfig, device: str | None = None, rank: int = 0):
         from warp_nutbolt.point_mass_env import PointMassEnv
 
         return PointMassEnv(device=device, worlds=cfg.worlds, seed=seed, time_input=VARIANTS[cfg.variant].time_input, **cfg.env_overrides)
-    from warp_nutbolt.env import make_env
+    from warp_nutbolt.env_factory import make_env
 
     return make_env(device=device, worlds=cfg.worlds, variant=cfg.variant, thread=cfg.thread, seed=seed, **cfg.env_overrides)
 

@@ -34,6 +34,7 @@ from warp_nutbolt.atomic_write import write_text_atomic
 from warp_nutbolt.config import ConfigError
 from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.hardware.sidecar import episode_sim_config, sidecar_path
 
 ROUNDING_SLACK_RAD = 1e-6
 """A step over the limit by no more than this is not counted as clipped (it is still cut): a
@@ -153,7 +154,6 @@ def profile_samples(ep, trial: int, rate: float, limits: MotionLimits, max_settl
     from its 20 Hz commands (warp_nutbolt/jerk_limited.py), then the profile settling on the last
     command; and the clipping statistics. Refuses a rate other than the physics rate, and bounds
     looser than `limits`: such a file would not be what the policy's simulation did."""
-    from warp_nutbolt.hardware.replay import episode_sim_config
     from warp_nutbolt.jerk_limited import profile_bounds, profile_targets
 
     cfg = episode_sim_config(ep.metadata, "cpu", "helix")
@@ -230,6 +230,3 @@ def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float
     write_text_atomic(sidecar_path(out), json.dumps(sidecar, indent=2) + "\n")
     return out, result
 
-
-def sidecar_path(csv: Path) -> Path:
-    return Path(csv).with_suffix(".json")

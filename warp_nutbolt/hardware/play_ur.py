@@ -15,8 +15,8 @@ import math
 from pathlib import Path
 
 from warp_nutbolt.hardware.check import TrajectoryError, TrajectoryFileError, check_trajectory, read_trajectory_csv
-from warp_nutbolt.hardware.export import sidecar_path
 from warp_nutbolt.hardware.limits import MotionLimits, bounded
+from warp_nutbolt.hardware.sidecar import sidecar_path
 
 APPROACH_SPEED = 0.2
 """moveJ speed to the first point [rad/s]: slow, so a person can stop it."""

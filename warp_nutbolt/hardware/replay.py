@@ -17,20 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from warp_nutbolt.config import ConfigError
-from warp_nutbolt.hardware.export import sidecar_path
 from warp_nutbolt.hardware.play_ur import load_checked
-
-
-def episode_sim_config(meta: dict, device: str, thread: str):
-    """One world of the simulation the exported episode ran in (its physics step, substeps, robot
-    and scene, from the sidecar's sim_config), on `device` with `thread`; the defaults for a file
-    whose sidecar has none."""
-    from warp_nutbolt.config import SimConfig, config_from_dict
-
-    recorded = meta.get("sim_config")
-    if not recorded:
-        return SimConfig(worlds=1, device=device, thread=thread)
-    return config_from_dict(SimConfig, {**recorded, "worlds": 1, "device": device, "thread": thread})
+from warp_nutbolt.hardware.sidecar import episode_sim_config, sidecar_path
 
 
 def replay_trajectory(path: Path, device: str = "cpu", thread: str = "helix") -> dict:
