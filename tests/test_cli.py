@@ -59,6 +59,8 @@ def test_bench_command_writes_json(tmp_path, capsys):
     assert written["env_graph_captured"] and written["env_steps_per_s"] > 0
     expected = written["env_seconds"] / written["seconds"] - 1.0
     assert abs(written["env_cost_over_physics"] - expected) < 1e-9
+    # The helix model keeps every torque-driven nut on its thread while it is on it.
+    assert written["pass_through_faults"] == 0
 
 
 def test_bench_set_changes_the_scene_and_is_recorded(tmp_path, capsys):

@@ -4,7 +4,10 @@ Every nut is driven by a torque above the thread friction, so the thread model d
 Two loops run on one scene: physics alone (`Simulator.step`, the arm holding its pose), then the
 whole task step (`env.step`: controller, physics, contact sensor, observation, reward, episode
 bookkeeping and masked resets) under fixed random actions. Warm-up steps (kernel compilation,
-graph capture) are excluded; each timed loop has one host synchronisation, at its end.
+graph capture) are excluded; each timed loop has one host synchronisation, at its end. After
+the physics loop the same loop runs as many steps again, untimed, reading the nuts' poses after
+every step, and counts the worlds whose torque-driven nut passed through the thread while on it
+(`pass_through_faults`, pass_through.py).
 """
 
 from __future__ import annotations
@@ -14,10 +17,13 @@ import os
 import platform
 import time
 
+import numpy as np
 import warp as wp
 
 from warp_nutbolt.config import SimConfig
+from warp_nutbolt.pass_through import helix_departure, pass_through_faults
 from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.turn_counter import TurnCounter
 
 
 def device_name(device: str) -> str:
@@ -38,6 +44,25 @@ def _timed(step, device, steps: int, warmup: int) -> float:
     return time.perf_counter() - start
 
 
+def count_pass_through(step, sim: Simulator, steps: int) -> int:
+    """Worlds whose nut left its thread's helix by a pitch or more while on the thread (below the
+    separation height, and held by the thread model) over `steps` calls of `step`, untimed."""
+    nut_bolt = sim.cfg.nut_bolt
+    pose = sim.nut_pose()
+    counter = TurnCounter(pose)
+    heights, turns, engaged = [], [], []
+    for k in range(steps + 1):
+        if k:
+            step()
+            pose = sim.nut_pose()
+            counter.update(pose)
+        heights.append(pose[:, 2])
+        turns.append(counter.turns.copy())
+        engaged.append((sim.thread.engaged.numpy() > 0) & (pose[:, 2] < nut_bolt.separation_height))
+    departure = helix_departure(np.stack(heights, 1), np.stack(turns, 1), np.stack(engaged, 1), nut_bolt.pitch, nut_bolt.right_hand)
+    return int(pass_through_faults(departure, nut_bolt.pitch).sum())
+
+
 def run_bench(
     cfg: SimConfig, steps: int = 20, warmup: int = 2, nut_torque: float = 0.2, env: bool = True, variant: str = "rt-ir"
 ) -> dict:
@@ -55,6 +80,7 @@ def run_bench(
         sim = Simulator(cfg)
     sim.set_nut_torque(nut_torque)
     elapsed = _timed(sim.step, sim.device, steps, warmup)
+    faults = count_pass_through(sim.step, sim, steps)
     sim.check_capacity()
     world_steps = steps * cfg.worlds
     record = {
@@ -69,6 +95,7 @@ def run_bench(
         "seconds": elapsed,
         "policy_steps_per_s": world_steps / elapsed,
         "physics_steps_per_s": world_steps * cfg.substeps / elapsed,
+        "pass_through_faults": faults,
     }
     if env:
         generator = torch.Generator().manual_seed(0)

@@ -141,6 +141,8 @@ def markdown_table(results: list[dict], names: list[str], with_paper: bool = Tru
         s = None if "paper" in r else r.get("nut_rise_m")
         cells += [_cell(s, "mean"), _cell(s, "max"), _cell(s, "min")]
     lines.append("| Nut rise, first to last frame (m) | " + " | ".join(cells) + " |")
+    faults = ["-" if "paper" in r or r.get("pass_through_faults") is None else f"{r['pass_through_faults']} of {r['trials']}" for _, r in cols]
+    lines.append("| Nuts through the thread (pass-through faults) | " + " | ".join(f"{c} | | " for c in faults) + " |")
     lines.append("| *Lineage* |" + " | | |" * len(cols))
     for label, key in (("Expert actions in training", "expert_actions"), ("Starts from expert states", "expert_states"), ("Training transitions", "transitions")):
         lines.append(f"| {label} | " + " | ".join(f"{_lineage_cell(r, key)} | | " for _, r in cols) + " |")

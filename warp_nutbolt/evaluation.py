@@ -12,7 +12,8 @@ The success tolerances are the run's own (`task_config.reward.success_z` / `succ
 episode's metadata, as the env that recorded it used them); episodes without a task config (the
 scripted demo) are judged by `RewardParams`' defaults. Beyond Table I, each trial reports its
 phase metrics: the fraction of steps with the fingertips in r_BB2's box and with both fingers
-pressing on the nut, net nut turns, whether it separated, was lifted into r_TL's band, succeeded.
+pressing on the nut, net nut turns, whether it separated, was lifted into r_TL's band, succeeded,
+and whether its nut passed through the thread (pass_through.py), counted as `pass_through_faults`.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import math
 import numpy as np
 
 from warp_nutbolt.episode_file import Episode
+from warp_nutbolt.pass_through import helix_departure, pass_through_faults
 
 PRE = ("fingertip_nut_xy", "fingertip_nut_z")
 POST = ("nut_target", "fingertip_nut_xy", "fingertip_nut_z")
@@ -81,6 +83,20 @@ def success_tolerances(metadata: dict) -> tuple[float, float]:
     return float(reward.get("success_z", default.success_z)), float(reward.get("success_xy", default.success_xy))
 
 
+def _pass_through(ep: Episode, separated: np.ndarray, nut_height: np.ndarray):
+    """Each trial's departure from its thread's helix and whether it is a pass-through fault
+    (pass_through.py), over the frames before separation on which the thread model holds the
+    nut; (None, None) for an episode recorded without the nut's turns."""
+    if "nut_turns" not in ep.arrays or not (ep.metadata.get("sim_config") or {}).get("nut_bolt"):
+        return None, None
+    nut_bolt = ep.metadata["sim_config"]["nut_bolt"]
+    engaged = ~np.maximum.accumulate(separated, axis=1)
+    if "on_thread" in ep.arrays:
+        engaged &= ep["on_thread"] > 0
+    departure = helix_departure(nut_height, ep["nut_turns"], engaged, nut_bolt["pitch"], nut_bolt.get("right_hand", True))
+    return departure, pass_through_faults(departure, nut_bolt["pitch"])
+
+
 def table_one(ep: Episode) -> dict:
     success_z, success_xy = success_tolerances(ep.metadata)
     names = ep.metadata["distance_names"]
@@ -102,6 +118,7 @@ def table_one(ep: Episode) -> dict:
     start_on_thread = None
     if recorded:
         start_on_thread = ep["on_thread"][:, 1] > 0 if "on_thread" in ep.arrays else start_turns > 0.0
+    departure, faults = _pass_through(ep, d[:, :, col["separated"]] > 0.5, nut[..., 2])
     trials = []
     pre = {n: [] for n in PRE}
     post = {n: [] for n in POST}
@@ -116,6 +133,7 @@ def table_one(ep: Episode) -> dict:
             # Beyond Table I: progress when nothing succeeds (2 mm of rise per turn of M16 x 2).
             "nut_rise_m": float(nut[k, -1, 2] - nut[k, 0, 2]),
             **({"nut_turns": float(ep["nut_turns"][k, -1])} if "nut_turns" in ep.arrays else {}),
+            **({"helix_departure_m": float(departure[k]), "pass_through": bool(faults[k])} if departure is not None else {}),
             **({name: float(col[k].mean()) for name, col in phase.items()}),
             **({"turns_to_go_first_step": float(start_turns[k]), "grasped_first_step": bool(start_grasped[k]),
                 "on_thread_first_step": bool(start_on_thread[k])} if recorded else {}),
@@ -141,6 +159,7 @@ def table_one(ep: Episode) -> dict:
         "post_separation": {n: _stats(v) for n, v in post.items()},
         "nut_rise_m": _stats([t["nut_rise_m"] for t in trials]),
         "nut_turns": _stats([t["nut_turns"] for t in trials if "nut_turns" in t]),
+        "pass_through_faults": int(faults.sum()) if faults is not None else None,
         "phase": {name: float(np.mean([t[name] for t in trials])) for name in phase},
         "success_tolerance_m": {"z": success_z, "xy": success_xy},
         "per_trial": trials,
