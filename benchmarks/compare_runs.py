@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.ppo.trainer import TIMING_FIELDS as TIMING
+from warp_nutbolt.learners.ppo.trainer import TIMING_FIELDS as TIMING
 
 
 def _tensors(x, path=""):

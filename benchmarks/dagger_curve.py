@@ -2,7 +2,7 @@
 run's transitions and wall time, and when the actor's own episodes first reached 50% and 90%.
 
 A round with beta > 0 mixes the expert's actions into the episodes, so its success is not the
-actor's; only the beta-0 rounds are (ppo/dagger.py). Both are plotted, marked apart, and the
+actor's; only the beta-0 rounds are (learners/imitation/dagger.py). Both are plotted, marked apart, and the
 thresholds are read from the beta-0 rounds alone. The rounds' episodes carry DART's action noise
 when the run used it: a held-out evaluation of the mean action is the result to quote.
 
@@ -20,8 +20,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.task_config import TaskConfig
+from warp_nutbolt.config.task import TaskConfig
+from warp_nutbolt.io.atomic_write import write_text_atomic
 
 
 def curve(run: Path) -> dict:

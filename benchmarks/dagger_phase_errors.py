@@ -19,10 +19,10 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.checkpoint import load_checkpoint
-from warp_nutbolt.expert import PHASE_NAMES, ExpertPlan, PushUnscrewExpert
-from warp_nutbolt.recorder import policy_env
+from warp_nutbolt.evaluation.recorder import policy_env
+from warp_nutbolt.experts.unscrew_expert import PHASE_NAMES, ExpertPlan, PushUnscrewExpert
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.io.checkpoint import load_checkpoint
 
 POLICY_STEPS = 700
 

@@ -15,7 +15,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from warp_nutbolt.atomic_write import atomic_file, write_text_atomic
+from warp_nutbolt.io.atomic_write import atomic_file, write_text_atomic
 
 
 def read_points(points: list[list[str]]) -> dict[str, list[dict]]:

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.hardware.limits import MotionLimits
+from warp_nutbolt.io.atomic_write import write_text_atomic
 from warp_nutbolt.sysid import excitation as ex
 from warp_nutbolt.sysid.arm_batch import ArmBatch
 from warp_nutbolt.sysid.params import ParamSpace

@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.episode_file import read_episode
 from warp_nutbolt.hardware.check import check_trajectory
 from warp_nutbolt.hardware.export import trial_waypoints, upsample
 from warp_nutbolt.hardware.limits import MotionLimits, add_motion_limit_arguments, motion_limits_from_arguments
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.io.episode_file import read_episode
 
 
 def path_error(episode, trial: int, limits: MotionLimits, rate: float, lookahead: int) -> tuple[np.ndarray, bool]:

@@ -31,11 +31,11 @@ import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.nut_bolt_mesh import MESH_DETAILS
-from warp_nutbolt.atomic_write import write_json_atomic
-from warp_nutbolt.bench import run_bench
-from warp_nutbolt.config import SDF_CONTACT_MODELS, SimConfig
-from warp_nutbolt.simulator import Simulator
-from warp_nutbolt.turn_counter import TurnCounter
+from warp_nutbolt.config.sim import SDF_CONTACT_MODELS, SimConfig
+from warp_nutbolt.evaluation.turn_counter import TurnCounter
+from warp_nutbolt.io.atomic_write import write_json_atomic
+from warp_nutbolt.sim.bench import run_bench
+from warp_nutbolt.sim.simulator import Simulator
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,7 +73,7 @@ def scene_record(cfg: SimConfig) -> dict:
 def grasp_check(thread: str, worlds: int, grasps: int, device: str, candidate: Candidate = Candidate()) -> dict:
     """The scripted grasp-turn-release cycles (`demo`): does a nut held by the finger pads turn,
     and rise one pitch per turn, as with the fine mesh (the third fidelity check)?"""
-    from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
+    from warp_nutbolt.experts.demo import DemoPlan, ScriptedUnscrew
 
     cfg = candidate.apply(SimConfig(worlds=worlds, device=device, thread=thread))
     t0 = time.perf_counter()
@@ -117,8 +117,8 @@ def torque_sweep(thread: str, torques: np.ndarray, seconds: float, device: str, 
 
 
 def train_throughput(worlds: int, device: str, iterations: int = 4) -> dict:
-    from warp_nutbolt.train_config import TrainConfig
-    from warp_nutbolt.training import make_trainer
+    from warp_nutbolt.config.train import TrainConfig
+    from warp_nutbolt.learners.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", device=device, worlds=worlds, iterations=iterations, env_overrides={"episode_length": 700})
     records = make_trainer(cfg, Path(f"/tmp/gpu_train_{worlds}")).run(progress=False)

@@ -21,9 +21,9 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.env_factory import make_env
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.kernels.observations import obs_columns
+from warp_nutbolt.tasks.make_env import make_env
 
 POLICY_DT = SimConfig().policy_dt
 """The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
@@ -73,7 +73,7 @@ def main() -> None:
     ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/grip_hold.json"))
     args = ap.parse_args()
-    from warp_nutbolt.atomic_write import write_json_atomic
+    from warp_nutbolt.io.atomic_write import write_json_atomic
 
     rows = [hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts) for dt in args.physics_dt for sigma in args.noise]
     result = {

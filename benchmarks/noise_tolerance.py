@@ -20,11 +20,11 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.checkpoint import load_checkpoint
-from warp_nutbolt.env_factory import make_env
-from warp_nutbolt.expert import ExpertPlan, PushUnscrewExpert
-from warp_nutbolt.recorder import policy_env
+from warp_nutbolt.evaluation.recorder import policy_env
+from warp_nutbolt.experts.unscrew_expert import ExpertPlan, PushUnscrewExpert
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.io.checkpoint import load_checkpoint
+from warp_nutbolt.tasks.make_env import make_env
 
 POLICY_STEPS = 700
 EXPERT_PHYSICS = {"physics_dt": 1.0 / 480.0, "substeps": 24}

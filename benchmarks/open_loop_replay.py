@@ -25,18 +25,18 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.episode_file import read_episode
-from warp_nutbolt.evaluation import table_one, wilson_interval
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.evaluation.trials import table_one, wilson_interval
 from warp_nutbolt.hardware.check import TrajectoryError
 from warp_nutbolt.hardware.export import DEFAULT_LOOKAHEAD, export_trajectory
 from warp_nutbolt.hardware.limits import add_motion_limit_arguments, motion_limits_from_arguments
 from warp_nutbolt.hardware.replay import replay_trajectories
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.io.episode_file import read_episode
 
 
 def record_expert_trials(out: Path, trials: int, seed: int, physics_dt: float) -> Path:
-    from warp_nutbolt.recorder import record_expert
+    from warp_nutbolt.evaluation.recorder import record_expert
 
     substeps = round(SimConfig().policy_dt / physics_dt)
     if abs(substeps * physics_dt - SimConfig().policy_dt) > 1e-9:

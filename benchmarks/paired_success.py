@@ -34,8 +34,8 @@ from itertools import combinations
 from math import comb
 from pathlib import Path
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.evaluation import wilson_interval
+from warp_nutbolt.evaluation.trials import wilson_interval
+from warp_nutbolt.io.atomic_write import write_text_atomic
 
 
 class PairingError(ValueError):

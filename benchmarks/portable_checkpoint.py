@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
-from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+from warp_nutbolt.io.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
+from warp_nutbolt.tasks.unscrew import GLOBAL_STATE_ARRAYS
 
 
 def main() -> None:

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.env_factory import make_env
-from warp_nutbolt.expert import TURN, ExpertPlan, PushUnscrewExpert
+from warp_nutbolt.config.task import REWARD_PRESETS
+from warp_nutbolt.experts.unscrew_expert import TURN, ExpertPlan, PushUnscrewExpert
 from warp_nutbolt.kernels.observations import obs_columns
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.task_config import REWARD_PRESETS
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.tasks.make_env import make_env
 
 
 class HoldOpen:
@@ -146,7 +146,7 @@ def main() -> None:
     ap.add_argument("--gamma", type=float, default=None, help="discount (default: the trainer's)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/reward_landscape.json"))
     args = ap.parse_args()
-    from warp_nutbolt.atomic_write import write_json_atomic
+    from warp_nutbolt.io.atomic_write import write_json_atomic
 
     result = landscape(args.worlds, args.seed, args.gamma)
     write_json_atomic(args.out, result)

@@ -25,10 +25,10 @@ import torch
 import warp as wp
 from gpu_plan import Candidate  # benchmarks/, this script's own folder
 
-from warp_nutbolt.atomic_write import write_json_atomic
-from warp_nutbolt.bench import device_name, run_bench
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.io.atomic_write import write_json_atomic
+from warp_nutbolt.sim.bench import device_name, run_bench
+from warp_nutbolt.sim.simulator import Simulator
 
 RESOLUTIONS = ((48, 512), (48, 256), (24, 512), (24, 256))
 """(segments per turn, SDF max resolution); the first is the default scene."""

@@ -21,7 +21,7 @@ import argparse
 import json
 from pathlib import Path
 
-from warp_nutbolt.atomic_write import write_json_atomic, write_text_atomic
+from warp_nutbolt.io.atomic_write import write_json_atomic, write_text_atomic
 
 PITCH_MM = 2.0
 RISE_TOLERANCE = 0.02

@@ -3,7 +3,7 @@
 Sorted contacts make a world's play independent of the other worlds in its batch
 (`tests/test_world_index.py`); this measures the price. One process alternates unsorted and
 sorted scenes, `--repeats` times each, so both see the same machine state; each entry is
-`warp_nutbolt.bench.run_bench`'s record (physics alone, then the task step under fixed random
+`warp_nutbolt.sim.bench.run_bench`'s record (physics alone, then the task step under fixed random
 actions), and the summary gives the sorted/unsorted ratio of the medians.
 
 Usage: python benchmarks/sorted_contacts_cost.py --device cpu --worlds 16 --out benchmarks/results/sorted-contacts-cpu-16.json
@@ -16,9 +16,9 @@ import json
 import statistics
 from pathlib import Path
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.bench import run_bench
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.sim.bench import run_bench
 
 RATES = ("policy_steps_per_s", "env_steps_per_s")
 

@@ -21,17 +21,17 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.atomic_write import write_json_atomic
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.train_config import TrainConfig
-from warp_nutbolt.training import make_trainer
+from warp_nutbolt.config.train import TrainConfig
+from warp_nutbolt.io.atomic_write import write_json_atomic
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.training import make_trainer
 
 
 def synthetic_updates(worlds: int, device: str, repeats: int, obs_dim: int, action_dim: int) -> dict:
     """Update wall time per mode on random rollouts of the nut task's shapes. Torch only: it
     runs where Warp is not installed."""
-    from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.storage import RolloutStorage
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
+    from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
     dev = torch.device(device)
     sync = torch.cuda.synchronize if dev.type == "cuda" else (lambda: None)

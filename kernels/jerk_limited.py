@@ -2,7 +2,7 @@
 
 Each physics step, each arm joint's and finger's PD target moves toward the policy's command
 within bounds on speed, acceleration and jerk; the law and why it plans with BRAKE are in
-warp_nutbolt/jerk_limited.py, the float64 NumPy version export-trajectory writes.
+warp_nutbolt/sim/jerk_limited.py, the float64 NumPy version export-trajectory writes.
 """
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from __future__ import annotations
 import warp as wp
 
 BRAKE = wp.constant(0.5)
-"""warp_nutbolt.jerk_limited.BRAKE (a test holds them equal)."""
+"""warp_nutbolt.sim.jerk_limited.BRAKE (a test holds them equal)."""
 CLOSING_STEPS = wp.constant(3)
-"""warp_nutbolt.jerk_limited.CLOSING_STEPS."""
+"""warp_nutbolt.sim.jerk_limited.CLOSING_STEPS."""
 
 
 f64 = wp.float64

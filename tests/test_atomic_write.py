@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from warp_nutbolt.atomic_write import _UMASK, atomic_file, write_text_atomic
+from warp_nutbolt.io.atomic_write import _UMASK, atomic_file, write_text_atomic
 
 
 def test_written_file_has_umask_permissions(tmp_path):

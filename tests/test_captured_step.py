@@ -3,7 +3,7 @@
 import numpy as np
 import warp as wp
 
-from warp_nutbolt.captured_step import CapturedStep
+from warp_nutbolt.sim.captured_step import CapturedStep
 
 
 @wp.kernel

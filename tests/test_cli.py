@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 
 
 def _cli(*args):
@@ -88,8 +88,8 @@ def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsy
 def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     """`--preset learnable-gpu` gives its 1/480 s physics and curriculum; a `--set` inside the
     preset's nested curriculum changes this run's config, not the preset itself."""
-    from warp_nutbolt.cli import _train_config, build_parser
-    from warp_nutbolt.train_config import PRESETS
+    from warp_nutbolt.cli.main import _train_config, build_parser
+    from warp_nutbolt.config.train import PRESETS
 
     argv = ["train", "--preset", "learnable-gpu", "--worlds", "2", "--out", str(tmp_path / "run"), "--set", "curriculum.min_episodes=8"]
     cfg = _train_config(build_parser().parse_args(argv))
@@ -101,8 +101,8 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
 
 
 def test_fit_steps_sets_each_fit_to_the_expert(tmp_path):
-    from warp_nutbolt.cli import _train_config, build_parser
-    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.cli.main import _train_config, build_parser
+    from warp_nutbolt.config.train import TrainConfig
 
     base = ["train", "--worlds", "2", "--out", str(tmp_path / "run"), "--dagger", "3"]
     assert _train_config(build_parser().parse_args(base)).pretrain_steps == TrainConfig().pretrain_steps == 2000

@@ -9,7 +9,7 @@ import pytest
 import warp as wp
 
 from warp_nutbolt.assets.nut_bolt_mesh import build_bolt_mesh
-from warp_nutbolt.config import NutBoltSpec
+from warp_nutbolt.config.sim import NutBoltSpec
 
 SPEC = NutBoltSpec()
 

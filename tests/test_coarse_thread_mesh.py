@@ -11,8 +11,8 @@ import trimesh
 from warp_nutbolt.assets.corner_helix_band import PROFILE_CORNERS
 from warp_nutbolt.assets.nut_bolt_mesh import build_bolt_mesh, build_nut_mesh, cached_mesh
 from warp_nutbolt.assets.thread_profile import profile_radius
-from warp_nutbolt.config import NutBoltSpec, SdfParams, SimConfig
-from warp_nutbolt.config_error import ConfigError
+from warp_nutbolt.config.errors import ConfigError
+from warp_nutbolt.config.sim import NutBoltSpec, SdfParams, SimConfig
 
 SPEC = NutBoltSpec()
 BUILD = {"nut": build_nut_mesh, "bolt": build_bolt_mesh}

@@ -3,10 +3,10 @@ and the solver keeps the last contact set in between."""
 
 import pytest
 
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.config_error import ConfigError
-from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
-from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.config.errors import ConfigError
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.experts.demo import DemoPlan, ScriptedUnscrew
+from warp_nutbolt.sim.simulator import Simulator
 
 
 def _counted(sim: Simulator) -> list[int]:

@@ -1,6 +1,6 @@
 import pytest
 
-from warp_nutbolt.config import ConfigError, NutBoltSpec, SimConfig
+from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SimConfig
 
 
 @pytest.mark.parametrize(
@@ -31,8 +31,8 @@ def test_paper_timing():
 
 
 def test_partial_nested_overrides_keep_the_other_defaults():
-    from warp_nutbolt.env_factory import env_configs
-    from warp_nutbolt.task_config import RewardParams
+    from warp_nutbolt.config.task import RewardParams
+    from warp_nutbolt.tasks.make_env import env_configs
 
     sim, task = env_configs(worlds=3, variant="peb", reward={"im_near_nut_only": True}, episode_length_range=[500, 900])
     assert task.reward.im_near_nut_only and task.variant == "peb" and sim.worlds == 3
@@ -45,7 +45,7 @@ def test_partial_nested_overrides_keep_the_other_defaults():
 def test_contacts_are_sorted_where_newton_can_sort_them():
     from newton._src.geometry.contact_reduction_global import CONTACT_ID_BITS
 
-    from warp_nutbolt.config import NEWTON_SORTED_TRIANGLE_PAIRS_MAX
+    from warp_nutbolt.config.sim import NEWTON_SORTED_TRIANGLE_PAIRS_MAX
 
     assert NEWTON_SORTED_TRIANGLE_PAIRS_MAX == (1 << int(CONTACT_ID_BITS)) - 1
     assert SimConfig().sorts_contacts

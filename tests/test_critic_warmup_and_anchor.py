@@ -1,5 +1,5 @@
 """PPO after imitation: the critic warms up before the actor moves (ppo.critic_warmup_iterations),
-and the actor is held near the policy it started from (ppo.anchor_coef, ppo/anchor.py)."""
+and the actor is held near the policy it started from (ppo.anchor_coef, learners/ppo/anchor.py)."""
 
 import dataclasses
 import json
@@ -7,13 +7,13 @@ import json
 import pytest
 import torch
 
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.anchor import PolicyAnchor
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.storage import RolloutStorage
-from warp_nutbolt.ppo.trainer import without_timing
-from warp_nutbolt.train_config import TrainConfig
-from warp_nutbolt.training import make_trainer
+from warp_nutbolt.config.train import TrainConfig
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.anchor import PolicyAnchor
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.ppo.storage import RolloutStorage
+from warp_nutbolt.learners.ppo.trainer import without_timing
+from warp_nutbolt.learners.training import make_trainer
 
 CPU = torch.device("cpu")
 
@@ -116,7 +116,7 @@ def test_a_run_warms_its_critic_then_resumes_with_its_anchor_exactly(tmp_path):
 
 
 def test_settings_out_of_range_are_refused():
-    from warp_nutbolt.config_error import ConfigError
+    from warp_nutbolt.config.errors import ConfigError
 
     for bad in (dict(critic_warmup_iterations=-1), dict(critic_warmup_lr=0.0), dict(anchor_coef=-0.1)):
         with pytest.raises(ConfigError, match="critic_warmup|anchor_coef"):

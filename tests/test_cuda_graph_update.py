@@ -14,9 +14,9 @@ import unittest
 
 import torch
 
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.storage import RolloutStorage
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
 # unittest, not pytest: the device machine runs this file as a script, without pytest.
 needs_cuda = unittest.skipUnless(torch.cuda.is_available(), "CUDA graphs need a CUDA device")

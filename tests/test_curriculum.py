@@ -4,9 +4,9 @@ is the paper's start, and evaluation always starts from the paper's start."""
 import numpy as np
 import pytest
 
-from warp_nutbolt.config import ConfigError
-from warp_nutbolt.env_factory import env_configs, make_env
-from warp_nutbolt.recorder import evaluation_overrides
+from warp_nutbolt.config.sim import ConfigError
+from warp_nutbolt.evaluation.recorder import evaluation_overrides
+from warp_nutbolt.tasks.make_env import env_configs, make_env
 
 
 def turns_left(env) -> np.ndarray:
@@ -45,7 +45,7 @@ def test_start_stage_sets_where_the_first_episodes_start():
         with pytest.raises(ConfigError, match="curriculum.start_stage"):
             env_configs(curriculum={"stages": [0.5, 2.0], "start_stage": bad})
     # The env itself does not play the expert: built directly, it asks for the bank.
-    from warp_nutbolt.env import UnscrewEnv
+    from warp_nutbolt.tasks.unscrew import UnscrewEnv
 
     with pytest.raises(ConfigError, match="start bank"):
         UnscrewEnv(*env_configs(worlds=1, curriculum={"stages": [0.0], "source": "expert", "expert_episodes": 1}))
@@ -117,10 +117,10 @@ def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     """`eval --start-turns X` starts every trial from an expert state at most X turns from
     separation (a diagnostic), says so in eval.json, and puts no paper column beside it; without
     it trials start at the paper's 9.5 turns."""
-    from warp_nutbolt.episode_file import read_episode
-    from warp_nutbolt.eval_report import markdown_table
-    from warp_nutbolt.evaluation import table_one
-    from warp_nutbolt.recorder import record_expert
+    from warp_nutbolt.evaluation.recorder import record_expert
+    from warp_nutbolt.evaluation.report import markdown_table
+    from warp_nutbolt.evaluation.trials import table_one
+    from warp_nutbolt.io.episode_file import read_episode
 
     one_expert = {"curriculum": {"expert_episodes": 1}}  # the bank from one expert episode keeps the test short
     near = table_one(read_episode(record_expert(tmp_path / "near.npz", trials=4, seed=7, steps=2, start_turns=1.0, **one_expert)))
@@ -130,7 +130,7 @@ def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     assert all(abs(t["turns_to_go_first_step"] - 9.5) <= 0.25 + 0.01 for t in paper["per_trial"])
     # The paper's start is on the thread with the gripper open; the breakdown counts every trial once.
     assert not any(t["grasped_first_step"] for t in paper["per_trial"])
-    from warp_nutbolt.eval_report import START_STATES, outcomes_by_start_state
+    from warp_nutbolt.evaluation.report import START_STATES, outcomes_by_start_state
 
     kinds = outcomes_by_start_state(near["per_trial"])
     assert sum(v["trials"] for v in kinds.values()) == 4
@@ -140,7 +140,7 @@ def test_evaluation_can_start_from_the_experts_states(tmp_path, capsys):
     text = markdown_table([near, paper], ["near", "paper-start"])
     assert "from expert states <= 1 turns to go" in text
     assert text.splitlines()[0].count("paper rt-ir") == 1 and text.index("paper rt-ir") > text.index("paper-start")
-    from warp_nutbolt.cli import main
+    from warp_nutbolt.cli.main import main
 
     with pytest.raises(SystemExit) as info:
         main(["eval", "--expert", "--start-turns", "-1", "--out", str(tmp_path / "bad")])

@@ -1,13 +1,13 @@
-"""DAgger (ppo/dagger.py): the returns it fits the critic to, the share of steps the expert
+"""DAgger (learners/imitation/dagger.py): the returns it fits the critic to, the share of steps the expert
 acts, and that the actor learns a closed-loop expert's task well enough to do it alone."""
 
 import numpy as np
 import torch
 
-from warp_nutbolt.point_mass_env import PointMassEnv
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.dagger import dagger, discounted_returns
+from warp_nutbolt.learners.imitation.dagger import dagger, discounted_returns
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.tasks.point_mass import PointMassEnv
 
 MAX_STEP = 0.1  # PointMassEnv's move per unit action
 
@@ -110,8 +110,8 @@ def test_a_run_cut_after_a_round_continues_as_the_uncut_one(tmp_path):
     """Resumed from the state saved after round 2 (through a weights-only file, into a fresh
     agent, env and generator, as a new process has them), rounds 3-4 give the uncut run's
     records and actor bit for bit, the kept round included."""
-    from warp_nutbolt.checkpoint import save_checkpoint
-    from warp_nutbolt.training import load_dagger_state
+    from warp_nutbolt.io.checkpoint import save_checkpoint
+    from warp_nutbolt.learners.training import load_dagger_state
 
     def setup(seed):
         env = PointMassEnv(worlds=16, seed=3, episode_length=20)

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew, min_jerk
-from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.experts.demo import DemoPlan, ScriptedUnscrew, min_jerk
+from warp_nutbolt.sim.simulator import Simulator
 
 
 def test_min_jerk_profile():

@@ -8,9 +8,9 @@ import textwrap
 
 import torch
 
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.storage import RolloutStorage
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
 CFG = PPOConfig(epochs=2, minibatches=1, actor_hidden=(16,), critic_hidden=(16,), rollout_steps=4)
 T, N, OBS, ACT = 4, 6, 5, 2
@@ -23,8 +23,8 @@ SCRIPT = textwrap.dedent(
     atexit.register(lambda: open({out!r} + f"/exit{{os.environ['RANK']}}.txt", "w").write(str(dist.is_initialized())))
     sys.path.insert(0, {tests!r})
     from test_distributed import CFG, filled_storage, N
-    from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.distributed import from_environment
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
+    from warp_nutbolt.learners.ppo.distributed import from_environment
     reducer, _ = from_environment("cpu")
     r, half = reducer.rank, N // 2
     torch.manual_seed(100 + r)  # ranks start from different weights: the broadcast must fix that

@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from warp_nutbolt import ConfigError, make_env
+from warp_nutbolt.config.task import ResetParams
 from warp_nutbolt.kernels.observations import BASE_OBS_DIM
-from warp_nutbolt.ppo.vec_env import VecEnv
-from warp_nutbolt.task_config import ResetParams
+from warp_nutbolt.learners.ppo.vec_env import VecEnv
 
 WORLDS = 3
 EL = 8
@@ -110,7 +110,7 @@ def test_zero_action_holds_and_tcp_follows_the_action():
 
 def test_joint_speed_clip_and_wrist_direction():
     """A z rotation beyond the joint speed limit moves joint 6 by exactly v_max dt per step."""
-    from warp_nutbolt.task_config import ControllerParams
+    from warp_nutbolt.config.task import ControllerParams
 
     env = make_env(worlds=1, variant="ppo", reset=ResetParams(0.0, 0.0), controller=ControllerParams(rotation_scale=math.pi))
     env.reset()
@@ -133,7 +133,7 @@ def test_truncation_final_obs_and_terms():
     """truncated rises exactly at EL; final_obs is the observation the step produced before the reset."""
     env = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=3, episode_length=EL)
     longer = make_env(device="cpu", worlds=WORLDS, variant="rt-ir", seed=3, episode_length=EL + 5)
-    assert isinstance(env, VecEnv)  # the learner's contract (ppo/vec_env.py)
+    assert isinstance(env, VecEnv)  # the learner's contract (learners/ppo/vec_env.py)
     env.reset()
     longer.reset()
     a = torch.tensor([[0.2, -0.1, 0.3, 0.0, 0.1, 0.4, -0.2]]).repeat(WORLDS, 1)

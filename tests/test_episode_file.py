@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from warp_nutbolt.cli import main
-from warp_nutbolt.distances import table_distances
-from warp_nutbolt.episode_file import EpisodeFileError, read_episode, write_episode
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.evaluation.distances import table_distances
+from warp_nutbolt.io.episode_file import EpisodeFileError, read_episode, write_episode
 
 
 def small_arrays(k=2, f=4, bodies=3):
@@ -87,9 +87,9 @@ def test_record_scripted_episode(tmp_path, capsys):
 
 
 def test_record_policy_episode(tmp_path):
-    from warp_nutbolt.ppo.config import PPOConfig
-    from warp_nutbolt.train_config import TrainConfig
-    from warp_nutbolt.training import make_trainer
+    from warp_nutbolt.config.train import TrainConfig
+    from warp_nutbolt.learners.ppo.config import PPOConfig
+    from warp_nutbolt.learners.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides={"episode_length": 6}, ppo=PPOConfig(rollout_steps=3, actor_hidden=(16,), critic_hidden=(16,)))
     make_trainer(cfg, tmp_path / "run").run(progress=False)

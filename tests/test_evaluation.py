@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from warp_nutbolt.cli import main
-from warp_nutbolt.episode_file import DISTANCE_NAMES, Episode, read_episode
-from warp_nutbolt.evaluation import table_one, wilson_interval
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.evaluation.trials import table_one, wilson_interval
+from warp_nutbolt.io.episode_file import DISTANCE_NAMES, Episode, read_episode
 
 TARGET = np.array([0.45, 0.1, 0.0545])
 
@@ -58,9 +58,9 @@ def test_wilson_interval_known_values():
 
 
 def test_eval_is_deterministic_and_tables(tmp_path, capsys):
-    from warp_nutbolt.ppo.config import PPOConfig
-    from warp_nutbolt.train_config import TrainConfig
-    from warp_nutbolt.training import make_trainer
+    from warp_nutbolt.config.train import TrainConfig
+    from warp_nutbolt.learners.ppo.config import PPOConfig
+    from warp_nutbolt.learners.training import make_trainer
 
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides={"episode_length": 8}, ppo=PPOConfig(rollout_steps=4, actor_hidden=(16,), critic_hidden=(16,)))
     make_trainer(cfg, tmp_path / "run").run(progress=False)
@@ -99,9 +99,9 @@ def test_eval_is_deterministic_and_tables(tmp_path, capsys):
 
 
 def test_policy_trained_on_a_range_of_limits_is_evaluated_at_one(tmp_path):
-    from warp_nutbolt.ppo.config import PPOConfig
-    from warp_nutbolt.train_config import TrainConfig
-    from warp_nutbolt.training import make_trainer
+    from warp_nutbolt.config.train import TrainConfig
+    from warp_nutbolt.learners.ppo.config import PPOConfig
+    from warp_nutbolt.learners.training import make_trainer
 
     env = {"episode_length": 8, "episode_length_range": (4, 8)}
     cfg = TrainConfig(variant="rt-ir", worlds=2, iterations=1, env_overrides=env, ppo=PPOConfig(rollout_steps=4, actor_hidden=(16,), critic_hidden=(16,)))
@@ -116,7 +116,7 @@ def test_policy_trained_on_a_range_of_limits_is_evaluated_at_one(tmp_path):
 def test_table_columns_of_same_named_directories_differ():
     from pathlib import Path
 
-    from warp_nutbolt.eval_report import distinct_names
+    from warp_nutbolt.evaluation.report import distinct_names
 
     assert distinct_names([Path("runs/a/eval"), Path("runs/b/eval"), Path("runs/ppo")]) == ["a/eval", "b/eval", "ppo"]
     assert distinct_names([Path("x/y/eval"), Path("z/y/eval")]) == ["x/y/eval", "z/y/eval"]

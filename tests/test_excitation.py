@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from warp_nutbolt.assets.ur5e import link_frames
-from warp_nutbolt.cli import main
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.hardware.check import read_trajectory_csv
 from warp_nutbolt.hardware.limits import UR5E
 from warp_nutbolt.sysid import excitation as design

@@ -5,8 +5,8 @@ import json
 
 import numpy as np
 
-from warp_nutbolt.cli import main
-from warp_nutbolt.episode_file import read_episode
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.io.episode_file import read_episode
 
 
 def test_eval_expert_succeeds_in_time(tmp_path, capsys):
@@ -51,8 +51,8 @@ def test_eval_expert_set_plays_in_the_env_it_names(tmp_path, capsys):
 
 def test_success_tolerances_come_from_the_run(tmp_path):
     """A run with tighter tolerances is judged by them: here none succeeds at 1 micrometre."""
-    from warp_nutbolt.evaluation import table_one
-    from warp_nutbolt.recorder import record_expert
+    from warp_nutbolt.evaluation.recorder import record_expert
+    from warp_nutbolt.evaluation.trials import table_one
 
     path = record_expert(tmp_path / "ep.npz", trials=1, seed=3, reward={"success_z": 1e-6, "success_xy": 1e-6})
     ep = read_episode(path)

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from warp_nutbolt.ppo.gae import compute_gae
+from warp_nutbolt.learners.ppo.gae import compute_gae
 
 G, L = 0.9, 0.8
 REWARDS = [1.0, 2.0, 3.0]

@@ -10,8 +10,8 @@ from gymnasium.utils.env_checker import check_space_limit, data_equivalence
 from gymnasium.utils.passive_env_checker import check_space, data_shares_objects
 
 import warp_nutbolt  # noqa: F401  (registers the ids)
-from warp_nutbolt.gym_registration import env_id
-from warp_nutbolt.task_config import VARIANTS
+from warp_nutbolt.config.task import VARIANTS
+from warp_nutbolt.tasks.gymnasium_ids import env_id
 
 MAX_STEP = 0.1  # PointMassEnv's default move per unit action
 
@@ -74,7 +74,7 @@ def test_point_mass_seeding_autoreset_and_data_not_reused():
 
 
 def test_bad_task_is_refused():
-    from warp_nutbolt.gym_vector_env import WarpNutboltVectorEnv
+    from warp_nutbolt.tasks.gymnasium_env import WarpNutboltVectorEnv
 
     with pytest.raises(ValueError, match="task='screw'"):
         WarpNutboltVectorEnv(num_envs=2, task="screw")

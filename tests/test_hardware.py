@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warp_nutbolt.cli import main
-from warp_nutbolt.episode_file import read_episode, write_episode
+from warp_nutbolt.cli.main import main
 from warp_nutbolt.hardware.check import COLUMNS, check_trajectory, read_trajectory_csv
 from warp_nutbolt.hardware.export import clip_targets, upsample
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.hardware.play_ur import APPROACH_SPEED, play_ur
+from warp_nutbolt.io.episode_file import read_episode, write_episode
 
 # Fast enough for the scripted demo (its wrist peaks at 2.45 rad/s), still under the UR5e's 3.14.
 DEMO_LIMITS = ["--velocity", "2.8", "--clip-per-step", "0.14", "--acceleration", "8", "--jerk", "80"]
@@ -205,7 +205,7 @@ def test_replay_refuses_files_from_different_simulations(demo_episode, tmp_path,
 
 def test_replay_rebuilds_the_episodes_physics_step():
     """A policy trained at 1/480 s is replayed at 1/480 s, not at the default 1/120 s."""
-    from warp_nutbolt.config import SimConfig
+    from warp_nutbolt.config.sim import SimConfig
     from warp_nutbolt.hardware.sidecar import episode_sim_config
 
     recorded = dataclasses.asdict(SimConfig(physics_dt=1.0 / 480.0, substeps=24, worlds=16, device="cuda"))

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.simulator import CapacityOverflow, Simulator
-from warp_nutbolt.turn_counter import TurnCounter
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.evaluation.turn_counter import TurnCounter
+from warp_nutbolt.sim.simulator import CapacityOverflow, Simulator
 
 CFG = SimConfig(worlds=4)
 

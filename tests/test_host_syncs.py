@@ -9,9 +9,9 @@ import contextlib
 
 import torch
 
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.storage import RolloutStorage
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
 CONVERSIONS = ("__bool__", "__float__", "__int__", "__index__", "item", "tolist")
 

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_nutbolt.config import ConfigError, SdfParams, SimConfig
+from warp_nutbolt.config.sim import ConfigError, SdfParams, SimConfig
 from warp_nutbolt.kernels.overflow import latch_hydroelastic_overflow_kernel
-from warp_nutbolt.thread_models import sdf as sdf_model
-from warp_nutbolt.thread_models.helix import HelixThread
+from warp_nutbolt.sim.thread_models import sdf as sdf_model
+from warp_nutbolt.sim.thread_models.helix import HelixThread
 
 
 @pytest.mark.parametrize("model, hydroelastic", [("point", False), ("hydroelastic", True)])

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_nutbolt import jerk_limited
 from warp_nutbolt.hardware.check import check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
-from warp_nutbolt.jerk_limited import profile_targets, stop_speed
 from warp_nutbolt.kernels import jerk_limited as device_profile
+from warp_nutbolt.sim import jerk_limited
+from warp_nutbolt.sim.jerk_limited import profile_targets, stop_speed
 
 DT = 1.0 / 480.0
 ARM = np.array([1.0, 4.0, 40.0])  # export-trajectory's default speed, acceleration and jerk
@@ -148,9 +148,9 @@ JERK_LIMITED = {"command_profile": "jerk-limited"}  # the profile at export-traj
 def profiled_run(tmp_path_factory):
     """The scripted expert for 40 policy steps with the profile, recorded, and the same run
     again with the PD targets read after every policy step (CPU runs repeat exactly)."""
-    from warp_nutbolt.env_factory import make_env
-    from warp_nutbolt.expert import PushUnscrewExpert
-    from warp_nutbolt.recorder import record_expert
+    from warp_nutbolt.evaluation.recorder import record_expert
+    from warp_nutbolt.experts.unscrew_expert import PushUnscrewExpert
+    from warp_nutbolt.tasks.make_env import make_env
 
     path = record_expert(tmp_path_factory.mktemp("jl") / "expert.npz", trials=1, seed=5, steps=40, robot=JERK_LIMITED)
     env = make_env(device="cpu", worlds=1, seed=5, robot=JERK_LIMITED)
@@ -169,8 +169,8 @@ def profiled_run(tmp_path_factory):
 def test_the_exported_file_holds_the_simulators_own_targets(profiled_run):
     """Row 6k of the file (120 Hz, 6 physics steps per policy step) is the PD target the
     simulator had at the end of policy step k, to float32 rounding; the file passes the check."""
-    from warp_nutbolt.episode_file import read_episode
     from warp_nutbolt.hardware.export import profile_samples
+    from warp_nutbolt.io.episode_file import read_episode
 
     path, targets, cfg = profiled_run
     samples, clip_stats = profile_samples(read_episode(path), 0, 1.0 / cfg.physics_dt, MotionLimits())
@@ -183,7 +183,7 @@ def test_the_exported_file_holds_the_simulators_own_targets(profiled_run):
 
 
 def test_export_of_a_profiled_episode_refuses_another_rate_or_looser_bounds(profiled_run, tmp_path, capsys):
-    from warp_nutbolt.cli import main
+    from warp_nutbolt.cli.main import main
 
     path, _, cfg = profiled_run
     rate = f"{1.0 / cfg.physics_dt:g}"
@@ -205,7 +205,7 @@ def test_export_of_a_profiled_episode_refuses_another_rate_or_looser_bounds(prof
     [({"command_profile": "smooth"}, "allowed: min-jerk, jerk-limited"), ({"profile_jerk": 0.0}, "robot.profile_jerk=0.0 must be positive")],
 )
 def test_a_bad_profile_setting_is_refused_by_name(robot, message):
-    from warp_nutbolt.config import ConfigError, SimConfig, config_from_dict
+    from warp_nutbolt.config.sim import ConfigError, SimConfig, config_from_dict
 
     with pytest.raises(ConfigError, match=message):
         config_from_dict(SimConfig, {"robot": robot})

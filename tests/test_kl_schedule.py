@@ -2,7 +2,7 @@
 
 import pytest
 
-from warp_nutbolt.ppo.kl_schedule import KLAdaptiveLR
+from warp_nutbolt.learners.ppo.kl_schedule import KLAdaptiveLR
 
 
 def test_rate_moves_as_specified():

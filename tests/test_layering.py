@@ -29,22 +29,22 @@ def test_assets_do_not_import_upper_layers():
         assert not upper, (path, upper)
 
 
-GENERIC = {"warp_nutbolt.atomic_write", "warp_nutbolt.checkpoint", "warp_nutbolt.config_error", "warp_nutbolt.lineage"}
+GENERIC = {"warp_nutbolt.io.atomic_write", "warp_nutbolt.io.checkpoint", "warp_nutbolt.config.errors", "warp_nutbolt.io.lineage"}
 """Our modules that know nothing of a task: atomic files, checkpoint files, the config error, lineage."""
 
 
 def test_learner_imports_no_task_module():
-    """ppo/ trains any VecEnv it is handed (ppo/vec_env.py): it imports none of the task's modules
+    """ppo/ trains any VecEnv it is handed (learners/ppo/vec_env.py): it imports none of the task's modules
     (env, configs, simulator, kernels, expert), nor Warp, only its own and the generic ones."""
-    for path in (ROOT / "warp_nutbolt" / "ppo").glob("*.py"):
+    for path in (ROOT / "warp_nutbolt" / "learners" / "ppo").glob("*.py"):
         ours = {n for n in _imports(path) if n.startswith("warp_nutbolt")}
-        task = {n for n in ours if not n.startswith("warp_nutbolt.ppo") and n not in GENERIC}
+        task = {n for n in ours if not n.startswith("warp_nutbolt.learners.ppo") and n not in GENERIC}
         assert not task, (path.name, task)
         assert "warp" not in _imports(path), path.name
 
 
 THREAD_MODEL_KERNELS = {"warp_nutbolt.kernels.helix"}
-"""Kernel modules that belong to one thread model (warp_nutbolt/thread_models/)."""
+"""Kernel modules that belong to one thread model (warp_nutbolt/sim/thread_models/)."""
 
 
 def test_only_thread_models_import_their_kernels():
@@ -58,8 +58,8 @@ def test_only_thread_models_import_their_kernels():
 
 
 def test_env_does_not_touch_solver_internals():
-    """env.py asks the simulator (state_arrays, after_reset), never its solver."""
-    tree = ast.parse((ROOT / "warp_nutbolt" / "env.py").read_text())
+    """tasks/unscrew.py asks the simulator (state_arrays, after_reset), never its solver."""
+    tree = ast.parse((ROOT / "warp_nutbolt" / "tasks" / "unscrew.py").read_text())
     touched = {node.attr for node in ast.walk(tree) if isinstance(node, ast.Attribute) and node.attr in ("solver", "mjw_model", "mjw_data")}
     assert not touched
 
@@ -114,4 +114,4 @@ def test_no_import_cycles():
                     seen.add(nxt)
                     stack.append((nxt, path + (nxt,)))
     assert not cycles, "\n".join(sorted(cycles)[:10])
-    assert "warp_nutbolt.expert_rollout" not in graph["warp_nutbolt.env"] and "warp_nutbolt.expert" not in graph["warp_nutbolt.env"]
+    assert "warp_nutbolt.experts.rollout" not in graph["warp_nutbolt.tasks.unscrew"] and "warp_nutbolt.experts.unscrew_expert" not in graph["warp_nutbolt.tasks.unscrew"]

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import torch
 
-from warp_nutbolt.checkpoint import load_checkpoint, policy_state, save_checkpoint
-from warp_nutbolt.eval_report import evaluate
-from warp_nutbolt.lineage import LINEAGE_FIELDS, lineage_of, run_lineage, with_progress
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.train_config import TrainConfig
-from warp_nutbolt.training import make_trainer
+from warp_nutbolt.config.train import TrainConfig
+from warp_nutbolt.evaluation.report import evaluate
+from warp_nutbolt.io.checkpoint import load_checkpoint, policy_state, save_checkpoint
+from warp_nutbolt.io.lineage import LINEAGE_FIELDS, lineage_of, run_lineage, with_progress
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.training import make_trainer
 
 SMALL = PPOConfig(rollout_steps=4, epochs=1, minibatches=2, actor_hidden=(16,), critic_hidden=(16,))
 ROOT = Path(__file__).parents[1]

@@ -3,11 +3,11 @@ naming what it needs and what is free; a count past any plan names the bound."""
 
 import pytest
 
-from warp_nutbolt import memory_preflight
-from warp_nutbolt.cli import main
-from warp_nutbolt.config import ConfigError, SimConfig
-from warp_nutbolt.env_factory import make_env
-from warp_nutbolt.memory_preflight import FOOTPRINTS, MAX_WORLDS, check_worlds_fit
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.config.sim import ConfigError, SimConfig
+from warp_nutbolt.sim import memory_preflight
+from warp_nutbolt.sim.memory_preflight import FOOTPRINTS, MAX_WORLDS, check_worlds_fit
+from warp_nutbolt.tasks.make_env import make_env
 
 
 def test_the_estimate_is_the_fixed_part_plus_the_per_world_part():

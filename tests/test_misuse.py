@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import torch
 
-from warp_nutbolt.checkpoint import CheckpointError, load_checkpoint, load_resumable, previous_path, save_checkpoint
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 from warp_nutbolt.hardware.check import COLUMNS
-from warp_nutbolt.run_lock import RunLocked, run_lock
+from warp_nutbolt.io.checkpoint import CheckpointError, load_checkpoint, load_resumable, previous_path, save_checkpoint
+from warp_nutbolt.io.run_lock import RunLocked, run_lock
 
 TINY = ["--worlds", "2", "--iterations", "1", "--rollout-steps", "2", "--episode-length", "9", "--no-progress"]
 
@@ -140,7 +140,7 @@ def test_a_second_training_on_a_held_directory_exits_2_naming_the_holder(tmp_pat
 def test_a_lock_left_by_a_dead_process_is_taken_over(tmp_path):
     out = tmp_path / "run"
     # A process that takes the lock and is killed: the kernel drops its lock with it.
-    code = f"from warp_nutbolt.run_lock import run_lock\nwith run_lock({str(out)!r}):\n    print('held', flush=True)\n    import time; time.sleep(60)"
+    code = f"from warp_nutbolt.io.run_lock import run_lock\nwith run_lock({str(out)!r}):\n    print('held', flush=True)\n    import time; time.sleep(60)"
     holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "held"
     with pytest.raises(RunLocked, match=f"PID {holder.pid}"):
@@ -303,7 +303,7 @@ def test_an_episode_file_with_pickled_objects_is_refused_without_numpys_unsafe_a
 
 
 def test_building_the_gymnasium_env_prints_nothing_on_stdout(tmp_path):
-    """Warp's banner and module-load lines show only with verbose=True (warp_messages.py)."""
+    """Warp's banner and module-load lines show only with verbose=True (sim/warp_messages.py)."""
     code = (
         "import warp_nutbolt, gymnasium as gym\n"
         "env = gym.make_vec('WarpNutbolt/Unscrew-rt-ir-v0', num_envs=1, device='cpu')\n"

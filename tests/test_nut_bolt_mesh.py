@@ -6,7 +6,7 @@ import trimesh
 
 from warp_nutbolt.assets.nut_bolt_mesh import build_bolt_mesh, build_nut_mesh, cached_mesh, nut_yaw_on_thread
 from warp_nutbolt.assets.thread_profile import basic_minor_diameter, profile_radius
-from warp_nutbolt.config import NutBoltSpec
+from warp_nutbolt.config.sim import NutBoltSpec
 
 SPEC = NutBoltSpec()
 

@@ -4,9 +4,9 @@ trajectories whose departures are known, and on the helix model, which holds the
 import numpy as np
 import pytest
 
-from warp_nutbolt.episode_file import DISTANCE_NAMES, Episode
-from warp_nutbolt.evaluation import table_one
-from warp_nutbolt.pass_through import TOLERANCE_PITCHES, helix_departure, pass_through_faults
+from warp_nutbolt.evaluation.pass_through import TOLERANCE_PITCHES, helix_departure, pass_through_faults
+from warp_nutbolt.evaluation.trials import table_one
+from warp_nutbolt.io.episode_file import DISTANCE_NAMES, Episode
 
 PITCH = 0.002
 
@@ -57,7 +57,7 @@ def test_table_one_counts_pass_through_before_separation_only():
 def test_the_helix_model_passes_no_nut_through_its_thread(tmp_path):
     """The scripted expert's episodes on the helix thread (CPU) keep to the helix to float
     rounding: zero faults, and a departure far below a pitch."""
-    from warp_nutbolt.cli import main
+    from warp_nutbolt.cli.main import main
 
     assert main(["eval", "--expert", "--trials", "2", "--seed", "3", "--episode-length", "120", "--out", str(tmp_path / "ev")]) == 0
     import json

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from warp_nutbolt.checkpoint import load_checkpoint
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.evaluation.recorder import policy_env
+from warp_nutbolt.io.checkpoint import load_checkpoint
 from warp_nutbolt.kernels.observations import OBS_FIELDS, TIME_FIELD
-from warp_nutbolt.recorder import policy_env
 
 RELEASED = Path(__file__).parents[1] / "docs/results/policies/table1-cpu-rt-ir.pt"
 """Table I's rt-ir policy on the CPU (it observes the remaining time)."""

@@ -3,9 +3,9 @@ given returns (in return units through the value normaliser)."""
 
 import torch
 
-from warp_nutbolt.ppo.agent import PPOAgent
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.pretrain import pretrain_from_expert
+from warp_nutbolt.learners.imitation.pretrain import pretrain_from_expert
+from warp_nutbolt.learners.ppo.agent import PPOAgent
+from warp_nutbolt.learners.ppo.config import PPOConfig
 
 
 def test_cloning_fits_actions_and_returns():

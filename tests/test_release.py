@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from warp_nutbolt.checkpoint import POLICY_KEYS, load_checkpoint
-from warp_nutbolt.evaluation import wilson_interval
+from warp_nutbolt.evaluation.trials import wilson_interval
+from warp_nutbolt.io.checkpoint import POLICY_KEYS, load_checkpoint
 
 ROOT = Path(__file__).parents[1]
 MANIFEST = json.loads((ROOT / "docs/results/manifest.json").read_text())

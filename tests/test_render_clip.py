@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 from warp_nutbolt.viewer.render_clip import clip_frames
 
 EPISODE = Path(__file__).parents[1] / "tests/data/episode-rt-ir-range-seed5.npz"

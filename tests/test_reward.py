@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_nutbolt.env import reward_spec
+from warp_nutbolt.config.task import REWARD_PRESETS, RewardParams
 from warp_nutbolt.kernels.reward import TERM_NAMES, reward_kernel
-from warp_nutbolt.task_config import REWARD_PRESETS, RewardParams
+from warp_nutbolt.tasks.unscrew import reward_spec
 
 PAPER = RewardParams(preset="paper")
 

@@ -8,8 +8,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from reward_landscape import PROGRESS_FREE, play  # noqa: E402
 
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.task_config import RewardParams
+from warp_nutbolt.config.task import RewardParams
+from warp_nutbolt.learners.ppo.config import PPOConfig
 
 
 def test_expert_out_earns_every_progress_free_behaviour():

@@ -6,11 +6,11 @@ thread mesh's SDF left out."""
 import newton
 import pytest
 
-from warp_nutbolt.collision_groups import GROUP_GRIP_PRISM, GROUP_NUT, GROUP_ROBOT, newton_mesh
-from warp_nutbolt.config import ConfigError, SdfParams, SimConfig
-from warp_nutbolt.scene import cached_mesh
-from warp_nutbolt.thread_models import sdf as sdf_model
-from warp_nutbolt.thread_models.helix import HelixThread
+from warp_nutbolt.config.sim import ConfigError, SdfParams, SimConfig
+from warp_nutbolt.sim.collision_groups import GROUP_GRIP_PRISM, GROUP_NUT, GROUP_ROBOT, newton_mesh
+from warp_nutbolt.sim.scene import cached_mesh
+from warp_nutbolt.sim.thread_models import sdf as sdf_model
+from warp_nutbolt.sim.thread_models.helix import HelixThread
 
 
 def _world_with_two_robot_shapes():

@@ -6,7 +6,7 @@ import json
 import pytest
 import torch
 
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 
 pytest.importorskip("skrl")
 
@@ -65,11 +65,11 @@ def test_the_exported_policy_acts_as_skrl_does(tmp_path):
     observation gives the same mean action and value."""
     from skrl.envs.wrappers.torch import wrap_env
 
-    from warp_nutbolt.gym_vector_env import WarpNutboltVectorEnv
-    from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.config import PPOConfig
-    from warp_nutbolt.skrl_learner import _agent, export_policy
-    from warp_nutbolt.train_config import TrainConfig
+    from warp_nutbolt.config.train import TrainConfig
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
+    from warp_nutbolt.learners.ppo.config import PPOConfig
+    from warp_nutbolt.learners.skrl import _agent, export_policy
+    from warp_nutbolt.tasks.gymnasium_env import WarpNutboltVectorEnv
 
     cfg = TrainConfig(task="point-mass", worlds=8, learner="skrl", ppo=PPOConfig(rollout_steps=4, actor_hidden=(16, 16), critic_hidden=(16, 16)))
     env = wrap_env(WarpNutboltVectorEnv(num_envs=8, task="point-mass"), wrapper="gymnasium", verbose=False)

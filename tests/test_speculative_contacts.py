@@ -7,9 +7,9 @@ by the gap over the step, so at the paper's 1/120 s the pads stop closer to the 
 finger coordinate is each pad's distance from that axis.
 """
 
-from warp_nutbolt.config import SimConfig
-from warp_nutbolt.demo import DemoPlan, ScriptedUnscrew
-from warp_nutbolt.simulator import Simulator
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.experts.demo import DemoPlan, ScriptedUnscrew
+from warp_nutbolt.sim.simulator import Simulator
 
 
 def _grasp(speculative: bool) -> tuple[dict, float]:

@@ -6,9 +6,9 @@ import dataclasses
 import pytest
 import warp as wp
 
-from warp_nutbolt.env import reward_spec
-from warp_nutbolt.struct_fill import StructSourceError, fill_struct
-from warp_nutbolt.task_config import RewardParams
+from warp_nutbolt.config.task import RewardParams
+from warp_nutbolt.sim.struct_fill import StructSourceError, fill_struct
+from warp_nutbolt.tasks.unscrew import reward_spec
 
 
 @wp.struct

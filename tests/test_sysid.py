@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 from warp_nutbolt.sysid.log import COLUMNS, LogError, read_log
 from warp_nutbolt.sysid.run import load_identified
 

@@ -4,9 +4,9 @@ ThreadModel interface alone."""
 import numpy as np
 import pytest
 
-from warp_nutbolt.config import ConfigError, SimConfig
-from warp_nutbolt.thread_models import REGISTRY, ThreadModelEntry
-from warp_nutbolt.thread_models.helix import HelixThread
+from warp_nutbolt.config.sim import ConfigError, SimConfig
+from warp_nutbolt.sim.thread_models import REGISTRY, ThreadModelEntry
+from warp_nutbolt.sim.thread_models.helix import HelixThread
 
 
 class CountingThread(HelixThread):
@@ -26,7 +26,7 @@ class CountingThread(HelixThread):
 
 
 def test_a_registered_model_is_driven_through_the_interface(monkeypatch):
-    from warp_nutbolt.simulator import Simulator
+    from warp_nutbolt.sim.simulator import Simulator
 
     monkeypatch.setitem(REGISTRY, "counting", ThreadModelEntry(__name__, "CountingThread"))
     cfg = SimConfig(worlds=2, device="cpu", thread="counting", graph_capture=False)
@@ -60,7 +60,7 @@ def test_place_nut_puts_it_on_the_helix():
     half a turn."""
     import newton
 
-    from warp_nutbolt.simulator import Simulator
+    from warp_nutbolt.sim.simulator import Simulator
 
     sim = Simulator(SimConfig(worlds=1, device="cpu", graph_capture=False))
     start = sim.nut_pose()[0]

@@ -5,13 +5,13 @@ import json
 import pytest
 import torch
 
-from warp_nutbolt.cli import main
-from warp_nutbolt.config import ConfigError
-from warp_nutbolt.episode_file import read_episode
-from warp_nutbolt.ppo.config import PPOConfig
-from warp_nutbolt.ppo.trainer import without_timing
-from warp_nutbolt.train_config import TrainConfig
-from warp_nutbolt.training import make_trainer
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.config.sim import ConfigError
+from warp_nutbolt.config.train import TrainConfig
+from warp_nutbolt.io.episode_file import read_episode
+from warp_nutbolt.learners.ppo.config import PPOConfig
+from warp_nutbolt.learners.ppo.trainer import without_timing
+from warp_nutbolt.learners.training import make_trainer
 
 SMALL = PPOConfig(rollout_steps=6, epochs=2, minibatches=2, actor_hidden=(32,), critic_hidden=(32,))
 
@@ -67,7 +67,7 @@ def test_snapshots_keep_each_nth_iteration_as_a_run_stopped_there_would(tmp_path
     evaluating it reads the run at that budget; resuming keeps taking them."""
     import dataclasses
 
-    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.io.checkpoint import load_checkpoint
 
     make_trainer(nut_config(iterations=2), tmp_path / "short").run(progress=False)
     make_trainer(nut_config(iterations=3, snapshot_every=2), tmp_path / "long").run(progress=False)
@@ -95,9 +95,9 @@ def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_epis
     """benchmarks/portable_checkpoint.py's copy: the learner resumes exactly, the worlds afresh."""
     import dataclasses
 
-    from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
-    from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+    from warp_nutbolt.io.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
     from warp_nutbolt.kernels.episode import LOG_NAMES
+    from warp_nutbolt.tasks.unscrew import GLOBAL_STATE_ARRAYS
 
     run = tmp_path / "run"
     first = make_trainer(nut_config(iterations=2), run)
@@ -117,7 +117,7 @@ def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_epis
 
 
 def test_init_from_starts_a_new_run_from_another_runs_learner(tmp_path, capsys):
-    from warp_nutbolt.checkpoint import load_checkpoint
+    from warp_nutbolt.io.checkpoint import load_checkpoint
 
     make_trainer(nut_config(iterations=2), tmp_path / "a").run(progress=False)
     source = tmp_path / "a" / "checkpoints" / "latest.pt"
@@ -200,8 +200,8 @@ def test_a_staggered_run_resumed_from_a_portable_checkpoint_is_staggered_again(t
     again, from NumPy's generator on (seed, rank, iteration), not leaving them in lock-step."""
     import numpy as np
 
-    from warp_nutbolt.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
-    from warp_nutbolt.env import GLOBAL_STATE_ARRAYS
+    from warp_nutbolt.io.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint
+    from warp_nutbolt.tasks.unscrew import GLOBAL_STATE_ARRAYS
 
     run = tmp_path / "run"
     make_trainer(nut_config(worlds=4, stagger_episodes=True), run).run(progress=False)
@@ -302,8 +302,8 @@ def test_the_first_policy_acts_around_the_configured_mean():
     """`ppo.init_action_mean` is the untrained actor's mean (its last layer's weights are scaled
     by 0.01, so the mean varies by a few hundredths over inputs); a mean of the wrong length is
     refused naming the field."""
-    from warp_nutbolt.config import ConfigError
-    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.config.sim import ConfigError
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
 
     cfg = PPOConfig(actor_hidden=(32,), critic_hidden=(8,), init_action_mean=(0.0, -0.5))
     agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
@@ -317,8 +317,8 @@ def test_the_first_policy_acts_around_the_configured_mean():
 def test_value_normalisation_scales_the_targets_and_maps_values_back():
     """After an update the critic's targets are the returns standardised by their running
     moments (NumPy reference) and `value` answers in return units."""
-    from warp_nutbolt.ppo.agent import PPOAgent
-    from warp_nutbolt.ppo.storage import RolloutStorage
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
+    from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
     cfg = PPOConfig(rollout_steps=8, epochs=1, minibatches=1, actor_hidden=(8,), critic_hidden=(8,))
     agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
@@ -345,7 +345,7 @@ def test_a_frozen_observation_normaliser_keeps_the_rollouts_log_probs(frozen):
     """The update re-evaluates the rollout's actions with the normaliser as it then is: unfrozen,
     observations off its running mean move it and so the policy (log-probs differ); frozen
     (ppo.freeze_obs_norm) the update sees the policy that acted, to float precision."""
-    from warp_nutbolt.ppo.agent import PPOAgent
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
 
     cfg = PPOConfig(actor_hidden=(8,), critic_hidden=(8,), init_log_std=-3.0, freeze_obs_norm=frozen)
     agent = PPOAgent(cfg, obs_dim=3, action_dim=2, device=torch.device("cpu"))
@@ -370,10 +370,10 @@ def test_dagger_cut_between_rounds_resumes_with_the_rounds_it_had(tmp_path, monk
     (Rounds of 9 steps instead of the paper's 700, to keep the test short.)"""
     import dataclasses
 
-    from warp_nutbolt import expert_rollout
-    from warp_nutbolt.checkpoint import load_checkpoint
-    from warp_nutbolt.ppo import dagger as dagger_module
-    from warp_nutbolt.training import DAGGER_STATE
+    from warp_nutbolt.experts import rollout as expert_rollout
+    from warp_nutbolt.io.checkpoint import load_checkpoint
+    from warp_nutbolt.learners.imitation import dagger as dagger_module
+    from warp_nutbolt.learners.training import DAGGER_STATE
 
     paper_start = expert_rollout.paper_start_task
     monkeypatch.setattr(expert_rollout, "paper_start_task", lambda cfg, auto_reset: dataclasses.replace(paper_start(cfg, auto_reset), episode_length=9))

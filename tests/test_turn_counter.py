@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from warp_nutbolt.turn_counter import TurnCounter
+from warp_nutbolt.evaluation.turn_counter import TurnCounter
 
 
 def _pose(yaw):

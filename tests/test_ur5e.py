@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warp_nutbolt.arm_ik import ArmIK, tool_down_quat
 from warp_nutbolt.assets.ur5e import forward_kinematics
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.sim.arm_ik import ArmIK, tool_down_quat
 
 CFG = SimConfig()
 

@@ -1,10 +1,10 @@
-"""The learner trains any VecEnv it is handed (ppo/vec_env.py), and both of our envs are one."""
+"""The learner trains any VecEnv it is handed (learners/ppo/vec_env.py), and both of our envs are one."""
 
 import torch
 
-from warp_nutbolt.ppo.config import LoopConfig, PPOConfig
-from warp_nutbolt.ppo.trainer import Trainer
-from warp_nutbolt.ppo.vec_env import StepExtras, VecEnv
+from warp_nutbolt.learners.ppo.config import LoopConfig, PPOConfig
+from warp_nutbolt.learners.ppo.trainer import Trainer
+from warp_nutbolt.learners.ppo.vec_env import StepExtras, VecEnv
 
 
 class TargetActionEnv:
@@ -58,7 +58,7 @@ def test_trainer_learns_a_task_it_did_not_build(tmp_path):
 
 
 def test_our_envs_satisfy_the_contract():
-    from warp_nutbolt.point_mass_env import PointMassEnv
+    from warp_nutbolt.tasks.point_mass import PointMassEnv
 
     env = PointMassEnv(worlds=3, episode_length=4)
     assert isinstance(env, VecEnv)

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh
-from warp_nutbolt.cli import main
-from warp_nutbolt.config import NutBoltSpec
-from warp_nutbolt.episode_file import read_episode
+from warp_nutbolt.cli.main import main
+from warp_nutbolt.config.sim import NutBoltSpec
+from warp_nutbolt.io.episode_file import read_episode
 
 CHROMIUM = "/usr/bin/chromium"
 NEWTON_AIM_DELAY_S = 6.0

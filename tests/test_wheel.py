@@ -23,7 +23,7 @@ def test_the_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     wheels, sdists = list(dist.glob("*.whl")), list(dist.glob("*.tar.gz"))
     assert len(wheels) == 1 and len(sdists) == 1
     names = zipfile.ZipFile(wheels[0]).namelist()
-    for module in ("kernels/helix.py", "assets/hand_e.py", "viewer/app.py", "ppo/trainer.py", "thread_models/sdf.py", "policy_export.py"):
+    for module in ("kernels/helix.py", "assets/hand_e.py", "viewer/app.py", "learners/ppo/trainer.py", "sim/thread_models/sdf.py", "io/policy_export.py", "cli/main.py", "tasks/unscrew.py"):
         assert f"warp_nutbolt/{module}" in names, module
 
     venv = tmp_path / "venv"

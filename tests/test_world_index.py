@@ -8,7 +8,7 @@ same seed alone (at step 50), so the unsorted run shows that the sorted check ca
 import numpy as np
 
 from warp_nutbolt import make_env
-from warp_nutbolt.expert import PushUnscrewExpert
+from warp_nutbolt.experts.unscrew_expert import PushUnscrewExpert
 
 WORLDS, STEPS, SEED = 52, 60, 700000
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.episode_file import read_episode
+from warp_nutbolt.io.episode_file import read_episode
 from warp_nutbolt.viewer.scene_from_episode import EpisodeScene
 
 FRAMINGS = ("Nut and gripper", "Whole arm")

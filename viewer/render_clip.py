@@ -51,7 +51,7 @@ def render_trial(episode_path: Path, trial: int = 0, width: int = 320, height: i
     from newton.sensors import SensorCamera
     from PIL import Image, ImageDraw
 
-    from warp_nutbolt.episode_file import read_episode
+    from warp_nutbolt.io.episode_file import read_episode
     from warp_nutbolt.viewer.scene_from_episode import EpisodeScene
 
     episode = read_episode(episode_path)
@@ -87,7 +87,7 @@ def render_trial(episode_path: Path, trial: int = 0, width: int = 320, height: i
 
 def write_clip(images: list[np.ndarray], out: Path, fps: float) -> Path:
     """Write the frames as a GIF or an MP4 (by `out`'s suffix), atomically."""
-    from warp_nutbolt.atomic_write import atomic_file
+    from warp_nutbolt.io.atomic_write import atomic_file
 
     out = Path(out)
     if out.suffix not in CLIP_SUFFIXES:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from warp_nutbolt.config import SimConfig, config_from_dict
-from warp_nutbolt.episode_file import Episode
+from warp_nutbolt.config.sim import SimConfig, config_from_dict
+from warp_nutbolt.io.episode_file import Episode
 
 
 class EpisodeScene:
     def __init__(self, episode: Episode):
-        from warp_nutbolt.scene import build_scene
+        from warp_nutbolt.sim.scene import build_scene
 
         cfg = config_from_dict(SimConfig, episode.metadata["sim_config"])
         # One CPU world is enough to show any trial; the helix scene needs no CUDA (the SDF one does).

@@ -20,7 +20,7 @@ CHROMIUM = "/usr/bin/chromium"
 def screenshot(episode: Path, out: Path, frame: int, trial: int = 0, size: tuple[int, int] = (1200, 800)) -> Path:
     from playwright.sync_api import sync_playwright
 
-    from warp_nutbolt.atomic_write import atomic_file
+    from warp_nutbolt.io.atomic_write import atomic_file
     from warp_nutbolt.viewer.app import EpisodeViewer
 
     with socket.socket() as s:

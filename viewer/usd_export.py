@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.episode_file import EpisodeFileError, read_episode
+from warp_nutbolt.io.episode_file import EpisodeFileError, read_episode
 from warp_nutbolt.viewer.scene_from_episode import EpisodeScene
 
 

@@ -2,6 +2,6 @@
 
 import sys
 
-from warp_nutbolt.cli import main
+from warp_nutbolt.cli.main import main
 
 sys.exit(main())

@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.config import ConfigError
+from warp_nutbolt.config.sim import ConfigError
 from warp_nutbolt.hardware.check import COLUMNS, CheckResult, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.hardware.sidecar import episode_sim_config, sidecar_path
+from warp_nutbolt.io.atomic_write import write_text_atomic
 
 ROUNDING_SLACK_RAD = 1e-6
 """A step over the limit by no more than this is not counted as clipped (it is still cut): a
@@ -151,10 +151,10 @@ def trial_waypoints(ep, trial: int, limits: MotionLimits) -> tuple[np.ndarray, d
 def profile_samples(ep, trial: int, rate: float, limits: MotionLimits, max_settle_s: float = 10.0) -> tuple[np.ndarray, dict]:
     """Samples [S, 8] of a trial whose arm followed the jerk-limited command profile
     (robot.command_profile): the PD targets it had at every physics step, recomputed in float64
-    from its 20 Hz commands (warp_nutbolt/jerk_limited.py), then the profile settling on the last
+    from its 20 Hz commands (warp_nutbolt/sim/jerk_limited.py), then the profile settling on the last
     command; and the clipping statistics. Refuses a rate other than the physics rate, and bounds
     looser than `limits`: such a file would not be what the policy's simulation did."""
-    from warp_nutbolt.jerk_limited import profile_bounds, profile_targets
+    from warp_nutbolt.sim.jerk_limited import profile_bounds, profile_targets
 
     cfg = episode_sim_config(ep.metadata, "cpu", "helix")
     bounds, low, high = profile_bounds(cfg)
@@ -185,7 +185,7 @@ def follows_profile(ep) -> bool:
 
 
 def export_trajectory(episode_path: Path, out: Path, trial: int = 0, rate: float = 480.0, limits: MotionLimits = MotionLimits(), lookahead: int = DEFAULT_LOOKAHEAD) -> tuple[Path, CheckResult]:
-    from warp_nutbolt.episode_file import read_episode
+    from warp_nutbolt.io.episode_file import read_episode
 
     ep = read_episode(episode_path)
     if not 0 <= trial < ep.trials:

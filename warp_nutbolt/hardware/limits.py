@@ -23,7 +23,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from warp_nutbolt.config import UR5eParams
+from warp_nutbolt.config.sim import UR5eParams
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.config import ConfigError
+from warp_nutbolt.config.sim import ConfigError
 from warp_nutbolt.hardware.play_ur import load_checked
 from warp_nutbolt.hardware.sidecar import episode_sim_config, sidecar_path
 
@@ -33,9 +33,9 @@ def replay_trajectories(paths: list[Path], device: str = "cpu", thread: str = "h
     import newton
     import warp as wp
 
-    from warp_nutbolt.simulator import Simulator
-    from warp_nutbolt.task_config import RewardParams, target_point
-    from warp_nutbolt.turn_counter import TurnCounter
+    from warp_nutbolt.config.task import RewardParams, target_point
+    from warp_nutbolt.evaluation.turn_counter import TurnCounter
+    from warp_nutbolt.sim.simulator import Simulator
 
     if not paths:
         raise ConfigError("replay needs at least one trajectory file")

@@ -15,9 +15,9 @@ import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.robot import free_robot_builder
-from warp_nutbolt.captured_step import CapturedStep
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.kernels.log_replay import next_sample_kernel, record_arm_state_kernel, set_log_targets_kernel
+from warp_nutbolt.sim.captured_step import CapturedStep
 from warp_nutbolt.sysid.log import JointLog
 
 VELOCITY_WEIGHT = 0.01

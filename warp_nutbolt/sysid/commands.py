@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from warp_nutbolt.config import ConfigError
+from warp_nutbolt.config.sim import ConfigError
 
 SYSID_COMMANDS = ("sysid", "excitation")
 METHODS = ("pso+lm", "pso", "lm", "gradient", "both")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from warp_nutbolt.assets.ur5e import link_frames
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.sysid.arm_batch import ArmBatch, residual_vector
 from warp_nutbolt.sysid.params import ParamSpace

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import write_text_atomic
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.hardware.check import COLUMNS, TrajectoryError, check_trajectory
 from warp_nutbolt.hardware.limits import MotionLimits
 from warp_nutbolt.hardware.sidecar import sidecar_path
+from warp_nutbolt.io.atomic_write import write_text_atomic
 from warp_nutbolt.sysid import excitation as design_module
 from warp_nutbolt.sysid.log import JointLog, resample
 

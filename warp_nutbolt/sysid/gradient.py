@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.robot import free_robot_builder
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.sysid.log import JointLog
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.atomic_write import atomic_file
+from warp_nutbolt.io.atomic_write import atomic_file
 
 COLUMNS = ("time", *[f"target_q{j}" for j in range(1, 7)], *[f"q{j}" for j in range(1, 7)], *[f"qd{j}" for j in range(1, 7)])
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from warp_nutbolt.config import ConfigError, HandEParams, UR5eParams
+from warp_nutbolt.config.sim import ConfigError, HandEParams, UR5eParams
 
 GROUPS = {
     "stiffness": ("stiffness_j1-3", "stiffness_j4-6"),

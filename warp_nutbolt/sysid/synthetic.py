@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from warp_nutbolt.config import SimConfig
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.sysid.arm_batch import ArmBatch
 from warp_nutbolt.sysid.log import JointLog
 from warp_nutbolt.sysid.params import ParamSpace

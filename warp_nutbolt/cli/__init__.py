@@ -1,0 +1,1 @@
+"""The warp-nutbolt command line."""

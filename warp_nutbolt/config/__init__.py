@@ -1,0 +1,1 @@
+"""The frozen configurations: scene and simulation, task, training."""

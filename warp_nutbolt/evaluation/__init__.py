@@ -1,0 +1,1 @@
+"""Evaluating controllers from the paper's start: trials, Table I, reports, recordings."""

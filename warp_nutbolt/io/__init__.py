@@ -1,0 +1,1 @@
+"""Files a run writes and reads: checkpoints, episodes, lineage, exported policies, locks."""

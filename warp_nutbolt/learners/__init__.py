@@ -1,0 +1,1 @@
+"""What learns: our PPO, imitation of the expert, skrl's PPO, and the training entry point."""

@@ -1,0 +1,1 @@
+"""Imitation of the scripted expert: behaviour cloning and DAgger/DART."""

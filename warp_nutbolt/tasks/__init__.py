@@ -1,0 +1,1 @@
+"""The tasks as batched environments: unscrewing the nut, the point-mass toy, Gymnasium."""
