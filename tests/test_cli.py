@@ -88,7 +88,8 @@ def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsy
 def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     """`--preset learnable-gpu` gives its 1/480 s physics and curriculum; a `--set` inside the
     preset's nested curriculum changes this run's config, not the preset itself."""
-    from warp_nutbolt.cli.main import _train_config, build_parser
+    from warp_nutbolt.cli.main import build_parser
+    from warp_nutbolt.cli.train import _train_config
     from warp_nutbolt.config.train import PRESETS
 
     argv = ["train", "--preset", "learnable-gpu", "--worlds", "2", "--out", str(tmp_path / "run"), "--set", "curriculum.min_episodes=8"]
@@ -101,7 +102,8 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
 
 
 def test_fit_steps_sets_each_fit_to_the_expert(tmp_path):
-    from warp_nutbolt.cli.main import _train_config, build_parser
+    from warp_nutbolt.cli.main import build_parser
+    from warp_nutbolt.cli.train import _train_config
     from warp_nutbolt.config.train import TrainConfig
 
     base = ["train", "--worlds", "2", "--out", str(tmp_path / "run"), "--dagger", "3"]

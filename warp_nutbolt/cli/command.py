@@ -1,0 +1,16 @@
+"""One command of the command line: what it checks before anything heavy, and what it runs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Command:
+    check: Callable
+    """check(args) (or check(args, parser) with `takes_parser`) -> the device the command runs on;
+    raises ConfigError for bad input, before anything is built or written."""
+    run: Callable
+    """run(args) -> the JSON-able result main() prints, or an int exit status (a relaunch)."""
+    takes_parser: bool = False
