@@ -2,15 +2,12 @@
 discordant trials pooled across training seeds, and evaluations of different trials refused."""
 
 import json
-import sys
 from math import comb
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-from paired_success import exact_mcnemar, main  # noqa: E402
+from warp_nutbolt.analysis.paired_success import exact_mcnemar, main
 
 
 def write_eval(directory: Path, successes: list[bool], seed: int = 700000, limit: float = 35.0) -> Path:

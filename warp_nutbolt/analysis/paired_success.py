@@ -12,7 +12,7 @@ conditional on the trained policies, and every seed replays the same held-out tr
 the same hard trials decide at every seed it overstates the evidence about training seeds: read
 it beside the per-seed table, whose direction is what a new seed would be expected to repeat.
 
-    python benchmarks/paired_success.py --cell rt-ir 0 A/rt-ir/eval-600 --cell rt-ir 1 B/rt-ir/eval-600 \
+    python -m warp_nutbolt.analysis.paired_success --cell rt-ir 0 A/rt-ir/eval-600 --cell rt-ir 1 B/rt-ir/eval-600 \
         --cell ppo 0 A/ppo/eval-600 --cell ppo 1 B/ppo/eval-600 --out DIR
 
 An EVAL_DIR may join several evaluations of the same policy on disjoint blocks of trials with

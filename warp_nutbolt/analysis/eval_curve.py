@@ -1,7 +1,7 @@
 """Held-out success against training transitions: each run's evaluations (eval.json) as points
 with their Wilson 95% intervals, one line per run; the numbers go to a JSON beside the PNG.
 
-    python benchmarks/eval_curve.py --point rt-ir 0 START_EVAL --point rt-ir 76800 EVAL_150 ... --out curve.png
+    python -m warp_nutbolt.analysis.eval_curve --point rt-ir 0 START_EVAL --point rt-ir 76800 EVAL_150 ... --out curve.png
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 the final checkpoint compared exactly: the check a refactor that must not change behaviour
 passes.
 
-    python benchmarks/compare_runs.py RUN_A RUN_B [--out result.json]
+    python -m warp_nutbolt.analysis.compare_runs RUN_A RUN_B [--out result.json]
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import torch
 
+from warp_nutbolt.io.atomic_write import write_text_atomic
 from warp_nutbolt.learners.ppo.trainer import TIMING_FIELDS as TIMING
 
 
@@ -36,19 +37,20 @@ def compare(a: Path, b: Path) -> dict:
             "identical": len(ma) == len(mb) and not metric_diffs and not tensor_diffs}  # fmt: skip
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("a", type=Path)
+def main(argv: list[str] | None = None) -> int:
+    """Exit status 0 when the runs are identical, 1 when they differ."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("a", type=Path, help="a training run's directory (metrics.jsonl, checkpoints/latest.pt)")
     ap.add_argument("b", type=Path)
-    ap.add_argument("--out", type=Path, default=None)
-    args = ap.parse_args()
+    ap.add_argument("--out", type=Path, default=None, help="also write the comparison as JSON here")
+    args = ap.parse_args(argv)
     result = compare(args.a, args.b)
     text = json.dumps(result, indent=2) + "\n"
     if args.out:
-        args.out.write_text(text)
+        write_text_atomic(args.out, text)
     print(text, end="")
-    raise SystemExit(0 if result["identical"] else 1)
+    return 0 if result["identical"] else 1
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

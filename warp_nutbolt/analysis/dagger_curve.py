@@ -6,7 +6,7 @@ actor's; only the beta-0 rounds are (learners/imitation/dagger.py). Both are plo
 thresholds are read from the beta-0 rounds alone. The rounds' episodes carry DART's action noise
 when the run used it: a held-out evaluation of the mean action is the result to quote.
 
-Usage: python benchmarks/dagger_curve.py RUN_DIR --out curve.png [--json curve.json]
+Usage: python -m warp_nutbolt.analysis.dagger_curve RUN_DIR --out curve.png [--json curve.json]
 """
 
 from __future__ import annotations
@@ -56,12 +56,12 @@ def plot(data: dict, out: Path) -> None:
     fig.savefig(out, dpi=120)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("run", type=Path, help="a run directory holding dagger.json")
     ap.add_argument("--out", type=Path, required=True, help="the PNG to write")
     ap.add_argument("--json", type=Path, default=None, help="also write the curve's numbers here")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     if not (args.run / "dagger.json").is_file():
         ap.error(f"{args.run}: no dagger.json; pass the directory of a `train --dagger` run")
     data = curve(args.run)

@@ -1,6 +1,6 @@
 """Learning curves of several runs side by side, from their metrics.jsonl.
 
-Usage: python benchmarks/plot_training.py RUN_DIR... --out curves.png [--panels paper|learning]
+Usage: python -m warp_nutbolt.analysis.plot_training RUN_DIR... --out curves.png [--panels paper|learning]
 Panels 'paper': episode return, the mean per-step r_IM and r_NT1 terms, and transitions/s.
 Panels 'learning': episode return, success rate of the episodes that ended (from the curriculum's
 start states), the phase metrics (both fingers on the nut, nut lifted into r_TL's band) and the
@@ -21,6 +21,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+
+from warp_nutbolt.io.atomic_write import atomic_file
 
 PANEL_SETS = {
     "paper": (
@@ -59,13 +61,13 @@ def pooled_success(x: list[float], records: list[dict], window: int) -> list[tup
     return pts
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--panels", choices=tuple(PANEL_SETS), default="paper")
     ap.add_argument("--window", type=int, default=1, help="iterations pooled for the success rate (default 1)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     PANELS = PANEL_SETS[args.panels]
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
     for run in args.runs:
@@ -86,7 +88,9 @@ def main() -> None:
         ax.set_xlabel("transitions [M]")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(args.out, dpi=110)
+    with atomic_file(args.out, "wb") as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
