@@ -349,12 +349,12 @@ def test_play_ur_records_the_joint_log_from_the_first_servoj_to_the_stop(demo_ep
 
 
 def test_open_loop_replay_reports_each_trial_as_replay_trajectory_does(demo_episode, tmp_path, monkeypatch, capsys):
-    """benchmarks/open_loop_replay.py: the export and replay of every trial, counted."""
+    """experiments/open_loop_replay.py: the export and replay of every trial, counted."""
     import runpy
     import sys
 
     out = tmp_path / "open-loop"
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "open_loop_replay.py"
+    script = Path(__file__).resolve().parents[1] / "experiments" / "open_loop_replay.py"
     monkeypatch.setattr(sys, "argv", ["open_loop_replay.py", "--episode", str(demo_episode), "--trials", "1", "--out", str(out), *DEMO_LIMITS])
     runpy.run_path(str(script), run_name="__main__")
     result = json.loads((out / "open_loop.json").read_text())
@@ -377,7 +377,7 @@ def test_open_loop_replay_counts_a_refused_export_as_a_failure(demo_episode, tmp
 
     bad = elbow_past_its_range(demo_episode, tmp_path / "bad.npz")
     out = tmp_path / "open-loop"
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "open_loop_replay.py"
+    script = Path(__file__).resolve().parents[1] / "experiments" / "open_loop_replay.py"
     monkeypatch.setattr(sys, "argv", ["open_loop_replay.py", "--episode", str(bad), "--trials", "1", "--out", str(out), *DEMO_LIMITS])
     runpy.run_path(str(script), run_name="__main__")
     result = json.loads((out / "open_loop.json").read_text())

@@ -17,7 +17,7 @@ ROOT = Path(__file__).parents[1]
 MANIFEST = json.loads((ROOT / "docs/results/manifest.json").read_text())
 POLICIES = MANIFEST["policies"]
 MACHINE_PATH = re.compile(r"(?<![\w.])/(work|tmp|root|home)/")
-CITED = re.compile(r"(?:docs|benchmarks)/results/[A-Za-z0-9_./-]*[A-Za-z0-9_/-]")
+CITED = re.compile(r"(?:docs|benchmarks|experiments)/results/[A-Za-z0-9_./-]*[A-Za-z0-9_/-]")
 
 
 def tracked_files() -> list[Path]:
@@ -66,7 +66,7 @@ def test_committed_results_name_no_machine_path():
     found = []
     for f in tracked_files():
         rel = f.relative_to(ROOT).as_posix()
-        if rel.startswith(("docs/results/", "benchmarks/results/")) and f.suffix in (".json", ".md", ".txt", ".log"):
+        if rel.startswith(("docs/results/", "benchmarks/results/", "experiments/results/")) and f.suffix in (".json", ".md", ".txt", ".log"):
             found += [f"{rel}: {m.group(0)}" for m in MACHINE_PATH.finditer(f.read_text(errors="replace"))]
     for entry in POLICIES:
         config = json.dumps(load_checkpoint(ROOT / entry["file"])["config"])

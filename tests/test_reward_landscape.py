@@ -4,7 +4,7 @@ leaves the nut where it started by at least 2x, undiscounted and at the trainer'
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
 
 from reward_landscape import PROGRESS_FREE, play  # noqa: E402
 

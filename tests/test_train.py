@@ -92,7 +92,7 @@ def test_snapshots_keep_each_nth_iteration_as_a_run_stopped_there_would(tmp_path
 
 
 def test_resume_from_a_portable_checkpoint_keeps_the_learner_and_starts_new_episodes(tmp_path):
-    """benchmarks/portable_checkpoint.py's copy: the learner resumes exactly, the worlds afresh."""
+    """warp_nutbolt/io/portable_checkpoint.py's copy: the learner resumes exactly, the worlds afresh."""
     import dataclasses
 
     from warp_nutbolt.io.checkpoint import load_checkpoint, portable_resume_state, save_checkpoint

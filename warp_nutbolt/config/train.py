@@ -137,7 +137,7 @@ PRESETS = {
     # The paper's scale: 128 worlds; 250k environment steps is about 61 iterations of 32 steps.
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
     # The learnable setup on one GPU (docs/reproduction.md): 1/480 s physics, at which the
-    # pads hold the nut under exploration (benchmarks/grip_hold.py), the expert-state curriculum,
+    # pads hold the nut under exploration (experiments/grip_hold.py), the expert-state curriculum,
     # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
     # stage 1 on its free-nut starts alone (docs/reproduction.md), and half of a stage's starts come

@@ -6,8 +6,8 @@ changes. Here each trial of an episode file is exported as the real arm would ge
 one world each, open-loop in the episode's own simulation (`replay-trajectory`). The report sets
 each trial's open-loop outcome beside its closed-loop one (the episode's own success).
 
-    python benchmarks/open_loop_replay.py --episode EVAL/episodes.npz --out DIR [--trials 20] [limits]
-    python benchmarks/open_loop_replay.py --expert --physics-dt 1/480 --seed 300000 --out DIR [limits]
+    python experiments/open_loop_replay.py --episode EVAL/episodes.npz --out DIR [--trials 20] [limits]
+    python experiments/open_loop_replay.py --expert --physics-dt 1/480 --seed 300000 --out DIR [limits]
 
 `--expert` first records the scripted expert's trials (seeds seed .. seed + trials - 1) at the
 given physics step, the one learned policies train at being 1/480 s (`--preset learnable-gpu`).

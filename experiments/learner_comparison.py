@@ -6,7 +6,7 @@ own time-limit handling on the point mass), evaluates each final policy on held-
 (100000 + i) and writes, under --out: the runs, comparison.json (final training return and
 success, evaluation success with its Wilson interval, transitions/s) and learning_curves.png.
 
-Usage: python benchmarks/learner_comparison.py --out runs/learner-comparison [--only point-mass stage0]
+Usage: python experiments/learner_comparison.py --out runs/learner-comparison [--only point-mass stage0]
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ metrics.jsonl logs, per iteration, the ended episodes that judged the curriculum
 they started in (`curriculum_start/{kind}/episodes` and `.../success_rate`,
 kernels/curriculum_count.py); this sums them over windows, as docs/reproduction.md's tables show them.
 
-Usage: python benchmarks/curriculum_by_start.py METRICS.jsonl[.gz] [--first 102] [--window 51]
+Usage: python experiments/curriculum_by_start.py METRICS.jsonl[.gz] [--first 102] [--window 51]
 """
 
 from __future__ import annotations

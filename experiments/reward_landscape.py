@@ -6,7 +6,7 @@ return at t = 0 (at the trainer's gamma), per preset. A reward fit for training 
 which succeeds, well above every behaviour that makes no progress. The table in docs/reward.md
 comes from this script:
 
-    python benchmarks/reward_landscape.py --worlds 4 --out benchmarks/results/reward_landscape.json
+    python experiments/reward_landscape.py --worlds 4 --out experiments/results/reward_landscape.json
 """
 
 from __future__ import annotations
@@ -144,7 +144,7 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gamma", type=float, default=None, help="discount (default: the trainer's)")
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/reward_landscape.json"))
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/reward_landscape.json"))
     args = ap.parse_args()
     from warp_nutbolt.io.atomic_write import write_json_atomic
 

@@ -6,7 +6,7 @@ lowered and shoulder raised), each scaled to the bounds and the clearances again
 identification Jacobians of pairs and of all four stacked, as one log of several segments would
 give them. Writes each one's condition number, sensitivities and collinearity.
 
-    python benchmarks/excitation_second_pose.py --out docs/results/sysid/excitation-second-pose/second_pose.json
+    python experiments/excitation_second_pose.py --out docs/results/sysid/excitation-second-pose/second_pose.json
 """
 
 from __future__ import annotations

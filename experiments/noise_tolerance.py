@@ -8,8 +8,8 @@ sampling does. Reports, per SIGMA, the episodes that reached C and those that to
 thread. PPO learns from what its noisy episodes reach: a controller that loses every success
 under its sampling noise gives it nothing to reinforce.
 
-    python benchmarks/noise_tolerance.py --checkpoint CKPT --sigma 0.01 0.05 --seed 600000 --trials 16 --out DIR/noise.json
-    python benchmarks/noise_tolerance.py --expert --smooth --sigma 0 --seed 400000 --trials 16 --out DIR/expert.json
+    python experiments/noise_tolerance.py --checkpoint CKPT --sigma 0.01 0.05 --seed 600000 --trials 16 --out DIR/noise.json
+    python experiments/noise_tolerance.py --expert --smooth --sigma 0 --seed 400000 --trials 16 --out DIR/expert.json
 """
 
 from __future__ import annotations

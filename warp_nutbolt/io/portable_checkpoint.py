@@ -6,7 +6,7 @@ copy keeps the learner, its optimiser, the random generators and the env's globa
 curriculum stage); `train --resume` then continues the learner exactly, the worlds from new
 episodes.
 
-    python benchmarks/portable_checkpoint.py RUN/checkpoints/latest.pt OUT.pt
+    python -m warp_nutbolt.io.portable_checkpoint RUN/checkpoints/latest.pt OUT.pt
 """
 
 from __future__ import annotations

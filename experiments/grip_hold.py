@@ -7,7 +7,7 @@ rotation actions only, as a first policy's exploration does. Reports, per world,
 both fingers pressing on the nut and the largest distance of the nut's centre from the tool
 centre point. A nut that stays gripped moves a millimetre or two; one that slips out falls away.
 
-    python benchmarks/grip_hold.py --physics-dt 1/120 1/240 1/480 --noise 0.1 0.37 --out benchmarks/results/grip_hold.json
+    python experiments/grip_hold.py --physics-dt 1/120 1/240 1/480 --noise 0.1 0.37 --out experiments/results/grip_hold.json
 
 `--speculative-contacts` runs the same with `SimConfig.speculative_contacts` on (docs/grip.md).
 """
@@ -71,7 +71,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=25)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/grip_hold.json"))
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_hold.json"))
     args = ap.parse_args()
     from warp_nutbolt.io.atomic_write import write_json_atomic
 

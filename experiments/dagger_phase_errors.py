@@ -8,7 +8,7 @@ the action box) is summed per phase and action component. A phase where the poli
 longer than the expert's own episodes do (their phase steps: `--expert-too`), with a large error in
 one component, is where imitation failed.
 
-    python benchmarks/dagger_phase_errors.py --checkpoint CKPT --seed 600000 --trials 16 --out DIR/phases.json
+    python experiments/dagger_phase_errors.py --checkpoint CKPT --seed 600000 --trials 16 --out DIR/phases.json
 """
 
 from __future__ import annotations

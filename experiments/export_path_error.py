@@ -6,7 +6,7 @@ trial of an episode file and each `--lookahead`, this exports the trial (`export
 waypoints and up-sampling, without writing files), checks it, and takes the largest difference
 per joint between the file, sampled at the policy steps, and the episode's joint positions.
 
-    python benchmarks/export_path_error.py --episode EVAL/episodes.npz --trials 20 --lookahead 0 1 2 3 4 --out OUT.json
+    python experiments/export_path_error.py --episode EVAL/episodes.npz --trials 20 --lookahead 0 1 2 3 4 --out OUT.json
 """
 
 from __future__ import annotations

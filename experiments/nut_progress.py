@@ -4,7 +4,7 @@ While the nut is on the thread it sits on the bolt axis below point C, so the dr
 nut-target distance is its rise: 2 mm (one pitch) per turn. Separation needs 19 mm.
 Evaluations made since write `nut_rise_m` (from the nut's pose) into eval.json themselves; this
 reads the per-step CSVs of the earlier GPU evaluations, which predate that field.
-Usage: python benchmarks/nut_progress.py EVAL_DIR... --out progress.json
+Usage: python experiments/nut_progress.py EVAL_DIR... --out progress.json
 """
 
 from __future__ import annotations
