@@ -16,7 +16,7 @@ must mean what the variant says. skrl's PPO, left to itself, differs from ours t
   advantage runs on into the next episode (our learner, and the paper's text for every variant
   but PEB, end the episode at the limit).
 - With it, it bootstraps from `next_observations`, which under same-step autoreset is the next
-  episode's first observation, not the last one of the episode that ended (skrl issue #449).
+  episode's first observation, not the last one of the episode that ended (a known skrl behaviour, reported upstream).
 
 `time_limits="ours"` (the default) passes the limit as an ending for the non-bootstrapping
 variants and the final observation for PEB's bootstrap, so that the two learners differ only in
