@@ -118,7 +118,7 @@ def test_no_import_cycles():
 
 
 def test_packages_stay_small_and_modules_short():
-    """At most 13 modules directly in any package of ours, and none over 650 lines: a package is
+    """At most 13 modules directly in any package of ours, and none over 500 lines: a package is
     read as one thing, a module as one idea (STYLE.md)."""
     modules = _our_modules()
     per_package: dict[str, int] = {}
@@ -127,5 +127,5 @@ def test_packages_stay_small_and_modules_short():
             per_package[name.rsplit(".", 1)[0]] = per_package.get(name.rsplit(".", 1)[0], 0) + 1
     crowded = {p: n for p, n in per_package.items() if n > 13}
     assert not crowded, crowded
-    long = {name: n for name, path in modules.items() if (n := len(path.read_text().splitlines())) > 650}
+    long = {name: n for name, path in modules.items() if (n := len(path.read_text().splitlines())) > 500}
     assert not long, long

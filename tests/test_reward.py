@@ -8,7 +8,7 @@ import warp as wp
 
 from warp_nutbolt.config.task import REWARD_PRESETS, RewardParams
 from warp_nutbolt.kernels.reward import TERM_NAMES, reward_kernel
-from warp_nutbolt.tasks.unscrew import reward_spec
+from warp_nutbolt.tasks.kernel_specs import reward_spec
 
 PAPER = RewardParams(preset="paper")
 

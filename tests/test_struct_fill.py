@@ -8,7 +8,7 @@ import warp as wp
 
 from warp_nutbolt.config.task import RewardParams
 from warp_nutbolt.sim.struct_fill import StructSourceError, fill_struct
-from warp_nutbolt.tasks.unscrew import reward_spec
+from warp_nutbolt.tasks.kernel_specs import reward_spec
 
 
 @wp.struct

@@ -19,22 +19,17 @@ import torch
 import warp as wp
 from newton.sensors import SensorContact
 
-from warp_nutbolt.config.sim import ConfigError, SimConfig
-from warp_nutbolt.config.task import REWARD_PRESETS, RewardParams, TaskConfig, target_point
+from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.config.task import TaskConfig, target_point
 from warp_nutbolt.io.checkpoint import assign_saved_arrays
-from warp_nutbolt.kernels.controller import COMMANDS, ControllerSpec, blend_targets_kernel, dls_command_kernel
+from warp_nutbolt.kernels.controller import COMMANDS, blend_targets_kernel, dls_command_kernel
 from warp_nutbolt.kernels.curriculum_count import (
-    ON_THREAD_KINDS,
-    STAGE_LOG_SIZE,
-    STAGE_SLOTS,
-    START_KINDS,
     count_stage_episodes_kernel,
     tag_started_episodes_kernel,
 )
 from warp_nutbolt.kernels.episode import (
     LOG_NAMES,
     METRIC_NAMES,
-    EpisodeSpec,
     ResetSpec,
     advance_step_kernel,
     articulation_mask_kernel,
@@ -42,31 +37,14 @@ from warp_nutbolt.kernels.episode import (
     finish_step_kernel,
     reset_worlds_kernel,
 )
-from warp_nutbolt.kernels.jerk_limited import ProfileSpec, rest_profile_kernel, track_profile_kernel
-from warp_nutbolt.kernels.observations import BASE_OBS_DIM, ObsSpec, observe_kernel
-from warp_nutbolt.kernels.reward import TERM_NAMES, RewardSpec, latch_progress_kernel, reward_kernel, weights_vec
+from warp_nutbolt.kernels.jerk_limited import rest_profile_kernel, track_profile_kernel
+from warp_nutbolt.kernels.observations import BASE_OBS_DIM, observe_kernel
+from warp_nutbolt.kernels.reward import TERM_NAMES, latch_progress_kernel, reward_kernel
 from warp_nutbolt.learners.ppo.vec_env import StepExtras
 from warp_nutbolt.sim.captured_step import CapturedStep
-from warp_nutbolt.sim.jerk_limited import profile_bounds
 from warp_nutbolt.sim.simulator import Simulator
-from warp_nutbolt.sim.struct_fill import fill_struct
-
-
-def reward_spec(params: RewardParams, time_reward: bool, pitch: float = 0.002, progress_floor: float = 0.0) -> RewardSpec:
-    """The reward kernel's constants from the task's RewardParams (`progress_floor` [m] in the
-    robot base frame: the seated nut's height)."""
-    return fill_struct(
-        RewardSpec,
-        params,
-        weights=weights_vec(*[REWARD_PRESETS[params.preset][name] for name in TERM_NAMES]),
-        progress_per_m=params.progress_per_turn / pitch,
-        progress_floor=progress_floor,
-        held_over_c_radius=params.over_c_radius,
-        im_pre_separation=params.im_gate == "pre_separation",
-        nt1_pre_separation=params.nt1_gate == "pre_separation",
-        time_reward=time_reward,
-    )
-
+from warp_nutbolt.tasks.kernel_specs import controller_spec, episode_spec, observation_spec, profile_spec, task_reward_spec
+from warp_nutbolt.tasks.start_curriculum import StartCurriculum
 
 GLOBAL_STATE_ARRAYS = ("log", "curriculum_turns", "reduction_overflow_seen")
 """The env's state arrays that are not per world: what a portable checkpoint keeps
@@ -141,56 +119,16 @@ class UnscrewEnv:
 
     def _build_specs(self) -> None:
         sc, tc = self.sim_cfg, self.task_cfg
-        robot, grip, nb, rw = sc.robot, sc.gripper, sc.nut_bolt, tc.reward
-        bolt = np.asarray(sc.scene.bolt_position)
-        target = wp.vec3(*target_point(sc, rw))
+        robot = sc.robot
+        target = wp.vec3(*target_point(sc, tc.reward))
         self.target = np.array(target)
 
-        c = ControllerSpec()
-        c.position_scale = tc.controller.position_scale
-        c.rotation_scale = tc.controller.rotation_scale
-        c.damping = tc.controller.ik_damping
-        c.arm_step = robot.velocity_limit * sc.policy_dt
-        c.finger_step = grip.finger_speed * sc.policy_dt
-        c.stroke = grip.stroke_per_finger
-        c.tcp_offset = wp.vec3(0.0, 0.0, grip.tcp_offset)
-        c.link_row = self.link_row
-        self.controller_spec = c
-
+        self.controller_spec = controller_spec(sc, tc, self.link_row)
         self.jerk_limited = robot.command_profile == "jerk-limited"
-        bounds, _, high = profile_bounds(sc)
-        p = ProfileSpec()
-        p.dt = sc.physics_dt
-        p.arm = wp.vec3d(*bounds[0])
-        p.finger = wp.vec3d(*bounds[6])
-        p.stroke = float(high[6])
-        self.profile_spec = p
-
-        o = ObsSpec()
-        o.tcp_offset = c.tcp_offset
-        o.bolt_local = wp.vec3(*[float(x) for x in bolt])
-        o.wrist_lower = robot.joint_lower[5] + rw.wrist_flip_margin
-        o.wrist_upper = robot.joint_upper[5] - rw.wrist_flip_margin
-        o.time_input = int(tc.time_input)
-        self.obs_spec = o
-
-        seated = float(bolt[2]) + nb.head_height + 0.5 * nb.nut_height
-        self.reward_spec = reward_spec(rw, tc.time_reward, nb.pitch, seated)
-
-        e = EpisodeSpec()
-        e.separation_band = rw.separation_band
-        e.success_z = rw.success_z
-        e.success_xy = rw.success_xy
-        e.terminate_on_success = int(tc.terminate_on_success)
-        e.max_joint_speed = tc.faults.max_joint_speed
-        e.max_nut_distance = tc.faults.max_nut_distance
-        e.target = target
-        e.bb_xy_scale = rw.bb_xy_scale
-        e.bb_z_scale = rw.bb_z_scale
-        e.lifted_band = rw.tl_band
-        e.grasp_force = tc.grasp_force
-        e.pitch = nb.pitch
-        self.episode_spec = e
+        self.profile_spec = profile_spec(sc)
+        self.obs_spec = observation_spec(sc, tc)
+        self.reward_spec = task_reward_spec(sc, tc)
+        self.episode_spec = episode_spec(sc, tc, target)
 
         self.lower = wp.array(np.asarray(robot.joint_lower, dtype=np.float32))
         self.upper = wp.array(np.asarray(robot.joint_upper, dtype=np.float32))
@@ -201,32 +139,11 @@ class UnscrewEnv:
         rs.length_min, rs.length_max = tc.episode_length_range or (tc.episode_length, tc.episode_length)
         rs.lower = self.lower
         rs.upper = self.upper
-        cu = tc.curriculum
-        rs.min_turns_left = cu.min_turns_left
-        self.curriculum_turns = wp.array([cu.stages[0] if cu.stages else -1.0], dtype=float)
-        rs.turns_left_max = self.curriculum_turns
-        bank = self._given_bank
-        if cu.stages and cu.source == "expert" and bank is None:
-            raise ConfigError(
-                "an expert-state curriculum needs its start bank: build the env with make_env, or pass "
-                "start_bank=expert_rollout.curriculum_start_bank(sim_cfg, task_cfg)"
-            )
-        self.start_bank = bank
-        empty = {"arm": np.zeros((1, 6), np.float32), "finger": np.zeros((1, 2), np.float32), "command": np.zeros((1, 7), np.float32), **{k: np.zeros(1, np.float32) for k in ("theta", "height")}, "nut_pose": np.zeros((1, 7), np.float32)}
-        b = bank or empty
-        rs.bank_arm = wp.array(b["arm"], dtype=float)
-        rs.bank_finger = wp.array(b["finger"], dtype=float)
-        rs.bank_command = wp.array(b["command"], dtype=float)
-        rs.bank_theta = wp.array(b["theta"], dtype=float)
-        rs.bank_height = wp.array(b["height"], dtype=float)
-        rs.bank_nut_pose = wp.array(b["nut_pose"], dtype=wp.transform)
-        self.bank_count = wp.zeros(1, dtype=wp.int32)
-        rs.bank_count = self.bank_count
-        self.bank_band_first = wp.zeros(1, dtype=wp.int32)
-        rs.bank_band_first = self.bank_band_first
-        rs.band_share = cu.new_band_share
+        self.curriculum = StartCurriculum(tc.curriculum, self._given_bank)
+        self.curriculum.fill_reset_spec(rs)
+        # Under the names checkpoints hold them (state_arrays) and the kernels are given them.
+        self.curriculum_turns, self.stage_log, self.start_bank = self.curriculum.turns, self.curriculum.stage_log, self.curriculum.bank
         self.reset_spec = rs
-        self.set_curriculum_stage(cu.start_stage)
 
     def _build_buffers(self, n: int) -> None:
         i32 = wp.int32
@@ -269,7 +186,6 @@ class UnscrewEnv:
         self.episode_stage_turns = wp.full(n, -2.0, dtype=float)
         self.start_kind = wp.full(n, -1, dtype=i32)
         self.succeeded = wp.zeros(n, dtype=i32)
-        self.stage_log = wp.zeros(STAGE_LOG_SIZE, dtype=i32)
 
         t = wp.to_torch
         self.actions_t = t(self.actions)
@@ -518,63 +434,27 @@ class UnscrewEnv:
     @property
     def curriculum_stages(self) -> int:
         """Stages of the start-state curriculum, the paper's start included (1 when it is off)."""
-        return len(self.task_cfg.curriculum.stages) + 1
+        return self.curriculum.stages
+
+    @property
+    def curriculum_stage(self) -> int:
+        return self.curriculum.stage
 
     def set_curriculum_stage(self, stage: int) -> None:
         """Start later episodes at `stage` (0 easiest; `curriculum_stages - 1` is the paper's start)."""
-        stages = self.task_cfg.curriculum.stages
-        if not 0 <= stage <= len(stages):
-            raise ValueError(f"curriculum stage {stage} is out of range 0..{len(stages)}")
-        self.curriculum_stage = stage
-        self.curriculum_turns.assign(np.array([stages[stage] if stage < len(stages) else -1.0], dtype=np.float32))
-        self._set_bank_count()
+        self.curriculum.set_stage(stage)
 
     def end_iteration(self, episodes: int, success_rate: float | None, sum_over_ranks=None) -> dict:
-        """Move the start-state curriculum on when the iteration's ended episodes that started at
-        the current stage (kernels/curriculum_count.py; `episodes` and `success_rate` count every
-        ended episode, most of which started at the stage before for an episode length after an
-        advance; with `curriculum.judge='on_thread'` past stage 0 only those that started with the
-        nut on the thread) succeeded often enough. `sum_over_ranks` adds a tensor over the training ranks,
-        so that every rank decides alike. The stage and its judged episodes go into the log."""
-        if self.curriculum_stages == 1:
-            return {}
-        counts = wp.to_torch(self.stage_log).to(torch.float64)
-        if sum_over_ranks is not None:
-            counts = sum_over_ranks(counts)
-        by_kind = np.asarray(counts.tolist()).reshape(len(START_KINDS), len(STAGE_SLOTS))  # one host sync per iteration
-        self.stage_log.zero_()
-        cu, stage = self.task_cfg.curriculum, self.curriculum_stage
-        judging = by_kind
-        if cu.judge == "on_thread" and stage > 0:
-            judging = by_kind[[START_KINDS.index(kind) for kind in ON_THREAD_KINDS]]
-        judged, successes = (float(x) for x in judging.sum(axis=0))
-        rate = successes / judged if judged else None
-        if stage < self.curriculum_stages - 1 and judged >= cu.min_episodes and rate >= cu.advance_success:
-            self.set_curriculum_stage(stage + 1)
-        record = {"curriculum_stage": self.curriculum_stage, "curriculum_episodes": int(judged), "curriculum_success_rate": rate}
-        for kind, (episodes_k, successes_k) in zip(START_KINDS, by_kind):
-            record[f"curriculum_start/{kind}/episodes"] = int(episodes_k)
-            record[f"curriculum_start/{kind}/success_rate"] = float(successes_k / episodes_k) if episodes_k else None
-        return record
+        """The VecEnv's end of an iteration: the curriculum judges the episodes that started at its
+        stage (start_curriculum.py); `episodes` and `success_rate`, which count every ended
+        episode, are not what it judges by."""
+        return self.curriculum.end_iteration(sum_over_ranks)
 
     def load_state(self, arrays: dict) -> None:
-        """Restore `state_arrays()` from a checkpoint. The curriculum stage is the one whose turns
-        the restored `curriculum_turns` holds (the host copy and the bank follow)."""
+        """Restore `state_arrays()` from a checkpoint; the curriculum's stage follows the restored
+        `curriculum_turns`."""
         assign_saved_arrays(self.state_arrays(), arrays)
-        stages = np.array(list(self.task_cfg.curriculum.stages) + [-1.0])
-        self.set_curriculum_stage(int(np.argmin(np.abs(stages - float(self.curriculum_turns.numpy()[0])))))
-
-    def _set_bank_count(self) -> None:
-        """The bank states this stage draws from: those with at most the stage's turns to go, and
-        among them its new band, those with more than the stage before's."""
-        stages, bank, stage = self.task_cfg.curriculum.stages, self.start_bank, self.curriculum_stage
-        count = first = 0
-        if bank is not None and stage < len(stages):
-            count = int(np.searchsorted(bank["turns_left"], stages[stage], side="right"))
-            if stage > 0:
-                first = int(np.searchsorted(bank["turns_left"], stages[stage - 1], side="right"))
-        self.bank_count.assign(np.array([count], dtype=np.int32))
-        self.bank_band_first.assign(np.array([first], dtype=np.int32))
+        self.curriculum.restore_stage()
 
     @property
     def graph_captured(self) -> bool:
