@@ -42,8 +42,8 @@ def test_onnx_and_torchscript_give_torchs_action(tmp_path, episode_observations,
         printed = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
         assert printed["written_to"] == str(out) and Path(printed["spec"]).is_file()
         if fmt == "onnx":
-            session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
-            action = session.run(["action"], {"observation": obs})[0]
+            runtime = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+            action = runtime.run(["action"], {"observation": obs})[0]
         else:
             action = torch.jit.load(str(out))(torch.from_numpy(obs)).detach().numpy()
         assert action.shape == (1000, 7)
