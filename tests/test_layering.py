@@ -98,7 +98,7 @@ def _imported_modules(name: str, path: Path, modules: dict[str, Path]) -> set[st
 
 def test_no_import_cycles():
     """No module of ours reaches itself through the modules it imports, lazily or not: the env
-    knows nothing of the expert (env_factory hands it the expert's start bank), and the hardware
+    knows nothing of the expert (tasks/make_env hands it the expert's start bank), and the hardware
     modules share the trajectory's sidecar through hardware/sidecar.py."""
     modules = _our_modules()
     graph = {name: _imported_modules(name, path, modules) for name, path in modules.items()}

@@ -28,7 +28,7 @@ class StartCurriculum:
         if params.stages and params.source == "expert" and bank is None:
             raise ConfigError(
                 "an expert-state curriculum needs its start bank: build the env with make_env, or pass "
-                "start_bank=expert_rollout.curriculum_start_bank(sim_cfg, task_cfg)"
+                "start_bank=warp_nutbolt.experts.rollout.curriculum_start_bank(sim_cfg, task_cfg)"
             )
         self.params, self.bank = params, bank
         self.turns = wp.array([params.stages[0] if params.stages else -1.0], dtype=float)

@@ -56,7 +56,7 @@ class UnscrewEnv:
 
     def __init__(self, sim_cfg: SimConfig, task_cfg: TaskConfig, start_bank: dict | None = None):
         """`start_bank`: the expert's states an expert-state curriculum starts from
-        (expert_rollout.curriculum_start_bank; env_factory.make_env builds it); needed exactly when
+        (experts/rollout.curriculum_start_bank; tasks/make_env.make_env builds it); needed exactly when
         the curriculum's source is the expert."""
         self.sim_cfg, self.task_cfg = sim_cfg, task_cfg
         self._given_bank = start_bank

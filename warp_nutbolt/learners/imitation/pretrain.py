@@ -42,6 +42,6 @@ def fit_to_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, b
 
 
 def pretrain_from_expert(agent, data: dict[str, torch.Tensor], steps: int, lr: float, batch: int, generator: torch.Generator) -> dict:
-    """`data` from `expert_rollout.expert_dataset`; returns the first and last losses."""
+    """`data` from `experts/rollout.expert_dataset`; returns the first and last losses."""
     update_normalisers(agent, data["obs"], data["returns"])
     return fit_to_expert(agent, data, steps, lr, batch, generator)
