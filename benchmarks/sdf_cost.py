@@ -77,7 +77,7 @@ def main() -> None:
     ap.add_argument("--thread", default="sdf", choices=("sdf", "helix"))
     ap.add_argument("--device", default="cuda")
     ap.add_argument("--steps", type=int, default=10)
-    ap.add_argument("--skip-profile", action="store_true", help="only the rates (the profile is the call's longest part)")
+    ap.add_argument("--skip-profile", action="store_true", help="only the rates (the profile is the run's longest part)")
     ap.add_argument("--axes", nargs="*", default=["resolutions", "contact_gaps", "collide_every"], choices=["resolutions", "contact_gaps", "collide_every"], help="the rates to measure (none given: the profile alone)")
     args = ap.parse_args()
     base = SimConfig(worlds=args.worlds, device=args.device, thread=args.thread)

@@ -9,8 +9,7 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class Command:
     check: Callable
-    """check(args) (or check(args, parser) with `takes_parser`) -> the device the command runs on;
+    """check(args) -> the device the command runs on;
     raises ConfigError for bad input, before anything is built or written."""
     run: Callable
     """run(args) -> the JSON-able result main() prints, or an int exit status (a relaunch)."""
-    takes_parser: bool = False

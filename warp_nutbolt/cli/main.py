@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     wp.config.log_level = wp.LOG_INFO if args.verbose else wp.LOG_WARNING
     command = COMMANDS[args.command]
     try:
-        device = command.check(args, parser) if command.takes_parser else command.check(args)
+        device = command.check(args)
     except ConfigError as err:
         _misuse(err)
     _check_device(parser, device)

@@ -11,7 +11,6 @@ from pathlib import Path
 
 from warp_nutbolt.cli.arguments import (
     VARIANT_NAMES,
-    _check_device,
     _device,
     _non_negative_int,
     _nonnegative_float,
@@ -369,7 +368,7 @@ def _refuse_used_out(run: Path) -> None:
         raise ConfigError(f"--out {run} already holds files; pass --resume {run} to continue that run or choose a new --out")
 
 
-def _check(args, parser) -> str:
+def _check(args) -> str:
     args.train_config = cfg = _train_config(args)
     if args.gpus is not None:
         import os
@@ -380,8 +379,7 @@ def _check(args, parser) -> str:
             raise ConfigError(
                 "--gpus needs --device cuda; for CPU processes run torchrun --nproc-per-node N -m warp_nutbolt train ..."
             )
-        _check_device(parser, cfg.device)
-    return cfg.device
+    return cfg.device  # main() checks that CUDA is there before _run relaunches under torchrun
 
 
 def _run(args):
@@ -390,4 +388,4 @@ def _run(args):
     return cmd_train(args, args.train_config)
 
 
-COMMANDS = {"train": Command(_check, _run, takes_parser=True)}
+COMMANDS = {"train": Command(_check, _run)}

@@ -169,6 +169,11 @@ class CurriculumParams:
     a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages
     that learner has passed."""
 
+    @property
+    def draws_expert_states(self) -> bool:
+        """On, and drawing its starts from the scripted expert's states (a start bank)."""
+        return bool(self.stages) and self.source == "expert"
+
 
 @dataclass(frozen=True)
 class FaultParams:

@@ -76,7 +76,7 @@ def curriculum_start_bank(sim_cfg, task_cfg) -> dict | None:
     """The start bank of an expert-state curriculum (`expert_start_bank` of the expert's
     `curriculum.expert_episodes` episodes in this scene); None for any other curriculum."""
     cu = task_cfg.curriculum
-    if not (cu.stages and cu.source == "expert"):
+    if not cu.draws_expert_states:
         return None
     return expert_start_bank(play_expert(sim_cfg, task_cfg, cu.expert_episodes), sim_cfg.nut_bolt)
 

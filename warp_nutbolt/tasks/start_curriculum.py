@@ -25,7 +25,7 @@ class StartCurriculum:
     def __init__(self, params: CurriculumParams, bank: dict | None):
         """`bank`: the expert's states (experts/rollout.curriculum_start_bank), needed exactly
         when the curriculum's source is the expert. Call inside the env's device scope."""
-        if params.stages and params.source == "expert" and bank is None:
+        if params.draws_expert_states and bank is None:
             raise ConfigError(
                 "an expert-state curriculum needs its start bank: build the env with make_env, or pass "
                 "start_bank=warp_nutbolt.experts.rollout.curriculum_start_bank(sim_cfg, task_cfg)"
