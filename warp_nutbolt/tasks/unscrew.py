@@ -59,7 +59,6 @@ class UnscrewEnv:
         (experts/rollout.curriculum_start_bank; tasks/make_env.make_env builds it); needed exactly when
         the curriculum's source is the expert."""
         self.sim_cfg, self.task_cfg = sim_cfg, task_cfg
-        self._given_bank = start_bank
         sim = self.sim = Simulator(sim_cfg, observables=SensorContact.solver_observable_kinds)
         self.device = sim.device
         self.torch_device = torch.device("cpu" if self.device.is_cpu else f"cuda:{self.device.ordinal}")
@@ -69,7 +68,7 @@ class UnscrewEnv:
         self._build_indices()
         with wp.ScopedDevice(self.device):
             self._build_sensor()
-            self._build_specs()
+            self._build_specs(start_bank)
             self._build_buffers(n)
         self._step = CapturedStep(self._step_chain, self.device, sim_cfg.graph_capture)
         self._steps = 0
@@ -117,7 +116,7 @@ class UnscrewEnv:
             request_contact_attributes=False,
         )
 
-    def _build_specs(self) -> None:
+    def _build_specs(self, start_bank: dict | None) -> None:
         sc, tc = self.sim_cfg, self.task_cfg
         robot = sc.robot
         target = wp.vec3(*target_point(sc, tc.reward))
@@ -139,7 +138,7 @@ class UnscrewEnv:
         rs.length_min, rs.length_max = tc.episode_length_range or (tc.episode_length, tc.episode_length)
         rs.lower = self.lower
         rs.upper = self.upper
-        self.curriculum = StartCurriculum(tc.curriculum, self._given_bank)
+        self.curriculum = StartCurriculum(tc.curriculum, start_bank)
         self.curriculum.fill_reset_spec(rs)
         # Under the names checkpoints hold them (state_arrays) and the kernels are given them.
         self.curriculum_turns, self.stage_log, self.start_bank = self.curriculum.turns, self.curriculum.stage_log, self.curriculum.bank
