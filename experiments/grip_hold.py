@@ -29,11 +29,15 @@ POLICY_DT = SimConfig().policy_dt
 """The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
 
 
-def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False) -> dict:
+def hold(
+    physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False,
+    rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2),
+) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
     env = make_env(
         device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=steps + 20, physics_dt=physics_dt, substeps=substeps,
         curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, speculative_contacts=speculative_contacts,
+        **({} if rotation_scale is None else {"controller": {"rotation_scale": rotation_scale}}),
     )  # fmt: skip
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
@@ -48,7 +52,9 @@ def hold(physics_dt: float, noise: float, worlds: int, steps: int, seed: int, sp
     farthest = torch.zeros(worlds)
     for _ in range(steps):
         a = hold_action.clone()
-        a[:, 3:6] += noise * torch.randn(worlds, 3, generator=g)
+        kick = noise * torch.randn(worlds, 3, generator=g)
+        for axis in axes:
+            a[:, 3 + axis] += kick[:, axis]
         obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0))
         offset = obs[:, slice(*cols["nut_position"])] - obs[:, slice(*cols["tcp_position"])]
         farthest = torch.maximum(farthest, offset.norm(dim=1))
@@ -71,13 +77,19 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=25)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
+    ap.add_argument("--rotation-scale", type=float, default=None, help="controller.rotation_scale [rad per policy step]; it also changes the expert's start states")
+    ap.add_argument("--axes", type=int, nargs="+", default=[0, 1, 2], choices=[0, 1, 2], help="which rotation actions get the noise (0, 1: tilts; 2: about the tool axis)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_hold.json"))
     args = ap.parse_args()
     from warp_nutbolt.io.atomic_write import write_json_atomic
 
-    rows = [hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts) for dt in args.physics_dt for sigma in args.noise]
+    rows = [
+        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes))
+        for dt in args.physics_dt for sigma in args.noise
+    ]  # fmt: skip
     result = {
         "worlds": args.worlds, "steps": args.steps, "seed": args.seed, "speculative_contacts": args.speculative_contacts,
+        "rotation_scale": args.rotation_scale, "noisy_axes": args.axes,
         "lost_means": "nut centre over 10 mm from the TCP", "rows": rows,
     }  # fmt: skip
     write_json_atomic(args.out, result)

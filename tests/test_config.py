@@ -1,6 +1,6 @@
 import pytest
 
-from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SimConfig
+from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConfig
 
 
 @pytest.mark.parametrize(
@@ -15,6 +15,10 @@ from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SimConfig
         ({"speculative_contacts": 1}, "speculative_contacts=1"),
         ({"speculative_gap_max": -0.001}, "speculative_gap_max=-0.001"),
         ({"speculative_gap_max": float("inf")}, "speculative_gap_max=inf"),
+        (
+            {"thread": "sdf", "device": "cuda", "speculative_contacts": True, "sdf": SdfParams(contact_model="hydroelastic")},
+            "sdf.contact_model='point' or speculative_contacts=false",
+        ),
         # 64 worlds x 16,384 triangle pairs overfill Newton's sorted reduction (2^20 - 1).
         ({"thread": "sdf", "device": "cuda", "worlds": 64, "deterministic_contacts": True}, "deterministic_contacts=false"),
     ],

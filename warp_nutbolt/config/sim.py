@@ -365,6 +365,11 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
     if not isinstance(cfg.speculative_contacts, bool):
         raise ConfigError(f"speculative_contacts={cfg.speculative_contacts!r} must be true or false")
+    if cfg.speculative_contacts and cfg.thread == "sdf" and cfg.sdf.contact_model == "hydroelastic":
+        raise ConfigError(
+            "speculative_contacts=true does not work with sdf.contact_model='hydroelastic' (Newton 1.8 does not generate "
+            "speculative hydroelastic contacts); use sdf.contact_model='point' or speculative_contacts=false"
+        )
     gap_max = cfg.speculative_gap_max
     if isinstance(gap_max, bool) or not isinstance(gap_max, (int, float)) or not 0.0 <= gap_max < math.inf:
         raise ConfigError(f"speculative_gap_max={gap_max!r} must be a finite distance of at least 0 [m]")
