@@ -7,7 +7,7 @@ bookkeeping and masked resets) under fixed random actions. Warm-up steps (kernel
 graph capture) are excluded; each timed loop has one host synchronisation, at its end. After
 the physics loop the same loop runs as many steps again, untimed, reading the nuts' poses after
 every step, and counts the worlds whose torque-driven nut passed through the thread while on it
-(`pass_through_faults`, evaluation/pass_through.py).
+(`pass_through_faults`, evaluation/pass_through.py), where the count can follow the nuts' turns.
 """
 
 from __future__ import annotations
@@ -44,23 +44,37 @@ def _timed(step, device, steps: int, warmup: int) -> float:
     return time.perf_counter() - start
 
 
-def count_pass_through(step, sim: Simulator, steps: int) -> int:
+MAX_TURNS_PER_SAMPLE = 0.5
+"""The turn count reads the nut's yaw once per policy step, so it follows a nut turning less than
+half a turn between two readings; a faster nut's turns alias and its departure means nothing."""
+
+
+def count_pass_through(step, sim: Simulator, steps: int) -> tuple[int | None, float]:
     """Worlds whose nut left its thread's helix by a pitch or more while on the thread (below the
-    separation height, and held by the thread model) over `steps` calls of `step`, untimed."""
+    separation height, and held by the thread model) over `steps` calls of `step`, untimed; and the
+    fastest nut's turns per policy step. The count is None where a nut turned faster than
+    MAX_TURNS_PER_SAMPLE between two readings: a torque on a free nut of a few grams spins it up to
+    thousands of rad/s on a low-friction thread (docs/reproduction.md, "The sdf thread")."""
     nut_bolt = sim.cfg.nut_bolt
+    spin_dofs = sim.indices.nut_dof.numpy()[:, None] + np.arange(3, 6)  # the free joint's angular velocity
     pose = sim.nut_pose()
     counter = TurnCounter(pose)
     heights, turns, engaged = [], [], []
+    fastest = 0.0
     for k in range(steps + 1):
         if k:
             step()
             pose = sim.nut_pose()
             counter.update(pose)
+        spin = np.linalg.norm(sim.state_0.joint_qd.numpy()[spin_dofs], axis=1)
+        fastest = max(fastest, float(spin.max()) * sim.cfg.policy_dt / (2.0 * np.pi))
         heights.append(pose[:, 2])
         turns.append(counter.turns.copy())
         engaged.append((sim.thread.engaged.numpy() > 0) & (pose[:, 2] < nut_bolt.separation_height))
+    if fastest > MAX_TURNS_PER_SAMPLE:
+        return None, fastest
     departure = helix_departure(np.stack(heights, 1), np.stack(turns, 1), np.stack(engaged, 1), nut_bolt.pitch, nut_bolt.right_hand)
-    return int(pass_through_faults(departure, nut_bolt.pitch).sum())
+    return int(pass_through_faults(departure, nut_bolt.pitch).sum()), fastest
 
 
 def run_bench(
@@ -80,7 +94,7 @@ def run_bench(
         sim = Simulator(cfg)
     sim.set_nut_torque(nut_torque)
     elapsed = _timed(sim.step, sim.device, steps, warmup)
-    faults = count_pass_through(sim.step, sim, steps)
+    faults, fastest = count_pass_through(sim.step, sim, steps)
     sim.check_capacity()
     world_steps = steps * cfg.worlds
     record = {
@@ -96,7 +110,13 @@ def run_bench(
         "policy_steps_per_s": world_steps / elapsed,
         "physics_steps_per_s": world_steps * cfg.substeps / elapsed,
         "pass_through_faults": faults,
+        "nut_peak_turns_per_policy_step": fastest,
     }
+    if faults is None:
+        record["pass_through_unmeasured"] = (
+            f"the torque-driven nuts turned up to {fastest:.1f} turns per policy step, more than the turn count "
+            f"follows ({MAX_TURNS_PER_SAMPLE}); count pass-through faults with eval"
+        )
     if env:
         generator = torch.Generator().manual_seed(0)
         actions = (2 * torch.rand((cfg.worlds, task.action_dim), generator=generator) - 1).to(task.torch_device)
