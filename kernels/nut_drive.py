@@ -10,9 +10,24 @@ import warp as wp
 def nut_torque_kernel(
     nut_body: wp.array[wp.int32],
     torque: wp.array[float],
+    spin_limit: wp.array[float],
+    body_qd: wp.array[wp.spatial_vector],
+    spin_inertia: float,
+    dt: float,
     # outputs
     body_f: wp.array[wp.spatial_vector],
 ):
-    """Set the external wrench on each world's nut to a torque about +z [N m]."""
+    """Set the external wrench on each world's nut to a torque about +z [N m], cut so that alone
+    it would not turn the nut faster than `spin_limit` [rad/s] within one step of `dt`.
+
+    A torque above the thread's friction on a nut of a few grams spins it up by hundreds of rad/s
+    per step; the limit keeps a driven nut at a speed a per-step reading of its turns can follow.
+    An infinite limit leaves the torque as given.
+    """
     w = wp.tid()
-    body_f[nut_body[w]] = wp.spatial_vector(wp.vec3(0.0), wp.vec3(0.0, 0.0, torque[w]))
+    b = nut_body[w]
+    tau = torque[w]
+    spin = wp.spatial_bottom(body_qd[b])[2]
+    room = spin_inertia * (spin_limit[w] - wp.sign(tau) * spin) / dt  # torque that reaches the limit in one step
+    tau = wp.sign(tau) * wp.min(wp.abs(tau), wp.max(room, 0.0))
+    body_f[b] = wp.spatial_vector(wp.vec3(0.0), wp.vec3(0.0, 0.0, tau))

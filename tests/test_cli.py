@@ -59,10 +59,11 @@ def test_bench_command_writes_json(tmp_path, capsys):
     assert written["env_graph_captured"] and written["env_steps_per_s"] > 0
     expected = written["env_seconds"] / written["seconds"] - 1.0
     assert abs(written["env_cost_over_physics"] - expected) < 1e-9
-    # Bench's torque spins a free nut of 33 g far past half a turn per policy step, where the turn
-    # count aliases: the count is withheld, with the measured spin, rather than misreported.
-    assert written["nut_peak_turns_per_policy_step"] > 0.5
-    assert written["pass_through_faults"] is None and "count pass-through faults with eval" in written["pass_through_unmeasured"]
+    # Faults are counted with the torque cut at one turn per second: 0.05 turns per policy step at
+    # most, within the 5% a torque cut by one step's worth of inertia may overshoot; the helix
+    # model then keeps every nut on its thread.
+    assert 0.0 < written["nut_peak_turns_per_policy_step"] <= 1.05 * 0.05
+    assert written["pass_through_faults"] == 0
 
 
 def test_bench_set_changes_the_scene_and_is_recorded(tmp_path, capsys):

@@ -42,6 +42,28 @@ def test_advances_one_pitch_per_turn_at_the_closed_form_speed(sim):
     assert np.allclose(speed, excess / CFG.helix.viscous, rtol=0.03)
 
 
+def test_a_spin_limit_cuts_the_torque_at_that_speed(sim):
+    # The torque alone would screw the nut at excess / c = 10 rad/s (above); a limit below that
+    # holds it near the limit, one above it changes nothing.
+    friction = sim.thread.spec.friction_torque
+    excess = 0.001
+    sim.set_nut_torque(friction + excess)
+    limits = np.array([4.0, 4.0, 20.0, math.inf], dtype=np.float32)
+    sim.nut_spin_limit.assign(limits)
+    start = sim.nut_pose()
+    turns = _run(sim, 40)
+    assert np.allclose((sim.nut_pose()[:, 2] - start[:, 2]) / turns, CFG.nut_bolt.pitch, rtol=0.02)
+    before = sim.thread_turns()
+    _run(sim, 4)
+    speed = (sim.thread_turns() - before) * 2 * math.pi / (4 * CFG.policy_dt)
+    # Cut each step to I (limit - w) / dt, the torque balances the thread's friction T and c w at
+    # w = (I limit / dt - T) / (I / dt + c): below the limit, as a proportional drive settles.
+    inertia_over_dt = sim.scene.nut.inertia[2, 2] / CFG.physics_dt
+    settled = (inertia_over_dt * 4.0 - friction) / (inertia_over_dt + CFG.helix.viscous)
+    assert np.allclose(speed[:2], settled, rtol=0.03) and settled < 4.0
+    assert np.allclose(speed[2:], excess / CFG.helix.viscous, rtol=0.03)
+
+
 def test_holds_still_without_torque_or_below_friction(sim):
     sim.set_nut_torque([0.0, 0.5 * sim.thread.spec.friction_torque, -0.5 * sim.thread.spec.friction_torque, 0.0])
     start = sim.nut_pose()

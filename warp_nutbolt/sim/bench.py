@@ -7,7 +7,8 @@ bookkeeping and masked resets) under fixed random actions. Warm-up steps (kernel
 graph capture) are excluded; each timed loop has one host synchronisation, at its end. After
 the physics loop the same loop runs as many steps again, untimed, reading the nuts' poses after
 every step, and counts the worlds whose torque-driven nut passed through the thread while on it
-(`pass_through_faults`, evaluation/pass_through.py), where the count can follow the nuts' turns.
+(`pass_through_faults`, evaluation/pass_through.py), from the same start and with the torque cut
+at one turn per second, so that the count can follow the nuts' turns.
 """
 
 from __future__ import annotations
@@ -44,6 +45,10 @@ def _timed(step, device, steps: int, warmup: int) -> float:
     return time.perf_counter() - start
 
 
+COUNT_SPIN_LIMIT = 2.0 * np.pi
+"""Spin [rad/s] the torque may drive a nut to while faults are counted: one turn per second, the
+pace of an unscrewing hand. Unlimited, 0.2 N m spins a free nut of a few grams to thousands of
+rad/s within a step, and no nut on a thread meets that."""
 MAX_TURNS_PER_SAMPLE = 0.5
 """The turn count reads the nut's yaw once per policy step, so it follows a nut turning less than
 half a turn between two readings; a faster nut's turns alias and its departure means nothing."""
@@ -92,8 +97,13 @@ def run_bench(
         sim = task.sim
     else:
         sim = Simulator(cfg)
+    start = {name: array.numpy().copy() for name, array in sim.state_arrays().items()}
     sim.set_nut_torque(nut_torque)
     elapsed = _timed(sim.step, sim.device, steps, warmup)
+    # Faults are counted from the same start, the torque cut at a spin the turn count follows.
+    for name, array in sim.state_arrays().items():
+        array.assign(start[name])
+    sim.set_nut_torque(nut_torque, spin_limit=COUNT_SPIN_LIMIT)
     faults, fastest = count_pass_through(sim.step, sim, steps)
     sim.check_capacity()
     world_steps = steps * cfg.worlds

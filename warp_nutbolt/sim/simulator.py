@@ -123,9 +123,12 @@ class Simulator:
             )
             self.nut_torque = wp.zeros(worlds, dtype=float)
             """External torque about the bolt axis applied to each world's nut [N m], float32."""
+            self.nut_spin_limit = wp.full(worlds, float("inf"), dtype=float)
+            """Spin about the bolt axis [rad/s] beyond which `nut_torque` is cut (kernels/nut_drive.py), float32."""
             self.overflow_seen = wp.zeros(worlds, dtype=wp.int32)
             self.reduction_overflow_seen = wp.zeros(1, dtype=wp.int32)
             self.hydroelastic_overflow_seen = wp.zeros(1, dtype=wp.int32)
+        self._nut_spin_inertia = float(self.scene.nut.inertia[2, 2])
         self.thread = thread_model(self)
         self._stiffen_grip_contacts()
         self._step = CapturedStep(self.policy_step, self.device, cfg.graph_capture)
@@ -168,7 +171,12 @@ class Simulator:
         """One physics step of `cfg.physics_dt`; swaps state_0 and state_1. `collide=False` keeps
         the last step's contact set (`SimConfig.collision_interval`)."""
         dt = self.cfg.physics_dt
-        wp.launch(nut_torque_kernel, dim=self.cfg.worlds, inputs=[self.indices.nut_body, self.nut_torque], outputs=[self.state_0.body_f])
+        wp.launch(
+            nut_torque_kernel,
+            dim=self.cfg.worlds,
+            inputs=[self.indices.nut_body, self.nut_torque, self.nut_spin_limit, self.state_0.body_qd, self._nut_spin_inertia, dt],
+            outputs=[self.state_0.body_f],
+        )
         if collide:
             # The contact set serves until the next collision run: grow speculative gaps over that horizon.
             self.collision.collide(self.state_0, self.contacts, dt=dt * self.cfg.collision_interval)
@@ -237,6 +245,7 @@ class Simulator:
             "joint_target_q": self.control.joint_target_q,
             **self.thread.state_arrays(),
             "nut_torque": self.nut_torque,
+            "nut_spin_limit": self.nut_spin_limit,
             "overflow_seen": self.overflow_seen,
             "reduction_overflow_seen": self.reduction_overflow_seen,
             "hydroelastic_overflow_seen": self.hydroelastic_overflow_seen,
@@ -287,9 +296,11 @@ class Simulator:
         starts = self.model.joint_q_start.numpy()
         return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.gripper.finger_joints], axis=1)
 
-    def set_nut_torque(self, torque) -> None:
-        """External torque about each world's bolt axis on its nut [N m], scalar or shape (worlds,)."""
+    def set_nut_torque(self, torque, spin_limit: float = float("inf")) -> None:
+        """External torque about each world's bolt axis on its nut [N m], scalar or shape (worlds,),
+        cut where it would turn the nut faster than `spin_limit` [rad/s] (default: never)."""
         t = np.broadcast_to(np.asarray(torque, dtype=np.float32), (self.cfg.worlds,))
         self.nut_torque.assign(t)
+        self.nut_spin_limit.fill_(float(spin_limit))
 
 
