@@ -24,6 +24,7 @@ import warp as wp
 from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.evaluation.pass_through import helix_departure, pass_through_faults
 from warp_nutbolt.evaluation.turn_counter import TurnCounter
+from warp_nutbolt.io.checkpoint import assign_saved_arrays, saved_arrays
 from warp_nutbolt.sim.simulator import Simulator
 
 
@@ -97,12 +98,11 @@ def run_bench(
         sim = task.sim
     else:
         sim = Simulator(cfg)
-    start = {name: array.numpy().copy() for name, array in sim.state_arrays().items()}
+    start = saved_arrays(sim.state_arrays())
     sim.set_nut_torque(nut_torque)
     elapsed = _timed(sim.step, sim.device, steps, warmup)
     # Faults are counted from the same start, the torque cut at a spin the turn count follows.
-    for name, array in sim.state_arrays().items():
-        array.assign(start[name])
+    assign_saved_arrays(sim.state_arrays(), start)
     sim.set_nut_torque(nut_torque, spin_limit=COUNT_SPIN_LIMIT)
     faults, fastest = count_pass_through(sim.step, sim, steps)
     sim.check_capacity()
