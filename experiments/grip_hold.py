@@ -29,22 +29,37 @@ POLICY_DT = SimConfig().policy_dt
 """The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
 
 
+def held_nut_env(physics_dt: float, worlds: int, episode_length: int, seed: int, **overrides):
+    """The env whose every world starts from the expert's states just after separation (the
+    curriculum's stage 0: the nut off the thread, gripped at A_g = -0.5), at this physics step
+    within the default policy step; `overrides` as make_env takes them."""
+    return make_env(
+        device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=episode_length, physics_dt=physics_dt,
+        substeps=round(POLICY_DT / physics_dt), curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, **overrides,
+    )  # fmt: skip
+
+
+def hold_and_lift_actions(worlds: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """The grip held at A_g = -0.5, still and lifting at the expert's 1.5 mm per policy step."""
+    hold_action = torch.zeros(worlds, 7)
+    hold_action[:, 6] = -0.5
+    lift = hold_action.clone()
+    lift[:, 2] = 0.3
+    return hold_action, lift
+
+
 def hold(
     physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False,
     rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2),
 ) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
-    env = make_env(
-        device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=steps + 20, physics_dt=physics_dt, substeps=substeps,
-        curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, speculative_contacts=speculative_contacts,
+    env = held_nut_env(
+        physics_dt, worlds, steps + 20, seed, speculative_contacts=speculative_contacts,
         **({} if rotation_scale is None else {"controller": {"rotation_scale": rotation_scale}}),
     )  # fmt: skip
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
-    hold_action = torch.zeros(worlds, 7)
-    hold_action[:, 6] = -0.5
-    lift = hold_action.clone()
-    lift[:, 2] = 0.3  # 1.5 mm per step, the expert's lift
+    hold_action, lift = hold_and_lift_actions(worlds)
     for _ in range(10):
         obs, *_ = env.step(lift)
     g = torch.Generator().manual_seed(seed)

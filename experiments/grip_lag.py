@@ -1,7 +1,7 @@
 """How far a held nut moves against the fingers while the tool only lifts it, per physics step size.
 
-Starts like grip_hold.py (the expert's states just after separation, the nut gripped at
-A_g = -0.5) and lifts the nut for `--steps` policy steps at the expert's 1.5 mm per step, no
+Starts as grip_hold.py does (its `held_nut_env`: the expert's states just after separation, the
+nut gripped at A_g = -0.5) and lifts the nut for `--steps` policy steps at the expert's 1.5 mm per step, no
 rotation. After every physics step it reads the nut's centre in the gripper housing's frame and
 reports, over the second half of the lift (past the start's settling), the peak-to-peak motion
 along the tool axis and across the squeeze. A rigid grip would move the nut not at all; a
@@ -18,13 +18,8 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-import torch
 import warp as wp
-
-from warp_nutbolt.config.sim import SimConfig
-from warp_nutbolt.tasks.make_env import make_env
-
-POLICY_DT = SimConfig().policy_dt
+from grip_hold import POLICY_DT, held_nut_env, hold_and_lift_actions  # beside this script
 
 
 def nut_in_housing(sim) -> np.ndarray:
@@ -37,11 +32,8 @@ def nut_in_housing(sim) -> np.ndarray:
 
 def lag(physics_dt: float, worlds: int, steps: int, seed: int, speculative_contacts: bool) -> dict:
     substeps = round(POLICY_DT / physics_dt)
-    env = make_env(
-        device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=steps + 5, physics_dt=physics_dt, substeps=substeps,
-        curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, speculative_contacts=speculative_contacts,
-        graph_capture=False,  # eager physics steps, so that each one can be read
-    )  # fmt: skip
+    # Eager physics steps (no captured graph), so that each one can be read.
+    env = held_nut_env(physics_dt, worlds, steps + 5, seed, speculative_contacts=speculative_contacts, graph_capture=False)
     sim = env.sim
     track = []
     physics_step = sim.physics_step
@@ -53,9 +45,7 @@ def lag(physics_dt: float, worlds: int, steps: int, seed: int, speculative_conta
     sim.physics_step = read_after
     env.reset()
     track.clear()
-    lift = torch.zeros(worlds, 7)
-    lift[:, 6] = -0.5
-    lift[:, 2] = 0.3  # 1.5 mm per step, the expert's lift
+    _, lift = hold_and_lift_actions(worlds)
     for _ in range(steps):
         env.step(lift)
     late = np.stack(track[len(track) // 2 :])  # [physics steps, worlds, 3]
