@@ -9,7 +9,14 @@ centre point. A nut that stays gripped moves a millimetre or two; one that slips
 
     python experiments/grip_hold.py --physics-dt 1/120 1/240 1/480 --noise 0.1 0.37 --out experiments/results/grip_hold.json
 
-`--speculative-contacts` runs the same with `SimConfig.speculative_contacts` on (docs/grip.md).
+`--speculative-contacts` runs the same with `SimConfig.speculative_contacts` on, `--integrator`
+with another `SimConfig.integrator` (docs/grip.md).
+
+The controller adds each step's joint increment to the last command, so over many noisy steps
+the TCP drifts (docs/grip.md): each world also records how far its TCP moved from where the
+noise began, and whether its nut touched the bolt or the ground while still within 10 mm of the
+TCP in any physics step (`worlds_lost_after_touching`: lost after such a knock, not while only the
+pads held it).
 """
 
 from __future__ import annotations
@@ -20,8 +27,9 @@ from fractions import Fraction
 from pathlib import Path
 
 import torch
+from newton.sensors import SensorContact
 
-from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.config.sim import INTEGRATORS, SimConfig
 from warp_nutbolt.kernels.observations import obs_columns
 from warp_nutbolt.tasks.make_env import make_env
 
@@ -48,39 +56,74 @@ def hold_and_lift_actions(worlds: int) -> tuple[torch.Tensor, torch.Tensor]:
     return hold_action, lift
 
 
+def nut_knock_sensor(env) -> SensorContact:
+    """Contact between each world's nut and its bolt or the ground (anything but the gripper)."""
+    scene = env.sim.scene
+    others = [int(i) for s in scene.layout.bolt_shapes for i in scene.shape_index(s)] + list(range(scene.global_shapes))
+    return SensorContact(
+        env.sim.model, sensing_bodies=[int(b) for b in scene.body_index(scene.layout.nut_body)], counterpart_shapes=others,
+        measure_total=False, request_contact_attributes=False,
+    )  # fmt: skip
+
+
 def hold(
     physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False,
-    rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2),
+    rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2), integrator: str | None = None,
 ) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
+    integrator = integrator or SimConfig().integrator
+    # Eager physics steps (no captured graph), so that the knock sensor reads every one of them.
     env = held_nut_env(
-        physics_dt, worlds, steps + 20, seed, speculative_contacts=speculative_contacts,
+        physics_dt, worlds, steps + 20, seed, speculative_contacts=speculative_contacts, integrator=integrator, graph_capture=False,
         **({} if rotation_scale is None else {"controller": {"rotation_scale": rotation_scale}}),
     )  # fmt: skip
+    sim = env.sim
+    knock = nut_knock_sensor(env)
+    touching = torch.zeros(worlds, dtype=torch.bool)
+    physics_step = sim.physics_step
+
+    def sensed_step(collide: bool = True) -> None:
+        physics_step(collide)
+        knock.update(sim.state_0, sim.contacts, observables=sim.observables)
+        touching.logical_or_(torch.from_numpy(knock.force_matrix.numpy()).reshape(worlds, -1).abs().sum(dim=1) > 0.0)
+
+    sim.physics_step = sensed_step
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
     hold_action, lift = hold_and_lift_actions(worlds)
     for _ in range(10):
         obs, *_ = env.step(lift)
+    tcp_start = obs[:, slice(*cols["tcp_position"])].clone()
     g = torch.Generator().manual_seed(seed)
     grasped = torch.zeros(worlds)
     farthest = torch.zeros(worlds)
+    drift = torch.zeros(worlds)
+    knocked = torch.zeros(worlds, dtype=torch.bool)
     for _ in range(steps):
         a = hold_action.clone()
         kick = noise * torch.randn(worlds, 3, generator=g)
         for axis in axes:
             a[:, 3 + axis] += kick[:, axis]
+        touching.zero_()
         obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0))
-        offset = obs[:, slice(*cols["nut_position"])] - obs[:, slice(*cols["tcp_position"])]
+        tcp = obs[:, slice(*cols["tcp_position"])]
+        offset = obs[:, slice(*cols["nut_position"])] - tcp
+        knocked |= touching & (farthest <= 0.01)
         farthest = torch.maximum(farthest, offset.norm(dim=1))
+        drift = torch.maximum(drift, (tcp - tcp_start).norm(dim=1))
         grasped += extras.metrics["grasped"].cpu()
+    lost = farthest > 0.01
     return {
         "physics_dt": physics_dt,
         "substeps": substeps,
         "noise": noise,
+        "integrator": integrator,
         "grasped_steps": grasped.tolist(),
         "max_offset_mm": [round(1000.0 * x, 2) for x in farthest.tolist()],
-        "worlds_lost": int((farthest > 0.01).sum()),
+        "max_tcp_drift_mm": [round(1000.0 * x, 1) for x in drift.tolist()],
+        "nut_touched_bolt_or_ground": knocked.tolist(),
+        "worlds_lost": int(lost.sum()),
+        "worlds_lost_after_touching": int((lost & knocked).sum()),
     }
 
 
@@ -92,6 +135,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=25)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
+    ap.add_argument("--integrator", choices=INTEGRATORS, default=None,
+                    help="SimConfig.integrator (default: SimConfig's)")  # fmt: skip
     ap.add_argument("--rotation-scale", type=float, default=None, help="controller.rotation_scale [rad per policy step]; it also changes the expert's start states")
     ap.add_argument("--axes", type=int, nargs="+", default=[0, 1, 2], choices=[0, 1, 2], help="which rotation actions get the noise (0, 1: tilts; 2: about the tool axis)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_hold.json"))
@@ -99,7 +144,7 @@ def main() -> None:
     from warp_nutbolt.io.atomic_write import write_json_atomic
 
     rows = [
-        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes))
+        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes), args.integrator)
         for dt in args.physics_dt for sigma in args.noise
     ]  # fmt: skip
     result = {
@@ -109,7 +154,10 @@ def main() -> None:
     }  # fmt: skip
     write_json_atomic(args.out, result)
     for r in rows:
-        print(f"dt 1/{round(1 / r['physics_dt'])} s, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds}, max offset mm {r['max_offset_mm']}")
+        print(
+            f"dt 1/{round(1 / r['physics_dt'])} s, {r['integrator']}, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds} "
+            f"({r['worlds_lost_after_touching']} after the nut touched the bolt or ground), max offset mm {r['max_offset_mm']}"
+        )
     print(json.dumps({"written_to": str(args.out)}))
 
 

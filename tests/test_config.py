@@ -13,6 +13,8 @@ from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConf
         ({"nut_bolt": NutBoltSpec(segments_per_turn=50)}, "segments_per_turn"),
         ({"nut_bolt": NutBoltSpec(nut_across_flats=0.06)}, "nut_across_flats"),
         ({"speculative_contacts": 1}, "speculative_contacts=1"),
+        ({"integrator": "rk4"}, "integrator='rk4'"),
+        ({"speculative_contacts": True, "integrator": "discrete"}, "set integrator='implicitfast' or speculative_contacts=false"),
         ({"speculative_gap_max": -0.001}, "speculative_gap_max=-0.001"),
         ({"speculative_gap_max": float("inf")}, "speculative_gap_max=inf"),
         (
@@ -56,3 +58,4 @@ def test_contacts_are_sorted_where_newton_can_sort_them():
     assert not SimConfig(thread="sdf", device="cuda", worlds=1024).sorts_contacts
     assert SimConfig(thread="sdf", device="cuda", worlds=63, deterministic_contacts=True).sorts_contacts
     assert not SimConfig(deterministic_contacts=False).sorts_contacts
+

@@ -274,14 +274,22 @@ class SimConfig:
     """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
     contact_gap: float = 0.002
     """Distance below which two shapes report a (speculative) contact [m]; the helix scene's own."""
+    integrator: str = "implicitfast"
+    """SolverMuJoCo's integrator (`INTEGRATORS`). "implicitfast" solves the contacts in the mass
+    metric M and applies the drives' implicit damping afterwards. "discrete" (MuJoCo's discrete
+    step map) solves them in the metric of the implicit update, M + h D + h^2 K, so the contact
+    forces allow for how the drives move the fingers and the arm within the step: at 1/120 s it
+    holds a nut in the pads that "implicitfast" lets slip under a tilting tool. It is not the
+    default: a drive at its torque limit keeps its stiffness K in that metric, so the joint turns
+    no faster than its limit over h K (the wrist at 1/120 s far below its rated speed), and on
+    the sdf thread nuts pass through the thread (docs/grip.md has both). Speculative contacts need "implicitfast" or "euler"."""
     speculative_contacts: bool = False
     """Give the solver a normal constraint for every contact candidate still apart (Newton's
     speculative contacts), bounding its closing speed by gap / physics_dt. MuJoCo admits only
     touching contacts, so without this a finger pad that lifts off the nut for one step is driven
     freely by its grip drive (target inside the nut) for the whole next step and lands millimetres
-    deep: at 1/120 s that kicks the held nut out of the grip (docs/grip.md). Off by default until
-    the grip holds under exploration with it and the thread, expert and reward checks are re-run
-    (docs/grip.md says what is left)."""
+    deep: at 1/120 s that kicks the held nut out of the grip (docs/grip.md). Off by default: they do
+    not save the grip under exploration and halve the sdf thread's physics rate (docs/grip.md)."""
     speculative_gap_max: float = 0.01
     """Cap on the velocity-grown contact detection gap [m] with `speculative_contacts`: shapes
     closing fast are paired up to this far apart, so one step's travel never skips a contact."""
@@ -325,6 +333,11 @@ class SimConfig:
         return dataclasses.replace(self, **changes)
 
 
+INTEGRATORS = ("discrete", "implicitfast", "euler")
+"""`SimConfig.integrator`'s choices: SolverMuJoCo's, less RK4 and implicit, which do not refresh
+Newton's contacts within a step or refuse speculative contacts, and which nothing here uses."""
+SPECULATIVE_INTEGRATORS = ("implicitfast", "euler")
+"""The integrators SolverMuJoCo accepts with speculative contacts."""
 SDF_GRIP_SHAPES = ("mesh", "prism")
 SDF_CONTACT_MODELS = ("point", "hydroelastic")
 """`SdfParams.grip_shape`'s choices."""
@@ -365,6 +378,13 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
     if not isinstance(cfg.speculative_contacts, bool):
         raise ConfigError(f"speculative_contacts={cfg.speculative_contacts!r} must be true or false")
+    if cfg.integrator not in INTEGRATORS:
+        raise ConfigError(f"integrator={cfg.integrator!r} is not an integrator; allowed: {', '.join(INTEGRATORS)}")
+    if cfg.speculative_contacts and cfg.integrator not in SPECULATIVE_INTEGRATORS:
+        raise ConfigError(
+            f"speculative_contacts=true needs integrator={' or '.join(map(repr, SPECULATIVE_INTEGRATORS))} "
+            f"(SolverMuJoCo refuses them with {cfg.integrator!r}); set integrator='implicitfast' or speculative_contacts=false"
+        )
     if cfg.speculative_contacts and cfg.thread == "sdf" and cfg.sdf.contact_model == "hydroelastic":
         raise ConfigError(
             "speculative_contacts=true does not work with sdf.contact_model='hydroelastic' (Newton 1.8 does not generate "

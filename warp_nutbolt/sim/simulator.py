@@ -94,7 +94,7 @@ class Simulator:
             model,
             use_mujoco_contacts=False,
             solver="newton",
-            integrator="implicitfast",
+            integrator=cfg.integrator,
             cone="elliptic",
             nconmax=per_world,
             njmax=6 * per_world + 4 * model.joint_dof_count // worlds,

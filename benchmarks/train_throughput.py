@@ -1,0 +1,75 @@
+"""Training throughput at the learning preset's physics step and at the paper's, in one run.
+
+The `learnable-gpu` preset trains at 1/480 s with the implicitfast integrator, because at
+1/120 s the pads let a held nut go under exploration; the discrete integrator holds it at
+1/120 s but is not the default yet (docs/grip.md). This measures what the paper's step would buy:
+it runs the preset's PPO at each setting in turn, in one process, on the paper's start (no
+curriculum: its expert episodes are set-up, not training), and records the transitions per
+second of each iteration after the first (which compiles and captures).
+
+Usage: python benchmarks/train_throughput.py --device cpu --worlds 16 --out benchmarks/results/train-throughput-cpu-16.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import statistics
+import tempfile
+from pathlib import Path
+
+import warp as wp
+
+from warp_nutbolt.config.train import PRESETS, TrainConfig
+from warp_nutbolt.io.atomic_write import write_text_atomic
+from warp_nutbolt.learners.training import make_trainer
+
+SETTINGS = {
+    "1/480 s, implicitfast (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
+    "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
+}
+
+
+def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> dict:
+    preset = PRESETS["learnable-gpu"]
+    rows = {}
+    for name, physics in SETTINGS.items():
+        cfg = TrainConfig(
+            device=device, worlds=worlds, iterations=1 + iterations, env_overrides=physics,
+            ppo=dataclasses.replace(preset["ppo"], rollout_steps=rollout_steps),
+        )  # fmt: skip
+        with tempfile.TemporaryDirectory() as out:
+            records = make_trainer(cfg, Path(out)).run(progress=False)
+        rates = [r["transitions_per_s"] for r in records[1:]]
+        rows[name] = {"env_overrides": physics, "transitions_per_s": rates, "median_transitions_per_s": statistics.median(rates)}
+    old, new = (rows[name]["median_transitions_per_s"] for name in SETTINGS)
+    return {
+        "device": device,
+        "device_name": wp.get_device(device).name if device != "cpu" else platform.processor() or platform.machine(),
+        "worlds": worlds,
+        "rollout_steps": rollout_steps,
+        "timed_iterations": iterations,
+        "rows": rows,
+        "new_over_old": new / old,
+    }
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--worlds", type=int, default=16)
+    p.add_argument("--iterations", type=int, default=3, help="timed PPO iterations per setting, after one untimed")
+    p.add_argument("--rollout-steps", type=int, default=None, help="default: the preset's")
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+    steps = args.rollout_steps or PRESETS["learnable-gpu"]["ppo"].rollout_steps
+    result = measure(args.device, args.worlds, args.iterations, steps)
+    write_text_atomic(args.out, json.dumps(result, indent=2) + "\n")
+    print(json.dumps({"new_over_old": result["new_over_old"], "written_to": str(args.out)}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
