@@ -15,16 +15,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import platform
 import statistics
 import tempfile
 from pathlib import Path
 
-import warp as wp
-
 from warp_nutbolt.config.train import PRESETS, TrainConfig
 from warp_nutbolt.io.atomic_write import write_text_atomic
 from warp_nutbolt.learners.training import make_trainer
+from warp_nutbolt.sim.bench import device_name
 
 SETTINGS = {
     "1/480 s, implicitfast (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
@@ -47,7 +45,7 @@ def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> di
     old, new = (rows[name]["median_transitions_per_s"] for name in SETTINGS)
     return {
         "device": device,
-        "device_name": wp.get_device(device).name if device != "cpu" else platform.processor() or platform.machine(),
+        "device_name": device_name(device),
         "worlds": worlds,
         "rollout_steps": rollout_steps,
         "timed_iterations": iterations,

@@ -56,6 +56,18 @@ def hold_and_lift_actions(worlds: int) -> tuple[torch.Tensor, torch.Tensor]:
     return hold_action, lift
 
 
+def after_each_physics_step(sim, read) -> None:
+    """Call `read()` after every physics step of `sim` (an env built with graph_capture=False:
+    a captured graph would replay the steps without it)."""
+    physics_step = sim.physics_step
+
+    def step_then_read(collide: bool = True) -> None:
+        physics_step(collide)
+        read()
+
+    sim.physics_step = step_then_read
+
+
 def nut_knock_sensor(env) -> SensorContact:
     """Contact between each world's nut and its bolt or the ground (anything but the gripper)."""
     scene = env.sim.scene
@@ -80,14 +92,12 @@ def hold(
     sim = env.sim
     knock = nut_knock_sensor(env)
     touching = torch.zeros(worlds, dtype=torch.bool)
-    physics_step = sim.physics_step
 
-    def sensed_step(collide: bool = True) -> None:
-        physics_step(collide)
+    def sense_knocks() -> None:
         knock.update(sim.state_0, sim.contacts, observables=sim.observables)
         touching.logical_or_(torch.from_numpy(knock.force_matrix.numpy()).reshape(worlds, -1).abs().sum(dim=1) > 0.0)
 
-    sim.physics_step = sensed_step
+    after_each_physics_step(sim, sense_knocks)
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
     hold_action, lift = hold_and_lift_actions(worlds)

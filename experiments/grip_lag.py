@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import warp as wp
-from grip_hold import POLICY_DT, held_nut_env, hold_and_lift_actions  # beside this script
+from grip_hold import POLICY_DT, after_each_physics_step, held_nut_env, hold_and_lift_actions  # beside this script
 
 
 def nut_in_housing(sim) -> np.ndarray:
@@ -36,13 +36,7 @@ def lag(physics_dt: float, worlds: int, steps: int, seed: int, speculative_conta
     env = held_nut_env(physics_dt, worlds, steps + 5, seed, speculative_contacts=speculative_contacts, graph_capture=False)
     sim = env.sim
     track = []
-    physics_step = sim.physics_step
-
-    def read_after(collide: bool = True) -> None:
-        physics_step(collide)
-        track.append(nut_in_housing(sim))
-
-    sim.physics_step = read_after
+    after_each_physics_step(sim, lambda: track.append(nut_in_housing(sim)))
     env.reset()
     track.clear()
     _, lift = hold_and_lift_actions(worlds)

@@ -58,4 +58,3 @@ def test_contacts_are_sorted_where_newton_can_sort_them():
     assert not SimConfig(thread="sdf", device="cuda", worlds=1024).sorts_contacts
     assert SimConfig(thread="sdf", device="cuda", worlds=63, deterministic_contacts=True).sorts_contacts
     assert not SimConfig(deterministic_contacts=False).sorts_contacts
-

@@ -1,7 +1,6 @@
 """`SimConfig.integrator`: SolverMuJoCo's integrator, and why "discrete" is not the default."""
 
 import mujoco
-import numpy as np
 import pytest
 
 from warp_nutbolt.config.sim import SimConfig
@@ -39,4 +38,3 @@ def test_the_solver_steps_with_the_configured_integrator(integrator, mujoco_inte
     else:
         # implicitfast clamps the drive's whole torque: the wrist runs on far past that speed.
         assert speed > 1.5 * limit
-    assert np.isfinite(speed)

@@ -282,7 +282,8 @@ class SimConfig:
     holds a nut in the pads that "implicitfast" lets slip under a tilting tool. It is not the
     default: a drive at its torque limit keeps its stiffness K in that metric, so the joint turns
     no faster than its limit over h K (the wrist at 1/120 s far below its rated speed), and on
-    the sdf thread nuts pass through the thread (docs/grip.md has both). Speculative contacts need "implicitfast" or "euler"."""
+    the sdf thread nuts pass through the thread (docs/grip.md has both). Speculative contacts
+    need "implicitfast" or "euler"."""
     speculative_contacts: bool = False
     """Give the solver a normal constraint for every contact candidate still apart (Newton's
     speculative contacts), bounding its closing speed by gap / physics_dt. MuJoCo admits only
