@@ -1,11 +1,11 @@
-"""Training throughput at the learning preset's physics step and at the paper's, in one run.
+"""Training throughput at the learning preset's physics step and at coarser ones, in one run.
 
 The `learnable-gpu` preset trains at 1/480 s with the implicitfast integrator, because at
-1/120 s the pads let a held nut go under exploration; the discrete integrator holds it at
-1/120 s but is not the default yet (docs/grip.md). This measures what the paper's step would buy:
-it runs the preset's PPO at each setting in turn, in one process, on the paper's start (no
-curriculum: its expert episodes are set-up, not training), and records the transitions per
-second of each iteration after the first (which compiles and captures).
+coarser steps the pads let a held nut go under exploration; with the discrete integrator and the
+controller's pose target they hold it at 1/240 s, not yet at 1/120 s (docs/grip.md). This
+measures what each step would buy: it runs the preset's PPO at each setting in turn, in one
+process, on the paper's start (no curriculum: its expert episodes are set-up, not training), and
+records the transitions per second of each iteration after the first (which compiles and captures).
 
 Usage: python benchmarks/train_throughput.py --device cpu --worlds 16 --out benchmarks/results/train-throughput-cpu-16.json
 """
@@ -26,6 +26,7 @@ from warp_nutbolt.sim.bench import device_name
 
 SETTINGS = {
     "1/480 s, implicitfast (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
+    "1/240 s, discrete, pose target": {"physics_dt": 1.0 / 240.0, "substeps": 12, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
 }
 
@@ -42,7 +43,7 @@ def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> di
             records = make_trainer(cfg, Path(out)).run(progress=False)
         rates = [r["transitions_per_s"] for r in records[1:]]
         rows[name] = {"env_overrides": physics, "transitions_per_s": rates, "median_transitions_per_s": statistics.median(rates)}
-    old, new = (rows[name]["median_transitions_per_s"] for name in SETTINGS)
+    preset_rate = rows[next(iter(SETTINGS))]["median_transitions_per_s"]
     return {
         "device": device,
         "device_name": device_name(device),
@@ -50,7 +51,7 @@ def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> di
         "rollout_steps": rollout_steps,
         "timed_iterations": iterations,
         "rows": rows,
-        "new_over_old": new / old,
+        "over_the_preset": {name: row["median_transitions_per_s"] / preset_rate for name, row in rows.items()},
     }
 
 
@@ -65,7 +66,7 @@ def main(argv=None) -> int:
     steps = args.rollout_steps or PRESETS["learnable-gpu"]["ppo"].rollout_steps
     result = measure(args.device, args.worlds, args.iterations, steps)
     write_text_atomic(args.out, json.dumps(result, indent=2) + "\n")
-    print(json.dumps({"new_over_old": result["new_over_old"], "written_to": str(args.out)}))
+    print(json.dumps({"over_the_preset": result["over_the_preset"], "written_to": str(args.out)}))
     return 0
 
 

@@ -29,7 +29,7 @@ from pathlib import Path
 import torch
 from newton.sensors import SensorContact
 
-from warp_nutbolt.config.sim import INTEGRATORS, SimConfig
+from warp_nutbolt.config.sim import COMMAND_PROFILES, INTEGRATORS, SimConfig
 from warp_nutbolt.kernels.observations import obs_columns
 from warp_nutbolt.tasks.make_env import make_env
 
@@ -37,12 +37,12 @@ POLICY_DT = SimConfig().policy_dt
 """The default policy step (20 Hz); the physics steps per policy step follow from the step size."""
 
 
-def held_nut_env(physics_dt: float, worlds: int, episode_length: int, seed: int, **overrides):
+def held_nut_env(physics_dt: float, worlds: int, episode_length: int, seed: int, device: str = "cpu", **overrides):
     """The env whose every world starts from the expert's states just after separation (the
     curriculum's stage 0: the nut off the thread, gripped at A_g = -0.5), at this physics step
     within the default policy step; `overrides` as make_env takes them."""
     return make_env(
-        device="cpu", worlds=worlds, variant="rt-ir", seed=seed, episode_length=episode_length, physics_dt=physics_dt,
+        device=device, worlds=worlds, variant="rt-ir", seed=seed, episode_length=episode_length, physics_dt=physics_dt,
         substeps=round(POLICY_DT / physics_dt), curriculum={"stages": [0], "source": "expert", "expert_episodes": 8}, **overrides,
     )  # fmt: skip
 
@@ -81,13 +81,18 @@ def nut_knock_sensor(env) -> SensorContact:
 def hold(
     physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False,
     rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2), integrator: str | None = None,
+    hold_pose: bool | None = None, robot: dict | None = None, device: str = "cpu", impratio: float | None = None,
 ) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
     integrator = integrator or SimConfig().integrator
+    controller = {} if rotation_scale is None else {"rotation_scale": rotation_scale}
+    if hold_pose is not None:
+        controller["hold_pose"] = hold_pose
     # Eager physics steps (no captured graph), so that the knock sensor reads every one of them.
     env = held_nut_env(
-        physics_dt, worlds, steps + 20, seed, speculative_contacts=speculative_contacts, integrator=integrator, graph_capture=False,
-        **({} if rotation_scale is None else {"controller": {"rotation_scale": rotation_scale}}),
+        physics_dt, worlds, steps + 20, seed, device, speculative_contacts=speculative_contacts, integrator=integrator, graph_capture=False,
+        **({"controller": controller} if controller else {}), **({"robot": robot} if robot else {}),
+        **({} if impratio is None else {"impratio": impratio}),
     )  # fmt: skip
     sim = env.sim
     knock = nut_knock_sensor(env)
@@ -101,9 +106,10 @@ def hold(
     cols = obs_columns(env.task_cfg.time_input)
     obs = env.reset()
     hold_action, lift = hold_and_lift_actions(worlds)
+    on_device = env.obs_t.device
     for _ in range(10):
-        obs, *_ = env.step(lift)
-    tcp_start = obs[:, slice(*cols["tcp_position"])].clone()
+        obs, *_ = env.step(lift.to(on_device))
+    tcp_start = obs[:, slice(*cols["tcp_position"])].cpu()
     g = torch.Generator().manual_seed(seed)
     grasped = torch.zeros(worlds)
     farthest = torch.zeros(worlds)
@@ -115,7 +121,8 @@ def hold(
         for axis in axes:
             a[:, 3 + axis] += kick[:, axis]
         touching.zero_()
-        obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0))
+        obs, _, _, _, extras = env.step(a.clamp(-1.0, 1.0).to(on_device))
+        obs = obs.cpu()
         tcp = obs[:, slice(*cols["tcp_position"])]
         offset = obs[:, slice(*cols["nut_position"])] - tcp
         knocked |= touching & (farthest <= 0.01)
@@ -128,6 +135,9 @@ def hold(
         "substeps": substeps,
         "noise": noise,
         "integrator": integrator,
+        "hold_pose": env.task_cfg.controller.hold_pose,
+        "command_profile": env.sim_cfg.robot.command_profile,
+        "impratio": env.sim_cfg.impratio,
         "grasped_steps": grasped.tolist(),
         "max_offset_mm": [round(1000.0 * x, 2) for x in farthest.tolist()],
         "max_tcp_drift_mm": [round(1000.0 * x, 1) for x in drift.tolist()],
@@ -144,28 +154,38 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=8)
     ap.add_argument("--steps", type=int, default=25)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="cpu", help="cpu or cuda (sdf needs cuda)")
+    ap.add_argument("--impratio", type=float, default=None, help="SimConfig.impratio (default: SimConfig's)")
     ap.add_argument("--speculative-contacts", action="store_true", help="SimConfig.speculative_contacts on (docs/grip.md)")
     ap.add_argument("--integrator", choices=INTEGRATORS, default=None,
                     help="SimConfig.integrator (default: SimConfig's)")  # fmt: skip
     ap.add_argument("--rotation-scale", type=float, default=None, help="controller.rotation_scale [rad per policy step]; it also changes the expert's start states")
+    ap.add_argument("--hold-pose", action=argparse.BooleanOptionalAction, default=None, help="controller.hold_pose (default: TaskConfig's)")
+    ap.add_argument("--command-profile", choices=COMMAND_PROFILES, default=None, help="robot.command_profile (default: SimConfig's)")
+    ap.add_argument("--profile-bounds", type=float, nargs=3, metavar=("VELOCITY", "ACCELERATION", "JERK"), default=None,
+                    help="the jerk-limited profile's bounds [rad/s, rad/s^2, rad/s^3] (default: SimConfig's)")  # fmt: skip
     ap.add_argument("--axes", type=int, nargs="+", default=[0, 1, 2], choices=[0, 1, 2], help="which rotation actions get the noise (0, 1: tilts; 2: about the tool axis)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_hold.json"))
     args = ap.parse_args()
     from warp_nutbolt.io.atomic_write import write_json_atomic
+    from warp_nutbolt.sim.bench import device_name
 
+    robot = {} if args.command_profile is None else {"command_profile": args.command_profile}
+    if args.profile_bounds is not None:
+        robot.update(zip(("profile_velocity", "profile_acceleration", "profile_jerk"), args.profile_bounds))
     rows = [
-        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes), args.integrator)
+        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes), args.integrator, args.hold_pose, robot, args.device, args.impratio)
         for dt in args.physics_dt for sigma in args.noise
     ]  # fmt: skip
     result = {
-        "worlds": args.worlds, "steps": args.steps, "seed": args.seed, "speculative_contacts": args.speculative_contacts,
-        "rotation_scale": args.rotation_scale, "noisy_axes": args.axes,
+        "worlds": args.worlds, "steps": args.steps, "seed": args.seed, "device": device_name(args.device), "speculative_contacts": args.speculative_contacts,
+        "rotation_scale": args.rotation_scale, "noisy_axes": args.axes, "robot": robot,
         "lost_means": "nut centre over 10 mm from the TCP", "rows": rows,
     }  # fmt: skip
     write_json_atomic(args.out, result)
     for r in rows:
         print(
-            f"dt 1/{round(1 / r['physics_dt'])} s, {r['integrator']}, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds} "
+            f"dt 1/{round(1 / r['physics_dt'])} s, {r['integrator']}, {r['command_profile']}, hold_pose {r['hold_pose']}, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds} "
             f"({r['worlds_lost_after_touching']} after the nut touched the bolt or ground), max offset mm {r['max_offset_mm']}"
         )
     print(json.dumps({"written_to": str(args.out)}))

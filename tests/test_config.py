@@ -14,6 +14,7 @@ from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConf
         ({"nut_bolt": NutBoltSpec(nut_across_flats=0.06)}, "nut_across_flats"),
         ({"speculative_contacts": 1}, "speculative_contacts=1"),
         ({"integrator": "rk4"}, "integrator='rk4'"),
+        ({"impratio": 0.5}, "impratio=0.5"),
         ({"speculative_contacts": True, "integrator": "discrete"}, "set integrator='implicitfast' or speculative_contacts=false"),
         ({"speculative_gap_max": -0.001}, "speculative_gap_max=-0.001"),
         ({"speculative_gap_max": float("inf")}, "speculative_gap_max=inf"),

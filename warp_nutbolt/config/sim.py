@@ -270,6 +270,10 @@ class SimConfig:
     registry entry's `collide_every`: 1 for helix, 2 for sdf), at most `substeps`."""
     solver_iterations: int = 20
     solver_ls_iterations: int = 50
+    impratio: float = 1.0
+    """MuJoCo's ratio of frictional to normal constraint impedance (elliptic cones): above 1 the
+    friction rows are stiffer than the normal ones, so a held part creeps less in the pads under
+    a tangential load (MuJoCo's default, 1, lets soft friction slip slowly)."""
     contacts_per_world: int = 96
     """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
     contact_gap: float = 0.002
@@ -379,6 +383,8 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
     if not isinstance(cfg.speculative_contacts, bool):
         raise ConfigError(f"speculative_contacts={cfg.speculative_contacts!r} must be true or false")
+    if not cfg.impratio >= 1.0:
+        raise ConfigError(f"impratio={cfg.impratio!r} must be at least 1 (MuJoCo's default); higher makes friction stiffer than contact")
     if cfg.integrator not in INTEGRATORS:
         raise ConfigError(f"integrator={cfg.integrator!r} is not an integrator; allowed: {', '.join(INTEGRATORS)}")
     if cfg.speculative_contacts and cfg.integrator not in SPECULATIVE_INTEGRATORS:

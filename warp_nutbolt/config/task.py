@@ -60,6 +60,10 @@ class ControllerParams:
     """TCP rotation per policy step at |action| = 1 [rad] (3 rad/s, just under the 180 deg/s joint limit)."""
     ik_damping: float = 0.02
     """Damped-least-squares lambda [m or rad]; keeps steps bounded near singularities."""
+    hold_pose: bool = False
+    """Solve each step for a TCP pose target kept per world, which the action moves, instead of
+    for the action's twist alone: a first-order IK step misses a little of each motion, and
+    without a target nothing corrects it, so the TCP drifts over many steps (docs/grip.md)."""
 
 
 @dataclass(frozen=True)

@@ -96,6 +96,7 @@ class Simulator:
             solver="newton",
             integrator=cfg.integrator,
             cone="elliptic",
+            impratio=cfg.impratio,
             nconmax=per_world,
             njmax=6 * per_world + 4 * model.joint_dof_count // worlds,
             iterations=cfg.solver_iterations,

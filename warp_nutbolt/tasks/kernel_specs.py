@@ -31,6 +31,7 @@ def controller_spec(sc: SimConfig, tc: TaskConfig, link_row: int) -> ControllerS
     c.stroke = grip.stroke_per_finger
     c.tcp_offset = wp.vec3(0.0, 0.0, grip.tcp_offset)
     c.link_row = link_row
+    c.hold_pose = int(tc.controller.hold_pose)
     return c
 
 
