@@ -71,11 +71,14 @@ def test_expert_source_starts_from_the_experts_states():
     assert np.all(env.sim.thread.engaged.numpy() == 0)  # off the thread, as the expert held it
     # The arm starts exactly in one of the bank's poses, the fingers closed on the nut.
     arm = obs[:, 14:20]
-    assert all(np.abs(bank["arm"] - a).max(axis=1).min() < 1e-5 for a in arm)
-    assert np.all(obs[:, 20] < 0.5 * env.sim_cfg.nut_bolt.nut_across_flats)
-    # ... and the expert's command with it: the finger target inside the nut, so they squeeze
+    drawn = [int(np.abs(bank["arm"] - a).max(axis=1).argmin()) for a in arm]
+    assert all(np.abs(bank["arm"][k] - a).max() < 1e-5 for k, a in zip(drawn, arm))
+    half_flats = 0.5 * env.sim_cfg.nut_bolt.nut_across_flats
+    assert np.all(obs[:, 20] < half_flats)
+    # ... and that state's command with it: the finger target inside the nut, so they squeeze
     # from the first step (a target at the measured opening let the nut slip out).
-    assert np.all(env.command.numpy()[:, 6] < obs[:, 20] - 1e-3)
+    np.testing.assert_allclose(env.command.numpy(), bank["command"][drawn], atol=1e-6)
+    assert np.all(env.command.numpy()[:, 6] < half_flats - 1e-3)
     # The nut starts where the expert held it in the pads (its pose from the bolt's base), not
     # upright on the axis at the angle where the thread let it go.
     nut = env.sim.state_0.body_q.numpy()[env.sim.indices.nut_body.numpy()]

@@ -41,7 +41,7 @@ def angle_between(a, b):
 
 def commanded_tcp(env) -> tuple[np.ndarray, np.ndarray]:
     """Position and xyzw orientation of the TCP at world 0's last command (the task's forward kinematics)."""
-    housing = env.tcp_pose_of_the_command().numpy()[env.index["housing"][0]].astype(np.float64)
+    housing = env.pose_target.commanded_body_q().numpy()[env.index["housing"][0]].astype(np.float64)
     offset = np.array([0.0, 0.0, env.sim_cfg.gripper.tcp_offset])
     return housing[:3] + rotate(housing[3:], offset), housing[3:]
 

@@ -218,8 +218,7 @@ class SdfParams:
     its stiffness `hydroelastic_stiffness`. Not the default: slower than "point" at the same
     fidelity, and its buffers grow with the worlds until they outgrow the GPU (docs/performance.md)."""
     hydroelastic_stiffness: float = 1e11
-    """Hydroelastic pressure per unit depth, Newton's `kh` [Pa/m]: the value of Newton's own
-    nut-and-bolt example under MuJoCo, whose 1e10 default left its nut cocked on the thread."""
+    """Hydroelastic pressure per unit depth, Newton's `kh` [Pa/m]: its nut-and-bolt example's (1e10 cocked the nut)."""
     hydroelastic_buffer_multiplier: int = 1
     """Newton's hydroelastic buffers (broad phase, iso-surface, face contacts) at this many times
     its own estimates; an overflow raises in `check_capacity`, which then says to raise it."""
@@ -271,30 +270,26 @@ class SimConfig:
     solver_iterations: int = 20
     solver_ls_iterations: int = 50
     impratio: float = 1.0
-    """MuJoCo's ratio of frictional to normal constraint impedance (elliptic cones): above 1 the
-    friction rows are stiffer than the normal ones, so a held part creeps less in the pads under
-    a tangential load (MuJoCo's default, 1, lets soft friction slip slowly)."""
+    """MuJoCo's friction-to-normal impedance ratio (elliptic cones; 1, its default): above 1 soft
+    friction slips less under a tangential load. At 10 no grip measured here changed (docs/grip.md)."""
     contacts_per_world: int = 96
     """Rigid contact capacity per world for the helix model (finger pads, nut, ground)."""
     contact_gap: float = 0.002
     """Distance below which two shapes report a (speculative) contact [m]; the helix scene's own."""
     integrator: str = "implicitfast"
     """SolverMuJoCo's integrator (`INTEGRATORS`). "implicitfast" solves the contacts in the mass
-    metric M and applies the drives' implicit damping afterwards. "discrete" (MuJoCo's discrete
-    step map) solves them in the metric of the implicit update, M + h D + h^2 K, so the contact
-    forces allow for how the drives move the fingers and the arm within the step: at 1/120 s it
-    holds a nut in the pads that "implicitfast" lets slip under a tilting tool. It is not the
-    default: a drive at its torque limit keeps its stiffness K in that metric, so the joint turns
-    no faster than its limit over h K (the wrist at 1/120 s far below its rated speed), and on
-    the sdf thread nuts pass through the thread (docs/grip.md has both). Speculative contacts
-    need "implicitfast" or "euler"."""
+    metric M, then applies the drives' implicit damping. "discrete" (MuJoCo's discrete step map)
+    solves them in the implicit update's metric, M + h D + h^2 K, so the contact forces allow for
+    how the drives move the fingers within the step: on the helix thread it holds the nut at
+    least as well at every step measured. Not the default: on the sdf thread nuts pass through
+    the thread with it (docs/grip.md). Speculative contacts need "implicitfast" or "euler"."""
     speculative_contacts: bool = False
     """Give the solver a normal constraint for every contact candidate still apart (Newton's
     speculative contacts), bounding its closing speed by gap / physics_dt. MuJoCo admits only
     touching contacts, so without this a finger pad that lifts off the nut for one step is driven
     freely by its grip drive (target inside the nut) for the whole next step and lands millimetres
-    deep: at 1/120 s that kicks the held nut out of the grip (docs/grip.md). Off by default: they do
-    not save the grip under exploration and halve the sdf thread's physics rate (docs/grip.md)."""
+    deep: at 1/120 s that kicks the held nut out of the grip. Off by default: they do not save the
+    grip under exploration and halve the sdf thread's physics rate (docs/grip.md)."""
     speculative_gap_max: float = 0.01
     """Cap on the velocity-grown contact detection gap [m] with `speculative_contacts`: shapes
     closing fast are paired up to this far apart, so one step's travel never skips a contact."""
@@ -339,8 +334,7 @@ class SimConfig:
 
 
 INTEGRATORS = ("discrete", "implicitfast", "euler")
-"""`SimConfig.integrator`'s choices: SolverMuJoCo's, less RK4 and implicit, which do not refresh
-Newton's contacts within a step or refuse speculative contacts, and which nothing here uses."""
+"""`SimConfig.integrator`'s choices: SolverMuJoCo's less RK4 and implicit, which nothing here uses."""
 SPECULATIVE_INTEGRATORS = ("implicitfast", "euler")
 """The integrators SolverMuJoCo accepts with speculative contacts."""
 SDF_GRIP_SHAPES = ("mesh", "prism")
@@ -383,8 +377,8 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"collide_every={every!r} must be an integer from 1 to substeps ({cfg.substeps}), or null for the thread's default")
     if not isinstance(cfg.speculative_contacts, bool):
         raise ConfigError(f"speculative_contacts={cfg.speculative_contacts!r} must be true or false")
-    if not cfg.impratio >= 1.0:
-        raise ConfigError(f"impratio={cfg.impratio!r} must be at least 1 (MuJoCo's default); higher makes friction stiffer than contact")
+    if not cfg.impratio >= 1.0:  # also refuses NaN
+        raise ConfigError(f"impratio={cfg.impratio!r} must be at least 1 (MuJoCo's default)")
     if cfg.integrator not in INTEGRATORS:
         raise ConfigError(f"integrator={cfg.integrator!r} is not an integrator; allowed: {', '.join(INTEGRATORS)}")
     if cfg.speculative_contacts and cfg.integrator not in SPECULATIVE_INTEGRATORS:

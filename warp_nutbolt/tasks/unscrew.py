@@ -22,17 +22,8 @@ from newton.sensors import SensorContact
 from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.config.task import TaskConfig, target_point
 from warp_nutbolt.io.checkpoint import assign_saved_arrays
-from warp_nutbolt.kernels.controller import (
-    COMMANDS,
-    blend_targets_kernel,
-    command_pose_kernel,
-    dls_command_kernel,
-    forget_pose_target_kernel,
-)
-from warp_nutbolt.kernels.curriculum_count import (
-    count_stage_episodes_kernel,
-    tag_started_episodes_kernel,
-)
+from warp_nutbolt.kernels.controller import COMMANDS, blend_targets_kernel, dls_command_kernel
+from warp_nutbolt.kernels.curriculum_count import count_stage_episodes_kernel, tag_started_episodes_kernel
 from warp_nutbolt.kernels.episode import (
     LOG_NAMES,
     METRIC_NAMES,
@@ -50,6 +41,7 @@ from warp_nutbolt.learners.ppo.vec_env import StepExtras
 from warp_nutbolt.sim.captured_step import CapturedStep
 from warp_nutbolt.sim.simulator import Simulator
 from warp_nutbolt.tasks.kernel_specs import controller_spec, episode_spec, observation_spec, profile_spec, task_reward_spec
+from warp_nutbolt.tasks.pose_target import PoseTarget
 from warp_nutbolt.tasks.start_curriculum import StartCurriculum
 
 GLOBAL_STATE_ARRAYS = ("log", "curriculum_turns", "reduction_overflow_seen")
@@ -165,12 +157,7 @@ class UnscrewEnv:
         self.applied_action = wp.zeros((n, COMMANDS), dtype=float)
         self.command = wp.array(self.start_command, dtype=float)
         self.command_start = wp.array(self.start_command, dtype=float)
-        # The controller's TCP pose target (controller.hold_pose), re-taken after each reset.
-        self.target_position = wp.zeros(n, dtype=wp.vec3)
-        self.target_rotation = wp.zeros(n, dtype=wp.quat)
-        self.target_set = wp.zeros(n, dtype=i32)
-        self.commanded_joint_q = wp.clone(self.sim.model.joint_q)
-        self.commanded_state = self.sim.model.state()
+        self.pose_target = PoseTarget(self.sim, self.command, self.idx["arm_coords"])
         # (q, v, a) of each command's jerk-limited profile (robot.command_profile), at rest.
         self.profile = wp.array(np.stack([self.start_command, np.zeros_like(self.start_command), np.zeros_like(self.start_command)], axis=-1), dtype=wp.vec3d)
         self.obs = wp.zeros((n, self.obs_dim), dtype=float)
@@ -282,7 +269,7 @@ class UnscrewEnv:
         if self.jerk_limited:
             wp.launch(rest_profile_kernel, dim=self.num_worlds, inputs=[self.done, self.command], outputs=[self.profile])
         if self.task_cfg.controller.hold_pose:
-            wp.launch(forget_pose_target_kernel, dim=self.num_worlds, inputs=[self.done], outputs=[self.target_set])
+            self.pose_target.forget(self.done)
         sim.after_reset(self.done)
         wp.launch(articulation_mask_kernel, dim=len(self.articulation_mask), inputs=[self.done, self.articulation_world], outputs=[self.articulation_mask])
         newton.eval_fk(sim.model, sim.state_0.joint_q, sim.state_0.joint_qd, sim.state_0, mask=self.articulation_mask)
@@ -321,7 +308,7 @@ class UnscrewEnv:
         sim, i, n = self.sim, self.idx, self.num_worlds
         wp.launch(count_nonfinite_actions_kernel, dim=(n, COMMANDS), inputs=[self.actions], outputs=[self.log])
         newton.eval_jacobian(sim.model, sim.state_0, self.jacobian, joint_S_s=self.joint_S_s)
-        commanded_body_q = self.tcp_pose_of_the_command() if self.task_cfg.controller.hold_pose else sim.state_0.body_q
+        commanded_body_q = self.pose_target.commanded_body_q() if self.task_cfg.controller.hold_pose else sim.state_0.body_q
         wp.launch(
             dls_command_kernel,
             dim=n,
@@ -338,16 +325,8 @@ class UnscrewEnv:
                 self.lower,
                 self.upper,
             ],
-            outputs=[self.command, self.command_start, self.applied_action, self.target_position, self.target_rotation, self.target_set],
+            outputs=[self.command, self.command_start, self.applied_action, self.pose_target.position, self.pose_target.rotation, self.pose_target.taken],
         )
-
-    def tcp_pose_of_the_command(self) -> wp.array:
-        """Body poses with each arm at its last command (the rest as measured), by Newton's forward kinematics."""
-        sim = self.sim
-        wp.copy(self.commanded_joint_q, sim.state_0.joint_q)
-        wp.launch(command_pose_kernel, dim=self.num_worlds, inputs=[sim.state_0.joint_q, self.command, self.idx["arm_coords"]], outputs=[self.commanded_joint_q])
-        newton.eval_fk(sim.model, self.commanded_joint_q, sim.state_0.joint_qd, self.commanded_state)
-        return self.commanded_state.body_q
 
     def _after_physics(self) -> None:
         """Contact sensor, observation, reward, episode bookkeeping and masked resets."""
@@ -497,8 +476,7 @@ class UnscrewEnv:
         if self.jerk_limited:  # only then: checkpoints of min-jerk runs keep the arrays they had
             arrays["profile"] = self.profile
         if self.task_cfg.controller.hold_pose:  # likewise
-            for name in ("target_position", "target_rotation", "target_set"):
-                arrays[name] = getattr(self, name)
+            arrays.update(self.pose_target.arrays())
         return arrays
 
     def time_task_kernels(self, steps: int) -> float:
