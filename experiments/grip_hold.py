@@ -84,16 +84,12 @@ def hold(
     hold_pose: bool | None = None, robot: dict | None = None, device: str = "cpu", impratio: float | None = None,
 ) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
-    integrator = integrator or SimConfig().integrator
-    controller = {} if rotation_scale is None else {"rotation_scale": rotation_scale}
-    if hold_pose is not None:
-        controller["hold_pose"] = hold_pose
     # Eager physics steps (no captured graph), so that the knock sensor reads every one of them.
-    env = held_nut_env(
-        physics_dt, worlds, steps + 20, seed, device, speculative_contacts=speculative_contacts, integrator=integrator, graph_capture=False,
-        **({"controller": controller} if controller else {}), **({"robot": robot} if robot else {}),
-        **({} if impratio is None else {"impratio": impratio}),
-    )  # fmt: skip
+    overrides = {"speculative_contacts": speculative_contacts, "graph_capture": False}
+    controller = {k: v for k, v in {"rotation_scale": rotation_scale, "hold_pose": hold_pose}.items() if v is not None}
+    given = {"integrator": integrator, "impratio": impratio, "robot": robot or None, "controller": controller or None}
+    overrides.update({k: v for k, v in given.items() if v is not None})  # None: the config's default
+    env = held_nut_env(physics_dt, worlds, steps + 20, seed, device, **overrides)
     sim = env.sim
     knock = nut_knock_sensor(env)
     touching = torch.zeros(worlds, dtype=torch.bool)
@@ -134,7 +130,7 @@ def hold(
         "physics_dt": physics_dt,
         "substeps": substeps,
         "noise": noise,
-        "integrator": integrator,
+        "integrator": env.sim_cfg.integrator,
         "hold_pose": env.task_cfg.controller.hold_pose,
         "command_profile": env.sim_cfg.robot.command_profile,
         "impratio": env.sim_cfg.impratio,
