@@ -15,8 +15,6 @@ import newton
 import numpy as np
 import warp as wp
 
-from warp_nutbolt.assets.actuator_force_limit import limit_drive_force_on_its_actuator
-
 
 @dataclass(frozen=True)
 class ArmHandles:
@@ -82,7 +80,6 @@ def add_ur5e(builder: newton.ModelBuilder, params, base: wp.transform, shape_cfg
             armature=params.joint_armature(i),
             label=f"ur5e_joint{i + 1}",
         )
-        limit_drive_force_on_its_actuator(builder, joint)
         links.append(body)
         joints.append(joint)
         parent = body

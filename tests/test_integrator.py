@@ -1,6 +1,6 @@
 """`SimConfig.integrator` and `SimConfig.impratio` reach SolverMuJoCo; a drive at its torque limit under either integrator.
 
-The UR5e's torque limits sit on the drives' MuJoCo actuators (assets/actuator_force_limit.py), so
+The UR5e's torque limits act on the implicit step's force (warp_nutbolt/sim/drive_torque_limit.py), so
 a drive at its limit is a constant torque to either integrator's metric: the joint accelerates at
 torque / inertia (Newton's second law), not at the speed cap effort / (h K) that the discrete
 step map imposed while the limit sat only on the joint (docs/grip.md).

@@ -23,6 +23,7 @@ from warp_nutbolt.kernels.overflow import (
 )
 from warp_nutbolt.kernels.solver_state import clear_warmstart_kernel
 from warp_nutbolt.sim.captured_step import CapturedStep
+from warp_nutbolt.sim.drive_torque_limit import DriveTorqueLimit
 from warp_nutbolt.sim.memory_preflight import check_worlds_fit
 from warp_nutbolt.sim.scene import build_scene
 from warp_nutbolt.sim.thread_models import thread_model_class
@@ -113,6 +114,7 @@ class Simulator:
         self.control = model.control()
         newton.eval_fk(model, model.joint_q, model.joint_qd, self.state_0)
         self.control.joint_target_q.assign(model.joint_q)  # hold the start pose
+        self.drive_limit = DriveTorqueLimit(self)
 
         s = self.scene
         with wp.ScopedDevice(self.device):
@@ -197,7 +199,8 @@ class Simulator:
                 ],
                 outputs=[self.hydroelastic_overflow_seen],
             )  # fmt: skip
-        self.solver.step(self.state_0, self.state_1, self.control, self.contacts, dt, observables=self.observables)
+        self.drive_limit.limit(self.control, self.state_0)
+        self.solver.step(self.state_0, self.state_1, self.drive_limit.control, self.contacts, dt, observables=self.observables)
         wp.launch(accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow, self.overflow_mask], outputs=[self.overflow_seen])
         self.thread.after_physics_step(self.state_1, dt)
         self.state_0, self.state_1 = self.state_1, self.state_0
