@@ -256,6 +256,8 @@ class Simulator:
             "dof_frictionloss": mjw_model.dof_frictionloss,
             "dof_damping": mjw_model.dof_damping,
             "qacc_warmstart": self.solver.mjw_data.qacc_warmstart,
+            # The drive torque limit reads the mass matrix of the last step's forward pass.
+            "mass_matrix": self.solver.mjw_data.M,
         }
 
     def check_capacity(self) -> None:
