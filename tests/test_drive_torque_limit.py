@@ -1,6 +1,8 @@
 """The arm's torque limits on the implicit step's force (warp_nutbolt/sim/drive_torque_limit.py).
 
-Checked against a NumPy reference built from C MuJoCo's mass matrix, and by the behaviour the
+Checked against a NumPy reference built from C MuJoCo's mass matrix, by Newton's second law for a
+drive at its limit (effort / inertia, where the joint clamp capped "discrete" at effort / (h K)),
+and by the behaviour the
 limit exists for: at the paper's 1/120 s step a wrist asked to move 0.05 rad settles on its
 target, where MuJoCo's own clamp on the start force held it, under "discrete", in a two-step
 cycle between +-28 N m 0.012 rad short of it.
@@ -26,8 +28,7 @@ def arm_mass_diagonal(sim: Simulator, world: int) -> np.ndarray:
     full = np.zeros((m.nv, m.nv))
     mujoco.mj_fullM(m, d, full)
     newton_dofs = sim.solver.mjc_dof_to_newton_dof.numpy()[0]
-    qd_start = sim.model.joint_qd_start.numpy()
-    mjc = [int(np.flatnonzero(newton_dofs == qd_start[j])[0]) for j in sim.scene.layout.arm.joints]
+    mjc = [int(np.flatnonzero(newton_dofs == dof)[0]) for dof in sim.arm_dofs()[0]]
     return np.array([full[i, i] for i in mjc])
 
 
@@ -39,7 +40,7 @@ def test_limited_targets_match_a_numpy_reference(integrator):
     q = sim.state_0.joint_q.numpy()
     qd = sim.state_0.joint_qd.numpy()
     coords = sim.arm_coords()
-    dofs = np.stack([sim.scene.dof_index(int(sim.model.joint_qd_start.numpy()[j])) for j in sim.scene.layout.arm.joints], axis=1)
+    dofs = sim.arm_dofs()
     qd[dofs] = rng.uniform(-0.05, 0.05, size=dofs.shape)
     sim.state_0.joint_qd.assign(qd)
     # Half the joints asked for a little (unlimited), half for far more than their torque.
@@ -70,11 +71,31 @@ def test_limited_targets_match_a_numpy_reference(integrator):
 
 
 @pytest.mark.parametrize("integrator", ["implicitfast", "discrete"])
+def test_a_torque_limited_wrist_accelerates_at_its_limit_over_its_inertia(integrator):
+    sim = Simulator(SimConfig(worlds=1, integrator=integrator, graph_capture=False))
+    inertia = arm_mass_diagonal(sim, 0)[WRIST]
+    # A target 3 rad away asks 5652 N m/rad x 3 rad, far past the 28 N m limit, for all of one
+    # policy step (the wrist covers about 0.34 rad of it).
+    coord = int(sim.arm_coords()[0, WRIST])
+    targets = sim.control.joint_target_q.numpy()
+    targets[coord] += 3.0
+    sim.control.joint_target_q.assign(targets)
+    sim.step()
+    speed = float(sim.state_0.joint_qd.numpy()[sim.arm_dofs()[0, WRIST]])
+    robot = sim.cfg.robot
+    # The other joints' drives hold them, so the wrist's own diagonal inertia is what it turns
+    # (measured within 0.4%): Newton's second law, under either integrator's metric.
+    assert speed == pytest.approx(robot.effort_limit[WRIST] * sim.cfg.policy_dt / inertia, rel=0.02)
+    # The cap the joint-level limit gave "discrete": 28 N m / (1/120 s x 5652 N m/rad) = 0.594 rad/s.
+    assert speed > 10.0 * robot.effort_limit[WRIST] / (sim.cfg.physics_dt * robot.joint_stiffness(WRIST))
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "discrete"])
 def test_a_wrist_asked_past_its_limit_settles_on_its_target_at_the_paper_step(integrator):
     sim = Simulator(SimConfig(worlds=1, integrator=integrator, graph_capture=False))
     assert sim.cfg.physics_dt == pytest.approx(1 / 120)
     coord = int(sim.arm_coords()[0, WRIST])
-    dof = int(sim.model.joint_qd_start.numpy()[sim.scene.layout.arm.joints[WRIST]])
+    dof = int(sim.arm_dofs()[0, WRIST])
     targets = sim.control.joint_target_q.numpy()
     goal = targets[coord] + 0.05  # 5652 N m/rad x 0.05 rad = 283 N m asked of a 28 N m drive
     targets[coord] = goal

@@ -99,7 +99,7 @@ class DriveTorqueLimit:
         self.solver = solver
         with wp.ScopedDevice(sim.device):
             self.arm_coords = wp.array(sim.arm_coords(), dtype=wp.int32)
-            self.arm_dofs = wp.array(np.stack([sim.scene.dof_index(d) for d in local_dofs], axis=1).astype(np.int32), dtype=wp.int32)
+            self.arm_dofs = wp.array(sim.arm_dofs(), dtype=wp.int32)
             self.mass_diagonal = wp.array(diagonal.astype(np.int32), dtype=wp.int32)
             self.stiffness = wp.array([robot.joint_stiffness(j) for j in range(6)], dtype=float)
             self.damping = wp.array([robot.joint_damping(j) for j in range(6)], dtype=float)

@@ -297,6 +297,11 @@ class Simulator:
         starts = self.model.joint_q_start.numpy()
         return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.arm.joints], axis=1)
 
+    def arm_dofs(self) -> np.ndarray:
+        """joint_qd index of each arm joint per world, shape (worlds, 6), int32."""
+        starts = self.model.joint_qd_start.numpy()
+        return np.stack([self.scene.dof_index(int(starts[j])) for j in self.scene.layout.arm.joints], axis=1)
+
     def finger_coords(self) -> np.ndarray:
         """joint_q index of both fingers per world, shape (worlds, 2), int32."""
         starts = self.model.joint_q_start.numpy()

@@ -86,7 +86,7 @@ class UnscrewEnv:
             raise RuntimeError("scene layout mismatch: each world's articulation must start at its arm's first joint")
         self.index = {
             "arm_coords": sim.arm_coords(),
-            "arm_dofs": np.stack([scene.dof_index(int(qd_start[j])) for j in arm], axis=1),
+            "arm_dofs": sim.arm_dofs(),
             "finger_coords": sim.finger_coords(),
             "finger_dofs": np.stack([scene.dof_index(int(qd_start[j])) for j in grip], axis=1),
             "housing": scene.body_index(lay.gripper.housing),
