@@ -1,5 +1,4 @@
-"""Our PPO beside skrl's at the same transitions and seeds, on the CPU (issue: the env in the RL
-ecosystem): (a) the point-mass task, (b) the easiest stage of the start-state curriculum.
+"""Our PPO beside skrl's at the same transitions and seeds, on the CPU: (a) the point-mass task, (b) the easiest stage of the start-state curriculum.
 
 Each case trains both learners through the CLI (`train --learner ours|skrl`, plus skrl with its
 own time-limit handling on the point mass), evaluates each final policy on held-out seeds
