@@ -1,9 +1,8 @@
 """Training throughput at the learning preset's physics step and at coarser ones, in one run.
 
-The `learnable-gpu` preset trains at 1/480 s with the implicitfast integrator, because at
-coarser steps the pads let a held nut go under exploration; with the discrete integrator and the
-controller's pose target they hold it at 1/240 s, not yet at 1/120 s (docs/grip.md). This
-measures what each step would buy: it runs the preset's PPO at each setting in turn, in one
+The `learnable-gpu` preset trains at 1/480 s with the discrete integrator and the controller's
+pose target, because at coarser steps, or with implicitfast, the held nut creeps out of the pads
+under exploration (docs/grip.md). This measures what each setting costs or would buy: it runs the preset's PPO at each setting in turn, in one
 process, on the paper's start (no curriculum: its expert episodes are set-up, not training), and
 records the transitions per second of each iteration after the first (which compiles and captures).
 
@@ -25,7 +24,8 @@ from warp_nutbolt.learners.training import make_trainer
 from warp_nutbolt.sim.bench import device_name
 
 SETTINGS = {
-    "1/480 s, implicitfast (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
+    "1/480 s, discrete, pose target (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "discrete", "controller": {"hold_pose": True}},
+    "1/480 s, implicitfast (the preset's before)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
     "1/240 s, discrete, pose target": {"physics_dt": 1.0 / 240.0, "substeps": 12, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
 }

@@ -16,7 +16,11 @@ The controller adds each step's joint increment to the last command, so over man
 the TCP drifts (docs/grip.md): each world also records how far its TCP moved from where the
 noise began, and whether its nut touched the bolt or the ground while still within 10 mm of the
 TCP in any physics step (`worlds_lost_after_touching`: lost after such a knock, not while only the
-pads held it).
+pads held it), and how far its nut slid along the tool axis in the pads from where the noise began
+(`axial_creep_mm`, positive away from the flange: docs/grip.md, "Found: the held nut creeps").
+
+`--set KEY=VALUE` sets any other env field (JSON value, dotted for a group, as `train --set`
+takes it: e.g. `--set gripper.pad_friction=2.0`).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from pathlib import Path
 import torch
 from newton.sensors import SensorContact
 
+from warp_nutbolt.cli.arguments import _put_setting, _setting
 from warp_nutbolt.config.sim import COMMAND_PROFILES, INTEGRATORS, SimConfig
 from warp_nutbolt.kernels.observations import obs_columns
 from warp_nutbolt.tasks.make_env import make_env
@@ -78,10 +83,22 @@ def nut_knock_sensor(env) -> SensorContact:
     )  # fmt: skip
 
 
+def nut_along_tool_axis(sim) -> torch.Tensor:
+    """Each world's nut centre along the tool axis from the gripper's housing [m], shape (worlds,)."""
+    scene = sim.scene
+    body_q = torch.from_numpy(sim.state_0.body_q.numpy()).double()
+    housing = body_q[scene.body_index(scene.layout.gripper.housing)]
+    nut = body_q[scene.body_index(scene.layout.nut_body)]
+    x, y, z, w = housing[:, 3:7].unbind(dim=1)
+    tool_axis = torch.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], dim=1)  # the housing's z
+    return ((nut[:, :3] - housing[:, :3]) * tool_axis).sum(dim=1)
+
+
 def hold(
     physics_dt: float, noise: float, worlds: int, steps: int, seed: int, speculative_contacts: bool = False,
     rotation_scale: float | None = None, axes: tuple[int, ...] = (0, 1, 2), integrator: str | None = None,
     hold_pose: bool | None = None, robot: dict | None = None, device: str = "cpu", impratio: float | None = None,
+    settings: dict | None = None,
 ) -> dict:  # fmt: skip
     substeps = round(POLICY_DT / physics_dt)
     # Eager physics steps (no captured graph), so that the knock sensor reads every one of them.
@@ -89,6 +106,8 @@ def hold(
     controller = {k: v for k, v in {"rotation_scale": rotation_scale, "hold_pose": hold_pose}.items() if v is not None}
     given = {"integrator": integrator, "impratio": impratio, "robot": robot or None, "controller": controller or None}
     overrides.update({k: v for k, v in given.items() if v is not None})  # None: the config's default
+    for key, value in (settings or {}).items():
+        overrides[key] = {**overrides.get(key, {}), **value} if isinstance(value, dict) else value
     env = held_nut_env(physics_dt, worlds, steps + 20, seed, device, **overrides)
     sim = env.sim
     knock = nut_knock_sensor(env)
@@ -106,6 +125,7 @@ def hold(
     for _ in range(10):
         obs, *_ = env.step(lift.to(on_device))
     tcp_start = obs[:, slice(*cols["tcp_position"])].cpu()
+    axial_start = nut_along_tool_axis(sim)
     g = torch.Generator().manual_seed(seed)
     grasped = torch.zeros(worlds)
     farthest = torch.zeros(worlds)
@@ -126,6 +146,7 @@ def hold(
         drift = torch.maximum(drift, (tcp - tcp_start).norm(dim=1))
         grasped += extras.metrics["grasped"].cpu()
     lost = farthest > 0.01
+    axial_creep = nut_along_tool_axis(sim) - axial_start
     return {
         "physics_dt": physics_dt,
         "substeps": substeps,
@@ -134,12 +155,15 @@ def hold(
         "hold_pose": env.task_cfg.controller.hold_pose,
         "command_profile": env.sim_cfg.robot.command_profile,
         "impratio": env.sim_cfg.impratio,
+        "settings": settings or {},
         "grasped_steps": grasped.tolist(),
         "max_offset_mm": [round(1000.0 * x, 2) for x in farthest.tolist()],
         "max_tcp_drift_mm": [round(1000.0 * x, 1) for x in drift.tolist()],
         "nut_touched_bolt_or_ground": knocked.tolist(),
         "worlds_lost": int(lost.sum()),
         "worlds_lost_after_touching": int((lost & knocked).sum()),
+        "axial_creep_mm": [round(1000.0 * x, 2) for x in axial_creep.tolist()],
+        "median_axial_creep_mm_per_step": round(1000.0 * float(axial_creep.median()) / steps, 4),
     }
 
 
@@ -161,8 +185,13 @@ def main() -> None:
     ap.add_argument("--profile-bounds", type=float, nargs=3, metavar=("VELOCITY", "ACCELERATION", "JERK"), default=None,
                     help="the jerk-limited profile's bounds [rad/s, rad/s^2, rad/s^3] (default: SimConfig's)")  # fmt: skip
     ap.add_argument("--axes", type=int, nargs="+", default=[0, 1, 2], choices=[0, 1, 2], help="which rotation actions get the noise (0, 1: tilts; 2: about the tool axis)")
+    ap.add_argument("--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+                    help="set another env field, nested with dots, VALUE in JSON (e.g. gripper.pad_friction=2.0); repeatable")  # fmt: skip
     ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_hold.json"))
     args = ap.parse_args()
+    settings: dict = {}
+    for path, value in args.settings:
+        _put_setting(settings, path, value)
     from warp_nutbolt.io.atomic_write import write_json_atomic
     from warp_nutbolt.sim.bench import device_name
 
@@ -170,7 +199,7 @@ def main() -> None:
     if args.profile_bounds is not None:
         robot.update(zip(("profile_velocity", "profile_acceleration", "profile_jerk"), args.profile_bounds))
     rows = [
-        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes), args.integrator, args.hold_pose, robot, args.device, args.impratio)
+        hold(dt, sigma, args.worlds, args.steps, args.seed, args.speculative_contacts, args.rotation_scale, tuple(args.axes), args.integrator, args.hold_pose, robot, args.device, args.impratio, settings)
         for dt in args.physics_dt for sigma in args.noise
     ]  # fmt: skip
     result = {
@@ -182,7 +211,8 @@ def main() -> None:
     for r in rows:
         print(
             f"dt 1/{round(1 / r['physics_dt'])} s, {r['integrator']}, {r['command_profile']}, hold_pose {r['hold_pose']}, noise {r['noise']}: lost {r['worlds_lost']}/{args.worlds} "
-            f"({r['worlds_lost_after_touching']} after the nut touched the bolt or ground), max offset mm {r['max_offset_mm']}"
+            f"({r['worlds_lost_after_touching']} after the nut touched the bolt or ground), max offset mm {r['max_offset_mm']}, "
+            f"axial creep {r['median_axial_creep_mm_per_step']} mm per step (median)"
         )
     print(json.dumps({"written_to": str(args.out)}))
 

@@ -136,8 +136,9 @@ PRESETS = {
     "quick-cpu": dict(worlds=4, iterations=40, env_overrides={"episode_length": 100}, ppo=PPOConfig(rollout_steps=25)),
     # The paper's scale: 128 worlds; 250k environment steps is about 61 iterations of 32 steps.
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
-    # The learnable setup on one GPU (docs/reproduction.md): 1/480 s physics, at which the
-    # pads hold the nut under exploration (experiments/grip_hold.py), the expert-state curriculum,
+    # The learnable setup on one GPU (docs/reproduction.md): 1/480 s physics with the discrete
+    # integrator and the controller's pose target, with which the pads hold the nut through 100
+    # steps of the preset's exploration (docs/grip.md, "Found: the held nut creeps"), the expert-state curriculum,
     # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
     # stage 1 on its free-nut starts alone (docs/reproduction.md), and half of a stage's starts come
@@ -148,6 +149,8 @@ PRESETS = {
         env_overrides={
             "physics_dt": 1.0 / 480.0,
             "substeps": 24,
+            "integrator": "discrete",
+            "controller": {"hold_pose": True},
             "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread", "new_band_share": 0.5},
         },
         ppo=PPOConfig(init_log_std=-1.0, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
