@@ -31,10 +31,13 @@ SETTINGS = {
 }
 
 
-def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> dict:
+def measure(device: str, worlds: int, iterations: int, rollout_steps: int, also: tuple[int, ...] = tuple(range(1, len(SETTINGS)))) -> dict:
+    """The preset's setting, then the settings numbered `also` (1 to len(SETTINGS) - 1, in SETTINGS' order)."""
     preset = PRESETS["learnable-gpu"]
     rows = {}
-    for name, physics in SETTINGS.items():
+    names = list(SETTINGS)
+    for name in [names[0], *(names[i] for i in also)]:
+        physics = SETTINGS[name]
         cfg = TrainConfig(
             device=device, worlds=worlds, iterations=1 + iterations, env_overrides=physics,
             ppo=dataclasses.replace(preset["ppo"], rollout_steps=rollout_steps),
@@ -43,7 +46,7 @@ def measure(device: str, worlds: int, iterations: int, rollout_steps: int) -> di
             records = make_trainer(cfg, Path(out)).run(progress=False)
         rates = [r["transitions_per_s"] for r in records[1:]]
         rows[name] = {"env_overrides": physics, "transitions_per_s": rates, "median_transitions_per_s": statistics.median(rates)}
-    preset_rate = rows[next(iter(SETTINGS))]["median_transitions_per_s"]
+    preset_rate = rows[names[0]]["median_transitions_per_s"]
     return {
         "device": device,
         "device_name": device_name(device),
@@ -61,10 +64,12 @@ def main(argv=None) -> int:
     p.add_argument("--worlds", type=int, default=16)
     p.add_argument("--iterations", type=int, default=3, help="timed PPO iterations per setting, after one untimed")
     p.add_argument("--rollout-steps", type=int, default=None, help="default: the preset's")
+    p.add_argument("--also", type=int, nargs="*", choices=range(1, len(SETTINGS)), default=list(range(1, len(SETTINGS))),
+                   help="which other settings to time beside the preset's, by their place in SETTINGS (default: all)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     steps = args.rollout_steps or PRESETS["learnable-gpu"]["ppo"].rollout_steps
-    result = measure(args.device, args.worlds, args.iterations, steps)
+    result = measure(args.device, args.worlds, args.iterations, steps, tuple(args.also))
     write_text_atomic(args.out, json.dumps(result, indent=2) + "\n")
     print(json.dumps({"over_the_preset": result["over_the_preset"], "written_to": str(args.out)}))
     return 0
