@@ -5,8 +5,11 @@ its friction cone (omega^2 r = 2.25 m/s^2 against mu g = 9.81 m/s^2): a Coulomb 
 for ever. MuJoCo's friction rows pull the relative *velocity* to zero at the rate b of their
 reference acceleration, -b v, with no term for position, so a contact point that accelerates
 (here the table's centripetal omega^2 r) leaves the box slipping at about omega^2 r / b, and what
-slid is never undone. With solref's time constant tc, b = 2 / (dmax tc). The run measures the
-box's radial creep [mm/s] per integrator, physics step and setting, beside that closed form.
+slid is never undone. With solref's time constant tc, b = 2 / (dmax tc), and MuJoCo raises a tc
+below two physics steps to 2h (outside its discrete integrator), so b is at most 1 / (dmax h):
+the creep then falls with the step. The run measures the box's radial creep [mm/s] per
+integrator, physics step and setting, beside that closed form (none for discrete, which bounds
+b its own way).
 Plain C MuJoCo (the `mujoco` package MuJoCo-Warp depends on); a few seconds on a CPU.
 
     python experiments/turntable_creep.py --out experiments/results/turntable_creep.json
@@ -59,9 +62,9 @@ def radial_creep(h: float, integrator: str, omega: float = 3.0, radius: float = 
     return float((np.linalg.norm(data.qpos[1:3]) - start) / seconds)
 
 
-def closed_form(omega: float = 3.0, radius: float = 0.25, timeconst: float = 0.02, **_) -> float:
-    """omega^2 r / b, b = 2 / (dmax tc): the slip that velocity-level friction leaves [m/s]."""
-    return omega**2 * radius * DMAX * timeconst / 2.0
+def closed_form(h: float, omega: float = 3.0, radius: float = 0.25, timeconst: float = 0.02, **_) -> float:
+    """omega^2 r / b, b = 2 / (dmax max(tc, 2h)): the slip that velocity-level friction leaves [m/s]."""
+    return omega**2 * radius * DMAX * max(timeconst, 2.0 * h) / 2.0
 
 
 CASES = {
@@ -71,6 +74,7 @@ CASES = {
     "gravity x10 (ten times the normal force)": {"gravity": -98.1},
     "half the turning rate": {"omega": 1.5},
     "friction time constant 0.005 s": {"timeconst": 0.005},
+    "friction time constant 0.0001 s (raised to 2h)": {"timeconst": 0.0001},
 }
 
 
@@ -82,14 +86,16 @@ def main() -> None:
 
     rows = []
     for name, setting in CASES.items():
-        for integrator in ("RK4", "implicitfast"):
-            # RK4 follows the continuous equations; a 0.005 s time constant needs h <= tc / 2.
-            steps = (1 / 480,) if setting.get("timeconst", 0.02) < 0.01 else (1 / 120, 1 / 480)
+        integrators = ("RK4", "implicitfast", "discrete") if setting.get("timeconst") == 0.0001 else ("RK4", "implicitfast")
+        for integrator in integrators:
+            # A 0.005 s time constant needs h <= tc / 2; the raised one is shown at three steps.
+            steps = {0.005: (1 / 480,), 0.0001: (1 / 120, 1 / 240, 1 / 480)}.get(setting.get("timeconst"), (1 / 120, 1 / 480))
             for h in steps:
                 creep = radial_creep(h, integrator, **setting)
-                rows.append({"case": name, "integrator": integrator, "physics_dt": h, "creep_mm_per_s": round(1000 * creep, 3), "closed_form_mm_per_s": round(1000 * closed_form(**setting), 3)})
-                print(f"{name:42s} {integrator:12s} 1/{round(1 / h)} s: {rows[-1]['creep_mm_per_s']:8.3f} mm/s (omega^2 r / b = {rows[-1]['closed_form_mm_per_s']:.3f})")
-    write_json_atomic(args.out, {"box_mass_kg": 0.03, "friction": 1.0, "dmax": DMAX, "closed_form": "omega^2 r dmax tc / 2", "rows": rows})
+                expected = None if integrator == "discrete" else round(1000 * closed_form(h, **setting), 3)
+                rows.append({"case": name, "integrator": integrator, "physics_dt": h, "creep_mm_per_s": round(1000 * creep, 3), "closed_form_mm_per_s": expected})
+                print(f"{name:46s} {integrator:12s} 1/{round(1 / h)} s: {rows[-1]['creep_mm_per_s']:8.3f} mm/s (omega^2 r / b = {expected})")
+    write_json_atomic(args.out, {"box_mass_kg": 0.03, "friction": 1.0, "dmax": DMAX, "closed_form": "omega^2 r dmax max(tc, 2 h) / 2", "rows": rows})
     print(json.dumps({"written_to": str(args.out)}))
 
 
