@@ -1,0 +1,144 @@
+"""Does a weld between a finger and the held nut stop the nut's creep along the tool axis?
+
+The probe behind docs/grip.md's "A weld does not stop it". It builds grip_hold's held-nut scene
+with one extra MuJoCo weld equality per world between the +y finger and the nut (Newton's
+`add_equality_weld`, MuJoCo's default weld softness), off; after the lift, in the `--weld` run,
+it switches each world's weld on at that world's relative pose, so from then on the solver holds
+the nut to the finger in all six directions. Then `--steps` policy steps of rotation noise, as
+grip_hold gives them. Per world it reports how far the nut moved along the tool axis against the
+housing, and the mean force along that axis on the nut from the pads, split into the part along
+each contact's normal and the friction part, read after every physics step.
+
+    python experiments/grip_weld.py --out experiments/results/grip_weld.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import newton.solvers
+import numpy as np
+import torch
+import warp as wp
+from grip_hold import after_each_physics_step, held_nut_env, hold_and_lift_actions, nut_along_tool_axis  # beside this script
+
+import warp_nutbolt.sim.scene as scene_module
+
+MJ_WELD = 1
+"""MuJoCo's mjEQ_WELD."""
+
+
+def scene_with_finger_welds():
+    """Make build_world add a weld, off, from the +y finger to the nut in every world."""
+    build_world = scene_module.build_world
+
+    def with_weld(cfg, nut, meshes, nut_yaw):
+        builder, layout = build_world(cfg, nut, meshes, nut_yaw)
+        newton.solvers.mujoco.add_equality_weld(builder, layout.gripper.fingers[0], layout.nut_body, relpose=wp.transform_identity(), enabled=False, label="finger_nut_weld")
+        return builder, layout
+
+    scene_module.build_world = with_weld
+
+
+def weld_where_it_is(sim, finger: np.ndarray, nut: np.ndarray) -> None:
+    """Switch each world's finger-nut weld on, holding the nut where it is in the finger's frame."""
+    solver = sim.solver
+    weld = int(np.flatnonzero(solver.mjw_model.eq_type.numpy() == MJ_WELD)[0])  # the one weld on the finger
+    body_q = sim.state_0.body_q.numpy()
+    eq_data = solver.mjw_model.eq_data.numpy()
+    for w in range(sim.cfg.worlds):
+        f = wp.transform(wp.vec3(*body_q[finger[w], :3]), wp.quat(*body_q[finger[w], 3:7]))
+        n = wp.transform(wp.vec3(*body_q[nut[w], :3]), wp.quat(*body_q[nut[w], 3:7]))
+        rel = wp.transform_multiply(wp.transform_inverse(f), n)
+        # MuJoCo's weld data: anchor on the second body, its pose in the first body (quaternion w first), torque scale.
+        eq_data[w, weld, 0:3] = 0.0
+        eq_data[w, weld, 3:6] = [rel.p[0], rel.p[1], rel.p[2]]
+        eq_data[w, weld, 6:10] = [rel.q[3], rel.q[0], rel.q[1], rel.q[2]]
+        eq_data[w, weld, 10] = 1.0
+    solver.mjw_model.eq_data.assign(eq_data)
+    active = solver.mjw_data.eq_active.numpy()
+    active[:, weld] = True
+    solver.mjw_data.eq_active.assign(active)
+
+
+def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, seed: int) -> dict:
+    env = held_nut_env(physics_dt, worlds, steps + 20, seed, "cpu", graph_capture=False, integrator="discrete", controller={"hold_pose": True})
+    sim, scene = env.sim, env.sim.scene
+    nut = scene.body_index(scene.layout.nut_body)
+    finger = scene.body_index(scene.layout.gripper.fingers[0])
+    housing = scene.body_index(scene.layout.gripper.housing)
+    nut_shape = {int(s): w for w, s in enumerate(scene.shape_index(scene.layout.nut_shape))}
+    pads = {int(i) for s in scene.layout.gripper.finger_shapes for i in scene.shape_index(s)}
+    env.reset()
+    hold_action, lift = hold_and_lift_actions(worlds)
+    for _ in range(10):
+        env.step(lift)
+    if weld:
+        weld_where_it_is(sim, finger, nut)
+    along_normal = np.zeros(worlds)
+    friction = np.zeros(worlds)
+    physics_steps = [0]
+
+    def read_pad_forces() -> None:
+        c = sim.contacts
+        n = int(c.rigid_contact_count.numpy()[0])
+        shape0, shape1 = c.rigid_contact_shape0.numpy()[:n], c.rigid_contact_shape1.numpy()[:n]
+        normal, force = c.rigid_contact_normal.numpy()[:n], sim.observables.contact_f.numpy()[:n, :3]
+        body_q = sim.state_0.body_q.numpy()
+        x, y, z, qw = body_q[housing, 3:7].T
+        tool_axis = np.stack([2 * (x * z + qw * y), 2 * (y * z - qw * x), 1 - 2 * (x * x + y * y)], axis=1)
+        for i in range(n):
+            a, b = int(shape0[i]), int(shape1[i])
+            if a in pads and b in nut_shape:
+                w, on_nut = nut_shape[b], -force[i]  # contact_f is the force on shape 0
+            elif b in pads and a in nut_shape:
+                w, on_nut = nut_shape[a], force[i]
+            else:
+                continue
+            unit = normal[i] / np.linalg.norm(normal[i])
+            normal_part = np.dot(on_nut, unit) * unit
+            along_normal[w] += np.dot(normal_part, tool_axis[w])
+            friction[w] += np.dot(on_nut - normal_part, tool_axis[w])
+        physics_steps[0] += 1
+
+    after_each_physics_step(sim, read_pad_forces)
+    start = nut_along_tool_axis(sim)
+    g = torch.Generator().manual_seed(seed)
+    for _ in range(steps):
+        a = hold_action.clone()
+        a[:, 3:6] += noise * torch.randn(worlds, 3, generator=g)
+        env.step(a.clamp(-1.0, 1.0))
+    creep = nut_along_tool_axis(sim) - start
+    k = physics_steps[0]
+    return {
+        "weld": weld,
+        "axial_creep_mm": [round(1000.0 * v, 2) for v in creep.tolist()],
+        "pad_force_along_tool_axis_n": {"along_normals": (along_normal / k).round(3).tolist(), "friction": (friction / k).round(3).tolist()},
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", type=int, default=4)
+    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--noise", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/grip_weld.json"))
+    args = ap.parse_args()
+    from warp_nutbolt.io.atomic_write import write_json_atomic
+
+    scene_with_finger_welds()
+    physics_dt = 1.0 / 120.0
+    rows = [probe(weld, args.worlds, args.steps, args.noise, physics_dt, args.seed) for weld in (False, True)]
+    result = {"physics_dt": physics_dt, "integrator": "discrete", "hold_pose": True, "worlds": args.worlds, "steps": args.steps, "noise": args.noise, "seed": args.seed,
+              "device": "cpu", "axial_means": "positive away from the flange", "rows": rows}  # fmt: skip
+    write_json_atomic(args.out, result)
+    for r in rows:
+        print(json.dumps(r))
+    print(json.dumps({"written_to": str(args.out)}))
+
+
+if __name__ == "__main__":
+    main()
