@@ -83,15 +83,21 @@ def nut_knock_sensor(env) -> SensorContact:
     )  # fmt: skip
 
 
+def tool_axes(sim) -> torch.Tensor:
+    """Each world's tool axis (the gripper housing's z) in the world frame, shape (worlds, 3), float64."""
+    scene = sim.scene
+    housing = torch.from_numpy(sim.state_0.body_q.numpy()[scene.body_index(scene.layout.gripper.housing)]).double()
+    x, y, z, w = housing[:, 3:7].unbind(dim=1)
+    return torch.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], dim=1)
+
+
 def nut_along_tool_axis(sim) -> torch.Tensor:
     """Each world's nut centre along the tool axis from the gripper's housing [m], shape (worlds,)."""
     scene = sim.scene
     body_q = torch.from_numpy(sim.state_0.body_q.numpy()).double()
     housing = body_q[scene.body_index(scene.layout.gripper.housing)]
     nut = body_q[scene.body_index(scene.layout.nut_body)]
-    x, y, z, w = housing[:, 3:7].unbind(dim=1)
-    tool_axis = torch.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], dim=1)  # the housing's z
-    return ((nut[:, :3] - housing[:, :3]) * tool_axis).sum(dim=1)
+    return ((nut[:, :3] - housing[:, :3]) * tool_axes(sim)).sum(dim=1)
 
 
 def hold(

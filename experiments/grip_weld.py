@@ -22,7 +22,13 @@ import newton.solvers
 import numpy as np
 import torch
 import warp as wp
-from grip_hold import after_each_physics_step, held_nut_env, hold_and_lift_actions, nut_along_tool_axis  # beside this script
+from grip_hold import (  # beside this script
+    after_each_physics_step,
+    held_nut_env,
+    hold_and_lift_actions,
+    nut_along_tool_axis,
+    tool_axes,
+)
 
 import warp_nutbolt.sim.scene as scene_module
 
@@ -68,7 +74,6 @@ def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, 
     sim, scene = env.sim, env.sim.scene
     nut = scene.body_index(scene.layout.nut_body)
     finger = scene.body_index(scene.layout.gripper.fingers[0])
-    housing = scene.body_index(scene.layout.gripper.housing)
     nut_shape = {int(s): w for w, s in enumerate(scene.shape_index(scene.layout.nut_shape))}
     pads = {int(i) for s in scene.layout.gripper.finger_shapes for i in scene.shape_index(s)}
     env.reset()
@@ -86,9 +91,7 @@ def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, 
         n = int(c.rigid_contact_count.numpy()[0])
         shape0, shape1 = c.rigid_contact_shape0.numpy()[:n], c.rigid_contact_shape1.numpy()[:n]
         normal, force = c.rigid_contact_normal.numpy()[:n], sim.observables.contact_f.numpy()[:n, :3]
-        body_q = sim.state_0.body_q.numpy()
-        x, y, z, qw = body_q[housing, 3:7].T
-        tool_axis = np.stack([2 * (x * z + qw * y), 2 * (y * z - qw * x), 1 - 2 * (x * x + y * y)], axis=1)
+        tool_axis = tool_axes(sim).numpy()
         for i in range(n):
             a, b = int(shape0[i]), int(shape1[i])
             if a in pads and b in nut_shape:

@@ -76,11 +76,11 @@ class DriveTorqueLimit:
         solver = sim.solver
         robot = cfg.robot
         arm_joints = list(sim.scene.layout.arm.joints)
-        qd_start = sim.model.joint_qd_start.numpy()
-        local_dofs = [int(qd_start[j]) for j in arm_joints]
-        # MuJoCo's per-world dof order and its sparse mass matrix's diagonal (each row ends on it).
+        arm_dofs = sim.arm_dofs()
+        # MuJoCo's per-world dof order (world 0's Newton dofs are the local ones) and its sparse
+        # mass matrix's diagonal (each row ends on it).
         mjc_to_newton = solver.mjc_dof_to_newton_dof.numpy()[0]
-        mjc_dofs = [int(np.flatnonzero(mjc_to_newton == dof)[0]) for dof in local_dofs]
+        mjc_dofs = [int(np.flatnonzero(mjc_to_newton == dof)[0]) for dof in arm_dofs[0]]
         mj = solver.mj_model
         diagonal = (mj.M_rowadr + mj.M_rownnz - 1)[mjc_dofs]
         # MuJoCo's own clamps would act on the start force: lift them from the arm's joints.
@@ -99,7 +99,7 @@ class DriveTorqueLimit:
         self.solver = solver
         with wp.ScopedDevice(sim.device):
             self.arm_coords = wp.array(sim.arm_coords(), dtype=wp.int32)
-            self.arm_dofs = wp.array(sim.arm_dofs(), dtype=wp.int32)
+            self.arm_dofs = wp.array(arm_dofs, dtype=wp.int32)
             self.mass_diagonal = wp.array(diagonal.astype(np.int32), dtype=wp.int32)
             self.stiffness = wp.array([robot.joint_stiffness(j) for j in range(6)], dtype=float)
             self.damping = wp.array([robot.joint_damping(j) for j in range(6)], dtype=float)
