@@ -63,6 +63,22 @@ def test_plot_training_pools_success_over_windows_of_iterations(tmp_path):
     assert (tmp_path / "curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_plot_training_pools_a_start_kinds_success_by_its_own_episodes(tmp_path):
+    """Held starts: (0 of 3 + 2 of 4) / 7 in the first window, none ended in the second; an
+    iteration whose count is missing (logged before the split by start existed) counts none."""
+    key = "curriculum_start/held/success_rate"
+    records = [{key: 0.0, "curriculum_start/held/episodes": 3}, {key: 0.5, "curriculum_start/held/episodes": 4}, {key: None, "curriculum_start/held/episodes": 0}, {}]
+    assert plot_training.pooled_success([1.0, 2.0, 3.0, 4.0], records, 2, key) == [(2.0, pytest.approx(2 / 7))]
+    chained = plot_training.transitions_axes([[{"transitions": 1e6}, {"transitions": 2e6}], [{"transitions": 5e5}]], chain=True)
+    assert chained == [[1.0, 2.0], [2.5]]
+    first, second = tmp_path / "first", tmp_path / "second"
+    for run in (first, second):
+        run.mkdir()
+        (run / "metrics.jsonl").write_text("\n".join(json.dumps({"transitions": 100 * (k + 1), **r}) for k, r in enumerate(records)) + "\n")
+    plot_training.main([str(first), str(second), "--out", str(tmp_path / "c.png"), "--panels", "curriculum", "--window", "2", "--chain"])
+    assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def test_dagger_curve_counts_transitions_per_round_and_the_first_own_success(tmp_path, capsys):
     """Each round plays one 700-step episode per world: 16 worlds add 11,200 transitions."""
     rounds = [

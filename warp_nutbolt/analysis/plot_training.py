@@ -7,8 +7,13 @@ start states), the phase metrics (both fingers on the nut, nut lifted into r_TL'
 curriculum stage.
 Panels 'critic' (PPO after imitation): success rate, the critic's explained variance, the
 approximate KL of each update, KL to the anchor (ppo.anchor_coef) and the learning rate.
-`--window N` pools the success rate over the episodes of N iterations (a 700-step episode ends
+Panels 'curriculum' (expert-state starts): the success of the current stage's episodes by how
+they started (the nut held on its thread, on its thread but not held, off the thread), the
+policy's entropy and the stage.
+`--window N` pools the success rates over the episodes of N iterations (a 700-step episode ends
 in one iteration of 22 per world: with few worlds one iteration's rate is of 0-2 episodes).
+`--chain` draws the runs as one lineage, each continuing the one before (`train --init-from`):
+a run's transitions count on from the last of the run before.
 """
 
 from __future__ import annotations
@@ -45,20 +50,48 @@ PANEL_SETS = {
         ("phase/lifted", "fraction of steps lifted"),
         ("curriculum_stage", "curriculum stage"),
     ),
+    "curriculum": (
+        ("curriculum_start/held/success_rate", "success, started held on the thread"),
+        ("curriculum_start/not_held/success_rate", "success, started on the thread, not held"),
+        ("curriculum_start/off_thread/success_rate", "success, started off the thread"),
+        ("entropy", "policy entropy"),
+        ("curriculum_stage", "curriculum stage"),
+    ),
 }
 
+EPISODE_COUNT = {
+    "success_rate": "episodes",
+    "curriculum_start/held/success_rate": "curriculum_start/held/episodes",
+    "curriculum_start/not_held/success_rate": "curriculum_start/not_held/episodes",
+    "curriculum_start/off_thread/success_rate": "curriculum_start/off_thread/episodes",
+}
+"""Each pooled rate and the count of episodes it is a rate of."""
 
-def pooled_success(x: list[float], records: list[dict], window: int) -> list[tuple[float, float]]:
+
+def pooled_success(x: list[float], records: list[dict], window: int, rate: str = "success_rate") -> list[tuple[float, float]]:
     """(transitions at the window's end, successes / episodes) over consecutive windows of
-    `window` iterations that ended episodes."""
+    `window` iterations that ended episodes; `rate` one of EPISODE_COUNT's keys."""
+    count = EPISODE_COUNT[rate]
     pts = []
     for start in range(0, len(records), window):
         chunk = records[start : start + window]
-        episodes = sum(r["episodes"] for r in chunk)
+        episodes = sum(r.get(count) or 0 for r in chunk)
         if episodes:
-            successes = sum((r["success_rate"] or 0.0) * r["episodes"] for r in chunk)
+            successes = sum((r.get(rate) or 0.0) * (r.get(count) or 0) for r in chunk)
             pts.append((x[start + len(chunk) - 1], successes / episodes))
     return pts
+
+
+def transitions_axes(runs: list[list[dict]], chain: bool) -> list[list[float]]:
+    """Each run's transitions [M], per iteration; with `chain`, each run counting on from the
+    last of the run before."""
+    axes, offset = [], 0.0
+    for records in runs:
+        x = [offset + r["transitions"] / 1e6 for r in records]
+        if chain and x:
+            offset = x[-1]
+        axes.append(x)
+    return axes
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -66,16 +99,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--panels", choices=tuple(PANEL_SETS), default="paper")
-    ap.add_argument("--window", type=int, default=1, help="iterations pooled for the success rate (default 1)")
+    ap.add_argument("--window", type=int, default=1, help="iterations pooled for the success rates (default 1)")
+    ap.add_argument("--chain", action="store_true", help="the runs are one lineage, each continuing the one before")
     args = ap.parse_args(argv)
     PANELS = PANEL_SETS[args.panels]
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
-    for run in args.runs:
-        records = [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line]
-        x = [r["transitions"] / 1e6 for r in records]
+    runs = [[json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines() if line] for run in args.runs]
+    for run, records, x in zip(args.runs, runs, transitions_axes(runs, args.chain)):
         for ax, (key, _) in zip(axes, PANELS):
-            if key == "success_rate" and args.window > 1:
-                pts = pooled_success(x, records, args.window)
+            if key in EPISODE_COUNT and args.window > 1:
+                pts = pooled_success(x, records, args.window, key)
             else:
                 pts = [(xi, r[key]) for xi, r in zip(x, records) if r.get(key) is not None]
             ax.plot([p[0] for p in pts], [p[1] for p in pts], label=run.name)

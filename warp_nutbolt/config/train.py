@@ -143,9 +143,13 @@ PRESETS = {
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
     # stage 1 on its free-nut starts alone (docs/reproduction.md), and half of a stage's starts come
     # from its new, harder states: the one policy seen there lifted a held nut off its thread.
+    # An entropy bonus and staggered episodes keep it exploring there: without them a run's
+    # exploration collapsed at stage 1 and it never learned to turn the held nut
+    # (docs/reproduction.md, "PPO without demonstrations").
     "learnable-gpu": dict(
         worlds=4096,
         iterations=500,
+        stagger_episodes=True,
         env_overrides={
             "physics_dt": 1.0 / 480.0,
             "substeps": 24,
@@ -153,6 +157,6 @@ PRESETS = {
             "controller": {"hold_pose": True},
             "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread", "new_band_share": 0.5},
         },
-        ppo=PPOConfig(init_log_std=-1.0, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
+        ppo=PPOConfig(init_log_std=-1.0, entropy_coef=0.005, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
     ),
 }

@@ -307,6 +307,11 @@ class Simulator:
         starts = self.model.joint_q_start.numpy()
         return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.gripper.finger_joints], axis=1)
 
+    def finger_dofs(self) -> np.ndarray:
+        """joint_qd index of both fingers per world, shape (worlds, 2), int32."""
+        starts = self.model.joint_qd_start.numpy()
+        return np.stack([self.scene.dof_index(int(starts[j])) for j in self.scene.layout.gripper.finger_joints], axis=1)
+
     def set_nut_torque(self, torque, spin_limit: float = float("inf")) -> None:
         """External torque about each world's bolt axis on its nut [N m], scalar or shape (worlds,),
         cut where it would turn the nut faster than `spin_limit` [rad/s] (default: never)."""

@@ -77,7 +77,7 @@ class UnscrewEnv:
         sim, scene, model = self.sim, self.sim.scene, self.sim.model
         lay = scene.layout
         qd_start = model.joint_qd_start.numpy()
-        arm, grip = lay.arm.joints, lay.gripper.finger_joints
+        arm = lay.arm.joints
         n = self.num_worlds
         first_joint = np.arange(n) * lay.joints + arm[0]
         art_start = model.articulation_start.numpy()
@@ -88,7 +88,7 @@ class UnscrewEnv:
             "arm_coords": sim.arm_coords(),
             "arm_dofs": sim.arm_dofs(),
             "finger_coords": sim.finger_coords(),
-            "finger_dofs": np.stack([scene.dof_index(int(qd_start[j])) for j in grip], axis=1),
+            "finger_dofs": sim.finger_dofs(),
             "housing": scene.body_index(lay.gripper.housing),
             "articulation": art.astype(np.int32),
         }
