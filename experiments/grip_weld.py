@@ -1,13 +1,16 @@
 """Does a weld between a finger and the held nut stop the nut's creep along the tool axis?
 
-The probe behind docs/grip.md's "A weld does not stop it". It builds grip_hold's held-nut scene
-with one extra MuJoCo weld equality per world between the +y finger and the nut (Newton's
-`add_equality_weld`, MuJoCo's default weld softness), off; after the lift, in the `--weld` run,
-it switches each world's weld on at that world's relative pose, so from then on the solver holds
-the nut to the finger in all six directions. Then `--steps` policy steps of rotation noise, as
-grip_hold gives them. Per world it reports how far the nut moved along the tool axis against the
-housing, and the mean force along that axis on the nut from the pads, split into the part along
-each contact's normal and the friction part, read after every physics step.
+The probe behind docs/grip.md's "A weld beside the pads does not stop it" and the stiction weld
+(`gripper.stiction`, sim/grip_stiction.py). It builds grip_hold's held-nut scene with one extra
+MuJoCo weld equality per world between the +y finger and the nut (Newton's
+`add_equality_weld`), off; after the lift it runs four ways: no weld; the weld switched on at
+the two bodies' pose of that moment, at MuJoCo's default weld softness, beside the pads'
+friction; the same weld with the friction of the pads and nut taken down to 1e-4; and that with
+the weld as hard as the step allows (time constant 2 steps, impedance 0.9999). Then `--steps`
+policy steps of rotation noise, as grip_hold gives them. Per world it reports how far the nut
+moved along the tool axis against the housing and in the finger's frame, and the mean force
+along the tool axis on the nut from the pads, split into the part along each contact's normal
+and the friction part, read after every physics step.
 
     python experiments/grip_weld.py --out experiments/results/grip_weld.json
 """
@@ -69,7 +72,39 @@ def weld_where_it_is(sim, finger: np.ndarray, nut: np.ndarray) -> None:
     solver.mjw_data.eq_active.assign(active)
 
 
-def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, seed: int) -> dict:
+def harden_the_weld(sim) -> None:
+    """Make the weld as stiff as MuJoCo allows at this step: its time constant at the floor of
+    two physics steps and its impedance at 0.9999 whatever the violation."""
+    solver = sim.solver
+    weld = int(np.flatnonzero(solver.mjw_model.eq_type.numpy() == MJ_WELD)[0])
+    solref, solimp = solver.mjw_model.eq_solref.numpy(), solver.mjw_model.eq_solimp.numpy()
+    solref[:, weld] = [2.0 * sim.cfg.physics_dt, 1.0]
+    solimp[:, weld] = [0.9999, 0.9999, 0.001, 0.5, 2.0]
+    solver.mjw_model.eq_solref.assign(solref)
+    solver.mjw_model.eq_solimp.assign(solimp)
+
+
+def take_friction_off_the_grip(sim, shapes: set[int]) -> None:
+    """Give these shapes (the pads and the nut) a friction coefficient of 1e-4 from now on: the
+    contact takes the larger of its two geoms' coefficients, so both sides must go, and MuJoCo's
+    elliptic cone wants a coefficient above zero."""
+    mu = sim.model.shape_material_mu.numpy()
+    mu[sorted(shapes)] = 1e-4
+    sim.model.shape_material_mu.assign(mu)
+    sim.solver.notify_model_changed(newton.ModelFlags.SHAPE_PROPERTIES)
+
+
+def nut_in_finger_frame(sim, finger: np.ndarray, nut: np.ndarray) -> np.ndarray:
+    """Each world's nut position in its +y finger's frame [m]: what a weld holds still."""
+    body_q = sim.state_0.body_q.numpy()
+    out = np.zeros((len(finger), 3))
+    for w in range(len(finger)):
+        f = wp.transform(wp.vec3(*body_q[finger[w], :3]), wp.quat(*body_q[finger[w], 3:7]))
+        out[w] = np.array(wp.transform_point(wp.transform_inverse(f), wp.vec3(*body_q[nut[w], :3])))
+    return out
+
+
+def probe(weld: bool, frictionless_grip: bool, hard_weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, seed: int) -> dict:
     env = held_nut_env(physics_dt, worlds, steps + 20, seed, "cpu", graph_capture=False, integrator="discrete", controller={"hold_pose": True})
     sim, scene = env.sim, env.sim.scene
     nut = scene.body_index(scene.layout.nut_body)
@@ -82,6 +117,11 @@ def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, 
         env.step(lift)
     if weld:
         weld_where_it_is(sim, finger, nut)
+    if hard_weld:
+        harden_the_weld(sim)
+    if frictionless_grip:
+        take_friction_off_the_grip(sim, pads | set(nut_shape))
+    in_finger_start = nut_in_finger_frame(sim, finger, nut)
     along_normal = np.zeros(worlds)
     friction = np.zeros(worlds)
     physics_steps = [0]
@@ -114,10 +154,14 @@ def probe(weld: bool, worlds: int, steps: int, noise: float, physics_dt: float, 
         a[:, 3:6] += noise * torch.randn(worlds, 3, generator=g)
         env.step(a.clamp(-1.0, 1.0))
     creep = nut_along_tool_axis(sim) - start
+    drift = np.linalg.norm(nut_in_finger_frame(sim, finger, nut) - in_finger_start, axis=1)
     k = physics_steps[0]
     return {
         "weld": weld,
+        "frictionless_grip": frictionless_grip,
+        "hard_weld": hard_weld,
         "axial_creep_mm": [round(1000.0 * v, 2) for v in creep.tolist()],
+        "nut_drift_in_finger_frame_mm": [round(1000.0 * v, 2) for v in drift.tolist()],
         "pad_force_along_tool_axis_n": {"along_normals": (along_normal / k).round(3).tolist(), "friction": (friction / k).round(3).tolist()},
     }
 
@@ -134,7 +178,9 @@ def main() -> None:
 
     scene_with_finger_welds()
     physics_dt = 1.0 / 120.0
-    rows = [probe(weld, args.worlds, args.steps, args.noise, physics_dt, args.seed) for weld in (False, True)]
+    # No weld; a weld beside the pads' friction; a weld alone, at MuJoCo's default softness and as hard as the step allows.
+    runs = ((False, False, False), (True, False, False), (True, True, False), (True, True, True))
+    rows = [probe(*run, args.worlds, args.steps, args.noise, physics_dt, args.seed) for run in runs]
     result = {"physics_dt": physics_dt, "integrator": "discrete", "hold_pose": True, "worlds": args.worlds, "steps": args.steps, "noise": args.noise, "seed": args.seed,
               "device": "cpu", "axial_means": "positive away from the flange", "rows": rows}  # fmt: skip
     write_json_atomic(args.out, result)

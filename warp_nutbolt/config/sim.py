@@ -117,10 +117,13 @@ class HandEParams:
     """Tool centre point (between the fingertip pads) beyond the flange along the tool axis [m]."""
     pad_friction: float = 1.0
     """Coulomb friction coefficient of the finger pads against steel [-]."""
+    stiction: bool = False
+    """Hold a nut that both pads touch with a weld to the +y finger, the pads' friction on it off
+    meanwhile (sim/grip_stiction.py): MuJoCo's friction holds velocity, not position, and a nut
+    squeezed by pads that swing with the wrist creeps out of them at coarse steps (docs/grip.md)."""
     grip_solimp: tuple[float, ...] = (0.99, 0.999, 0.0005, 0.5, 2.0)
-    """MuJoCo impedance of pad and nut contacts (d0, dmax, width, mid, power) [-]. MuJoCo's default
-    (0.9, 0.95, 0.001) let the squeezing pads sink 5.4 mm into the nut (at 35 N of contact force);
-    with this they stop 0.46 mm in, at 92 N (one world, fingers commanded shut on the flats)."""
+    """MuJoCo impedance of pad and nut contacts (d0, dmax, width, mid, power) [-]: MuJoCo's default
+    (0.9, 0.95, 0.001) lets the squeezing pads sink millimetres into the nut (docs/grip.md)."""
 
 
 @dataclass(frozen=True)
@@ -285,21 +288,19 @@ class SimConfig:
     the thread with it (docs/grip.md). Speculative contacts need "implicitfast" or "euler"."""
     speculative_contacts: bool = False
     """Give the solver a normal constraint for every contact candidate still apart (Newton's
-    speculative contacts), bounding its closing speed by gap / physics_dt. MuJoCo admits only
-    touching contacts, so without this a finger pad that lifts off the nut for one step is driven
-    freely by its grip drive (target inside the nut) for the whole next step and lands millimetres
-    deep: at 1/120 s that kicks the held nut out of the grip. Off by default: they do not save the
-    grip under exploration and halve the sdf thread's physics rate (docs/grip.md)."""
+    speculative contacts), bounding its closing speed by gap / physics_dt: without it a pad that
+    lifts off the nut for a step is driven freely by its grip drive and lands millimetres deep.
+    Off by default: they do not save the grip under exploration and halve the sdf thread's
+    physics rate (docs/grip.md)."""
     speculative_gap_max: float = 0.01
     """Cap on the velocity-grown contact detection gap [m] with `speculative_contacts`: shapes
     closing fast are paired up to this far apart, so one step's travel never skips a contact."""
     graph_capture: bool = True
     deterministic_contacts: bool | None = None
     """Sort each physics step's contacts (Newton's `deterministic`), so that a world's contacts,
-    and so its constraint rows and the solver's sums, come in an order that does not depend on
-    the other worlds: on the CPU, trial i of an evaluation then plays exactly as the same seed
-    alone (tests/test_world_index.py; unsorted, it need not: docs/performance.md). None: the
-    thread model's default (its registry entry's `sorts_contacts`: on for helix, off for sdf)."""
+    its constraint rows and the solver's sums come in an order the other worlds do not change: on
+    the CPU trial i of an evaluation then plays as its seed alone (tests/test_world_index.py).
+    None: the thread model's default (its registry entry's `sorts_contacts`: on for helix)."""
     robot: UR5eParams = field(default_factory=UR5eParams)
     gripper: HandEParams = field(default_factory=HandEParams)
     nut_bolt: NutBoltSpec = field(default_factory=NutBoltSpec)
@@ -323,8 +324,7 @@ class SimConfig:
 
     @property
     def collision_interval(self) -> int:
-        """Physics steps from one collision-pipeline run to the next: `collide_every`, or the
-        thread's default for it."""
+        """Physics steps from one collision run to the next: `collide_every` or the thread's."""
         if self.collide_every is None:
             return min(THREAD_MODEL_REGISTRY[self.thread].collide_every, self.substeps)
         return self.collide_every

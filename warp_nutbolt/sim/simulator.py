@@ -24,6 +24,7 @@ from warp_nutbolt.kernels.overflow import (
 from warp_nutbolt.kernels.solver_state import clear_warmstart_kernel
 from warp_nutbolt.sim.captured_step import CapturedStep
 from warp_nutbolt.sim.drive_torque_limit import DriveTorqueLimit
+from warp_nutbolt.sim.grip_stiction import GripStiction
 from warp_nutbolt.sim.memory_preflight import check_worlds_fit
 from warp_nutbolt.sim.scene import build_scene
 from warp_nutbolt.sim.thread_models import thread_model_class
@@ -134,6 +135,7 @@ class Simulator:
         self._nut_spin_inertia = float(self.scene.nut.inertia[2, 2])
         self.thread = thread_model(self)
         self._stiffen_grip_contacts()
+        self.stiction = GripStiction(self) if cfg.gripper.stiction else None
         self._step = CapturedStep(self.policy_step, self.device, cfg.graph_capture)
         self.physics_steps = 0
 
@@ -199,6 +201,8 @@ class Simulator:
                 ],
                 outputs=[self.hydroelastic_overflow_seen],
             )  # fmt: skip
+        if self.stiction is not None:
+            self.stiction.update(self.state_0)
         self.drive_limit.limit(self.control, self.state_0)
         self.solver.step(self.state_0, self.state_1, self.drive_limit.control, self.contacts, dt, observables=self.observables)
         wp.launch(accumulate_overflow_kernel, dim=self.cfg.worlds, inputs=[self.observables.overflow, self.overflow_mask], outputs=[self.overflow_seen])
@@ -235,6 +239,8 @@ class Simulator:
         """After a masked reset wrote the flagged worlds' start (int32 flags, worlds): the thread
         model's and the solver's own state for them."""
         self.thread.after_reset(reset)
+        if self.stiction is not None:
+            self.stiction.after_reset(reset, self.state_0)
         wp.launch(clear_warmstart_kernel, dim=self.cfg.worlds, inputs=[reset, self.solver.mjw_data.qacc_warmstart])
 
     def state_arrays(self) -> dict:
