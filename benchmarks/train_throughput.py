@@ -28,6 +28,9 @@ SETTINGS = {
     "1/480 s, implicitfast (the preset's before)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
     "1/240 s, discrete, pose target": {"physics_dt": 1.0 / 240.0, "substeps": 12, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
+    "1/120 s, discrete, pose target, stiction weld": {
+        "physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete", "controller": {"hold_pose": True}, "gripper": {"stiction": True},
+    },  # fmt: skip
 }
 
 

@@ -1,6 +1,6 @@
 """The stiction weld (`gripper.stiction`, sim/grip_stiction.py) at the paper's 1/120 s step: it
 takes a nut that both pads touch, holds it where the pads took it while the wrist turns at
-random, and lets go when the fingers open; a nut the fingers do not both touch is never taken."""
+random, and lets go when the fingers' targets open; a nut the fingers do not both touch is never taken."""
 
 import numpy as np
 import torch
@@ -13,7 +13,7 @@ STICTION = {"integrator": "discrete", "controller": {"hold_pose": True}, "grippe
 
 
 def nut_in_finger_frame(sim) -> np.ndarray:
-    """Each world's nut position in the frame of the +y finger (the weld's) [m], shape (worlds, 3)."""
+    """Each world's nut position in the frame of the +y finger [m], shape (worlds, 3)."""
     body_q = sim.state_0.body_q.numpy()
     fingers, nuts = sim.scene.body_index(sim.scene.layout.gripper.fingers[0]), sim.indices.nut_body.numpy()
     out = []

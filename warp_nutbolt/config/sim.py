@@ -118,7 +118,7 @@ class HandEParams:
     pad_friction: float = 1.0
     """Coulomb friction coefficient of the finger pads against steel [-]."""
     stiction: bool = False
-    """Hold a nut that both pads touch with a weld to the +y finger, the pads' friction on it off
+    """Hold a nut that both pads touch with a weld to the gripper's housing, the pads' friction off
     meanwhile (sim/grip_stiction.py): MuJoCo's friction holds velocity, not position, and a nut
     squeezed by pads that swing with the wrist creeps out of them at coarse steps (docs/grip.md)."""
     grip_solimp: tuple[float, ...] = (0.99, 0.999, 0.0005, 0.5, 2.0)

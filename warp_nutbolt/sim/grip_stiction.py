@@ -1,4 +1,4 @@
-"""Static friction for the held nut: a weld from a finger to the nut while both pads touch it.
+"""Static friction for the held nut: a weld from the gripper to the nut while both pads hold it.
 
 MuJoCo's friction rows steer the relative *velocity* of two surfaces towards zero; nothing in
 them remembers where the surfaces were. Pads that swing with the wrist accelerate, so a squeezed
@@ -7,18 +7,24 @@ out of the grip at a rate the physics step sets, well inside the friction cone (
 "Found: the held nut creeps"). A real pad that grips does not slip at all below mu N.
 
 This module gives the grip that position-level hold. Each physics step, after the contacts are
-found, a world whose nut is between the pads (their gap at least `BETWEEN_PADS` of its width
-across flats: closed fingers pushing it with their outside touch it with both pads too), touches
-the pads of both fingers with the fingers come to rest on it (a weld taken while they still
-close would stop the squeeze where it stood), and was not held becomes held: its
-weld from the +y finger to the nut (added by the scene, off) is switched on at the two bodies'
-pose of that moment, and the friction of its pads and nut is taken down to `HELD_FRICTION`,
-since friction rows beside the weld keep dragging the nut (docs/grip.md measured the weld beside
-them changing nothing). A held world lets go when its fingers open `RELEASE_OPENING` wider than
-they were when they took the nut: the weld goes off and the friction comes back. Not when one
-pad loses its contacts for a moment: a frictionless nut let go in mid-swing flies out of the
-pads before the next step can take it again. A nut pushed by the fingers' outside, or by one
-pad, is never welded and slides as before.
+found, a world that was not holding its nut takes it when:
+
+- the nut is between the pads: their gap is at least `BETWEEN_PADS` of its width across flats
+  (closed fingers pushing it with their outside touch it with both pads too);
+- the pads of both fingers touch it;
+- the fingers have come to rest on it: a weld taken while they still close would stop the
+  squeeze where it stood;
+- their drives squeeze it (the fingers' targets inside the pads' gap).
+
+Its weld from the gripper's housing to the nut (added by the scene, off) is then switched on at
+the two bodies' pose of that moment, and the friction of its pads and nut is taken down to
+`HELD_FRICTION`: friction rows beside the weld keep dragging the nut (docs/grip.md measured a
+weld beside them changing nothing). It lets go when its fingers' targets open to the gap the pads
+had when they took the nut, so that the drives no longer squeeze it: the weld goes off and the
+friction comes back. Not when one pad loses its contacts for a moment, nor when the swing pushes
+the pads apart a little: a frictionless nut let go in mid-swing flies out of the pads before the
+next step can take it again (docs/grip.md). A nut pushed by the fingers' outside, or by one pad,
+is never welded and slides as before.
 
 What the weld does not model: a real grip slips once the load passes mu N (46 N of squeeze at
 the preset's grip command). The weld holds whatever the load; the task's loads (the nut's weight,
@@ -40,10 +46,6 @@ both touch lies between them (the squeeze sinks them well under a millimetre int
 
 TAKE_SPEED = 0.005
 """The fingers have come to rest on the nut when their two speeds add up to less than this [m/s]."""
-
-RELEASE_OPENING = 0.001
-"""How much wider than at the take the fingers must open to let go [m]: past the squeeze's give
-(the pads sink well under a millimetre into the nut) and far short of a regrasp's opening."""
 
 MJ_WELD = 1
 """MuJoCo's mjEQ_WELD."""
@@ -96,13 +98,14 @@ def stick_or_release_kernel(
     touches: wp.array2d[wp.int32],
     reset: wp.array[wp.int32],
     use_reset: int,
-    finger_body: wp.array[wp.int32],
+    housing_body: wp.array[wp.int32],
     nut_body: wp.array[wp.int32],
     body_q: wp.array[wp.transform],
     finger_coords: wp.array2d[wp.int32],
     finger_dofs: wp.array2d[wp.int32],
     joint_q: wp.array[float],
     joint_qd: wp.array[float],
+    joint_target_q: wp.array[float],
     min_gap: float,
     weld: int,
     geoms: wp.array2d[wp.int32],
@@ -116,17 +119,19 @@ def stick_or_release_kernel(
     w = wp.tid()
     at_rest = wp.abs(joint_qd[finger_dofs[w, 0]]) + wp.abs(joint_qd[finger_dofs[w, 1]]) < TAKE_SPEED
     opening = joint_q[finger_coords[w, 0]] + joint_q[finger_coords[w, 1]]  # the pads' gap (assets/hand_e.py)
-    both = touches[w, 0] > 0 and touches[w, 1] > 0 and at_rest and opening >= min_gap
+    target = joint_target_q[finger_coords[w, 0]] + joint_target_q[finger_coords[w, 1]]
+    squeezing = target < opening
+    both = touches[w, 0] > 0 and touches[w, 1] > 0 and at_rest and squeezing and opening >= min_gap
     touches[w, 0] = 0
     touches[w, 1] = 0
-    let_go = opening > taken_opening[w] + RELEASE_OPENING
+    let_go = target >= taken_opening[w]
     if use_reset != 0:
         if reset[w] == 0:
             return
         both = False  # a world just reset lets go; its next step takes the nut afresh
         let_go = True
     if both and held[w] == 0:
-        rel = wp.transform_multiply(wp.transform_inverse(body_q[finger_body[w]]), body_q[nut_body[w]])
+        rel = wp.transform_multiply(wp.transform_inverse(body_q[housing_body[w]]), body_q[nut_body[w]])
         p = wp.transform_get_translation(rel)
         q = wp.transform_get_rotation(rel)
         # MuJoCo's weld data: anchor on the second body, the second body's pose in the first
@@ -154,7 +159,11 @@ def stick_or_release_kernel(
 
 
 class GripStiction:
-    """The weld of `HandEParams.stiction` for every world of a Simulator, switched each physics step."""
+    """The weld of `HandEParams.stiction` for every world of a Simulator, switched each physics step.
+
+    To the housing, not a finger: a weld to a finger closes a loop through the other finger's
+    contact and the fingers' coupling, and under the wrist's swing the solver let their gap swing
+    by millimetres (docs/grip.md)."""
 
     def __init__(self, sim):
         from warp_nutbolt.sim.scene import STICTION_WELD
@@ -206,7 +215,7 @@ class GripStiction:
             self.is_nut = wp.array(is_nut, dtype=wp.int32)
             self.geoms = wp.array(geoms, dtype=wp.int32)
             self.free_friction = wp.array(np.take_along_axis(friction, geoms[:, :, None], axis=1), dtype=wp.vec3)
-            self.finger_body = wp.array(scene.body_index(lay.gripper.fingers[0]), dtype=wp.int32)
+            self.housing_body = wp.array(scene.body_index(lay.gripper.housing), dtype=wp.int32)
             self.touches = wp.zeros((worlds, 2), dtype=wp.int32)
             self.held = wp.zeros(worlds, dtype=wp.int32)
             """1 where the world's nut is welded to its finger, per world, int32."""
@@ -245,8 +254,8 @@ class GripStiction:
             stick_or_release_kernel,
             dim=sim.cfg.worlds,
             inputs=[
-                self.touches, reset, use_reset, self.finger_body, sim.indices.nut_body, state.body_q, self.finger_coords, self.finger_dofs,
-                state.joint_q, state.joint_qd, self.min_gap, self.weld, self.geoms, self.free_friction,
+                self.touches, reset, use_reset, self.housing_body, sim.indices.nut_body, state.body_q, self.finger_coords, self.finger_dofs,
+                state.joint_q, state.joint_qd, sim.control.joint_target_q, self.min_gap, self.weld, self.geoms, self.free_friction,
             ],
             outputs=[self.held, self.taken_opening, m.eq_data, d.eq_active, m.geom_friction],
         )  # fmt: skip

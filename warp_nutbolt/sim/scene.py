@@ -30,7 +30,7 @@ from warp_nutbolt.sim.collision_groups import GROUP_ROBOT
 from warp_nutbolt.sim.thread_models import thread_model_class
 
 STICTION_WELD = "grip_stiction"
-"""Label of the weld from the +y finger to the nut (`HandEParams.stiction`)."""
+"""Label of the weld from the gripper's housing to the nut (`HandEParams.stiction`)."""
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ def build_world(cfg: SimConfig, nut: NutProperties, meshes: dict, nut_yaw: float
     )
     nut_shape = thread_model.add_nut_shape(builder, cfg, meshes, nut_body)
     if cfg.gripper.stiction:  # switched on and off per world as the pads take and leave the nut (sim/grip_stiction.py)
-        newton.solvers.mujoco.add_equality_weld(builder, gripper.fingers[0], nut_body, relpose=wp.transform_identity(), enabled=False, label=STICTION_WELD)
+        newton.solvers.mujoco.add_equality_weld(builder, gripper.housing, nut_body, relpose=wp.transform_identity(), enabled=False, label=STICTION_WELD)
 
     layout = WorldLayout(
         arm=arm,
