@@ -7,6 +7,8 @@ process, on the paper's start (no curriculum: its expert episodes are set-up, no
 records the transitions per second of each iteration after the first (which compiles and captures).
 
 Usage: python benchmarks/train_throughput.py --device cpu --worlds 16 --out benchmarks/results/train-throughput-cpu-16.json
+       python benchmarks/train_throughput.py --device cpu --worlds 16 --iterations 5 --also 4 5 \
+           --out benchmarks/results/train-throughput-cpu-16-stiction.json
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ SETTINGS = {
     "1/480 s, implicitfast (the preset's before)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
     "1/240 s, discrete, pose target": {"physics_dt": 1.0 / 240.0, "substeps": 12, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
+    "1/120 s, discrete, pose target": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete, pose target, stiction weld": {
         "physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete", "controller": {"hold_pose": True}, "gripper": {"stiction": True},
     },  # fmt: skip
