@@ -1,6 +1,6 @@
 """The stiction weld (`gripper.stiction`, sim/grip_stiction.py) at the paper's 1/120 s step: it
 takes a nut that both pads touch, holds it where the pads took it while the wrist turns at
-random, and lets go when the fingers' targets open; a nut the fingers do not both touch is never taken."""
+random, and lets go when the fingers' targets open; a nut the closed fingers push round is never taken."""
 
 import numpy as np
 import torch
@@ -82,12 +82,22 @@ def test_the_weld_takes_holds_and_lets_go_of_a_gripped_nut():
     assert np.allclose(pad_and_nut_friction(sim)[:, pads], sim.cfg.gripper.pad_friction)
 
 
-def test_an_ungripped_nut_is_never_taken():
-    """From the paper's start (fingers open above the nut) and closing on nothing: no world held."""
-    env = make_env(worlds=1, seed=4, auto_reset=False, **STICTION)
-    env.reset()
-    close = torch.zeros(1, 7)
-    close[:, 6] = -1.0
-    for _ in range(5):
-        env.step(close)
-        assert env.sim.stiction.held.numpy().tolist() == [0]
+def test_a_nut_pushed_round_by_the_closed_fingers_is_never_taken():
+    """The scripted expert pushes the nut round with its closed fingers' outside (both pads touch
+    it, their gap far below its width): over its first 300 steps, with the fingers closed in more
+    than 250 of them, the nut turns more than a full turn and no step takes it."""
+    from warp_nutbolt.experts.unscrew_expert import PushUnscrewExpert
+
+    env = make_env(worlds=1, seed=990000, auto_reset=False, **STICTION)
+    expert = PushUnscrewExpert(env)
+    obs = env.reset()
+    expert.reset()
+    sim = env.sim
+    start = float(sim.thread.thread_angle.numpy()[0])
+    closed = 0
+    for _ in range(300):
+        obs, *_ = env.step(expert.act(obs))
+        closed += float(sim.state_0.joint_q.numpy()[sim.stiction.finger_coords.numpy()[0]].sum()) < sim.stiction.min_gap
+        assert sim.stiction.held.numpy().tolist() == [0]
+    assert closed > 250  # the fingers closed from early on: pushing, not gripping
+    assert float(sim.thread.thread_angle.numpy()[0]) - start > 2.0 * np.pi
