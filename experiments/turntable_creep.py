@@ -28,7 +28,7 @@ import numpy as np
 
 SCENE = """
 <mujoco>
-  <option timestep="{h}" integrator="{integrator}" cone="elliptic" impratio="{impratio}" gravity="0 0 {gravity}"/>
+  <option timestep="{h}" integrator="{integrator}" cone="elliptic" impratio="{impratio}" gravity="0 0 {gravity}" noslip_iterations="{noslip}"/>
   <default><geom friction="1" solimp="0.99 0.999 0.0005" solref="{timeconst} 1"/></default>
   <worldbody>
     <body name="table">
@@ -46,9 +46,11 @@ DMAX = 0.999
 """solimp's dmax above, which b divides by."""
 
 
-def radial_creep(h: float, integrator: str, omega: float = 3.0, radius: float = 0.25, impratio: float = 1.0, gravity: float = -9.81, timeconst: float = 0.02) -> float:
+def radial_creep(
+    h: float, integrator: str, omega: float = 3.0, radius: float = 0.25, impratio: float = 1.0, gravity: float = -9.81, timeconst: float = 0.02, noslip: int = 0
+) -> float:
     """Mean outward speed of the box [m/s] over 2 s, after 0.5 s of settling into the table's turn."""
-    model = mujoco.MjModel.from_xml_string(SCENE.format(h=h, integrator=integrator, impratio=impratio, gravity=gravity, timeconst=timeconst, radius=radius))
+    model = mujoco.MjModel.from_xml_string(SCENE.format(h=h, integrator=integrator, impratio=impratio, gravity=gravity, timeconst=timeconst, radius=radius, noslip=noslip))
     data = mujoco.MjData(model)
     data.qvel[0] = omega  # the table; the armature keeps it turning at this rate
     data.qvel[1:4] = [0.0, omega * radius, 0.0]  # the box moving with it
@@ -75,6 +77,7 @@ CASES = {
     "half the turning rate": {"omega": 1.5},
     "friction time constant 0.005 s": {"timeconst": 0.005},
     "friction time constant 0.0001 s (raised to 2h)": {"timeconst": 0.0001},
+    "10 no-slip iterations (MuJoCo's friction post-solve)": {"noslip": 10},
 }
 
 
