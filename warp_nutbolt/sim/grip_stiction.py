@@ -172,8 +172,8 @@ class GripStiction:
         lay = scene.layout
         worlds = sim.cfg.worlds
         mjw_model = solver.mjw_model
-        # The scene's other welds hold a body to the world (the arm's base, a nut at rest on its
-        # thread); this one joins two moving bodies.
+        # MuJoCo's model has other welds, off, each from a body to the world; this one joins two
+        # moving bodies.
         mj = solver.mj_model
         welds = [i for i in np.flatnonzero(mj.eq_type == MJ_WELD) if mj.eq_obj1id[i] != 0 and mj.eq_obj2id[i] != 0]
         if len(welds) != 1:
@@ -190,8 +190,7 @@ class GripStiction:
         mjw_model.eq_solref.assign(solref)
         mjw_model.eq_solimp.assign(solimp)
 
-        labels = model.shape_label
-        pads = [int(s) for s in lay.gripper.finger_shapes if "hande_pad" in labels[int(scene.shape_index(s)[0])]]
+        pads = sim.pad_shapes()
         shape_body = model.shape_body.numpy()
         pad_finger = np.full(model.shape_count, -1, dtype=np.int32)
         for local in pads:
@@ -203,9 +202,7 @@ class GripStiction:
         is_nut = np.zeros(model.shape_count, dtype=np.int32)
         is_nut[scene.shape_index(lay.nut_shape)] = 1
         # Each world's MuJoCo geoms of its pads and nut, whose friction the weld replaces.
-        geom_shape = solver.mjc_geom_to_newton_shape.numpy()
-        wanted = (pad_finger >= 0) | (is_nut != 0)
-        geoms = [np.flatnonzero(wanted[np.maximum(row, 0)] & (row >= 0)) for row in geom_shape]
+        geoms = [np.flatnonzero(row) for row in sim.pad_and_nut_geoms()]
         if len({len(g) for g in geoms}) != 1:
             raise RuntimeError("gripper.stiction: worlds differ in their pad and nut geoms")
         geoms = np.stack(geoms).astype(np.int32)
@@ -218,7 +215,7 @@ class GripStiction:
             self.housing_body = wp.array(scene.body_index(lay.gripper.housing), dtype=wp.int32)
             self.touches = wp.zeros((worlds, 2), dtype=wp.int32)
             self.held = wp.zeros(worlds, dtype=wp.int32)
-            """1 where the world's nut is welded to its finger, per world, int32."""
+            """1 where the world's nut is welded to its gripper, per world, int32."""
             self.taken_opening = wp.zeros(worlds, dtype=float)
             """Each world's finger opening (both fingers' coordinates) when its weld took the nut [m]."""
             self.finger_coords = wp.array(sim.finger_coords(), dtype=wp.int32)

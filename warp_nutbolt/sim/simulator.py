@@ -145,18 +145,9 @@ class Simulator:
         MuJoCo takes a contact's impedance from its geoms; Newton's builder sets no per-shape
         solimp, so we write MuJoCo-Warp's per-world `geom_solimp` for those geoms.
         """
-        lay = self.scene.layout
-        labels = self.model.shape_label
-        pads = [s for s in lay.gripper.finger_shapes if "hande_pad" in labels[int(self.scene.shape_index(s)[0])]]
-        local = np.array([*pads, lay.nut_shape])
-        wanted = np.concatenate([self.scene.shape_index(int(s)) for s in local])
-        geom_shape = self.solver.mjc_geom_to_newton_shape.numpy()
         m = self.solver.mjw_model
         solimp = m.geom_solimp.numpy()
-        hit = np.isin(geom_shape, wanted)
-        if hit.sum() != len(wanted):
-            raise RuntimeError(f"found {hit.sum()} MuJoCo geoms for {len(wanted)} pad and nut shapes")
-        solimp[hit] = self.cfg.gripper.grip_solimp
+        solimp[self.pad_and_nut_geoms()] = self.cfg.gripper.grip_solimp
         m.geom_solimp.assign(solimp)
 
     def _nut_coord_local(self) -> int:
@@ -312,6 +303,20 @@ class Simulator:
         """joint_q index of both fingers per world, shape (worlds, 2), int32."""
         starts = self.model.joint_q_start.numpy()
         return np.stack([self.scene.coord_index(int(starts[j])) for j in self.scene.layout.gripper.finger_joints], axis=1)
+
+    def pad_shapes(self) -> list[int]:
+        """The fingers' pad shapes among their shapes (not the stems), as local shape indices."""
+        labels = self.model.shape_label
+        return [int(s) for s in self.scene.layout.gripper.finger_shapes if "hande_pad" in labels[int(self.scene.shape_index(s)[0])]]
+
+    def pad_and_nut_geoms(self) -> np.ndarray:
+        """Where MuJoCo-Warp's per-world geom arrays hold the finger pads and the nut: a mask of
+        shape (worlds, geoms), bool."""
+        wanted = np.concatenate([self.scene.shape_index(int(s)) for s in [*self.pad_shapes(), self.scene.layout.nut_shape]])
+        hit = np.isin(self.solver.mjc_geom_to_newton_shape.numpy(), wanted)
+        if hit.sum() != len(wanted):
+            raise RuntimeError(f"found {hit.sum()} MuJoCo geoms for {len(wanted)} pad and nut shapes")
+        return hit
 
     def finger_dofs(self) -> np.ndarray:
         """joint_qd index of both fingers per world, shape (worlds, 2), int32."""
