@@ -1,5 +1,5 @@
 """The CUDA-graph minibatch step does the eager step's math (GPU only; CI has none, so this runs
-on the device machine: `python tests/test_cuda_graph_update.py`, results in docs/performance.md).
+on a GPU host: `python tests/test_cuda_graph_update.py`, results in docs/performance.md).
 
 Two comparisons. Against the same optimiser run without capture (capturable Adam, learning rate
 in device memory), a replay must give the same numbers: a stale gradient, a missed learning-rate
@@ -18,7 +18,7 @@ from warp_nutbolt.learners.ppo.agent import PPOAgent
 from warp_nutbolt.learners.ppo.config import PPOConfig
 from warp_nutbolt.learners.ppo.storage import RolloutStorage
 
-# unittest, not pytest: the device machine runs this file as a script, without pytest.
+# unittest, not pytest: a GPU host without pytest runs this file as a script.
 needs_cuda = unittest.skipUnless(torch.cuda.is_available(), "CUDA graphs need a CUDA device")
 CFG = PPOConfig(rollout_steps=16, epochs=3, minibatches=4, actor_hidden=(64, 32), critic_hidden=(64, 32), cuda_graph=True)
 EAGER = dataclasses.replace(CFG, cuda_graph=False)
