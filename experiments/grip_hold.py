@@ -17,7 +17,8 @@ the TCP drifts (docs/grip.md): each world also records how far its TCP moved fro
 noise began, and whether its nut touched the bolt or the ground while still within 10 mm of the
 TCP in any physics step (`worlds_lost_after_touching`: lost after such a knock, not while only the
 pads held it), and how far its nut slid along the tool axis in the pads from where the noise began
-(`axial_creep_mm`, positive away from the flange: docs/grip.md, "Found: the held nut creeps").
+(`axial_creep_mm`, positive away from the flange: docs/grip.md, "Found: the held nut creeps"),
+and the least and most gap between its pads after each noisy step (`pad_gap_range_mm`).
 
 `--set KEY=VALUE` sets any other env field (JSON value, dotted for a group, as `train --set`
 takes it: e.g. `--set gripper.pad_friction=2.0`).
@@ -137,6 +138,8 @@ def hold(
     farthest = torch.zeros(worlds)
     drift = torch.zeros(worlds)
     knocked = torch.zeros(worlds, dtype=torch.bool)
+    coords = torch.from_numpy(sim.finger_coords()).long()
+    gap_low, gap_high = torch.full((worlds,), float("inf")), torch.full((worlds,), -float("inf"))
     for _ in range(steps):
         a = hold_action.clone()
         kick = noise * torch.randn(worlds, 3, generator=g)
@@ -151,6 +154,8 @@ def hold(
         farthest = torch.maximum(farthest, offset.norm(dim=1))
         drift = torch.maximum(drift, (tcp - tcp_start).norm(dim=1))
         grasped += extras.metrics["grasped"].cpu()
+        gap = torch.from_numpy(sim.state_0.joint_q.numpy())[coords].sum(dim=1).float()
+        gap_low, gap_high = torch.minimum(gap_low, gap), torch.maximum(gap_high, gap)
     lost = farthest > 0.01
     axial_creep = nut_along_tool_axis(sim) - axial_start
     return {
@@ -168,6 +173,7 @@ def hold(
         "nut_touched_bolt_or_ground": knocked.tolist(),
         "worlds_lost": int(lost.sum()),
         "worlds_lost_after_touching": int((lost & knocked).sum()),
+        "pad_gap_range_mm": [[round(1000.0 * lo, 2), round(1000.0 * hi, 2)] for lo, hi in zip(gap_low.tolist(), gap_high.tolist())],
         "axial_creep_mm": [round(1000.0 * x, 2) for x in axial_creep.tolist()],
         "median_axial_creep_mm_per_step": round(1000.0 * float(axial_creep.median()) / steps, 4),
     }

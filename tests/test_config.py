@@ -1,6 +1,6 @@
 import pytest
 
-from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConfig
+from warp_nutbolt.config.sim import ConfigError, HandEParams, NutBoltSpec, SdfParams, SimConfig
 
 
 @pytest.mark.parametrize(
@@ -8,6 +8,7 @@ from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConf
     [
         ({"thread": "screw"}, "thread='screw'"),
         ({"worlds": 0}, "worlds=0"),
+        ({"worlds": 10**7}, "worlds=10000000 must be a whole number from 1 to"),
         ({"device": "tpu"}, "device='tpu'"),
         ({"thread": "sdf", "device": "cpu"}, "use thread='helix'"),
         ({"nut_bolt": NutBoltSpec(segments_per_turn=50)}, "segments_per_turn"),
@@ -16,6 +17,7 @@ from warp_nutbolt.config.sim import ConfigError, NutBoltSpec, SdfParams, SimConf
         ({"integrator": "rk4"}, "integrator='rk4'"),
         ({"impratio": 0.5}, "impratio=0.5"),
         ({"speculative_contacts": True, "integrator": "discrete"}, "set integrator='implicitfast' or speculative_contacts=false"),
+        ({"gripper": HandEParams(stiction=True)}, "gripper.stiction=true needs integrator='discrete'"),
         ({"speculative_gap_max": -0.001}, "speculative_gap_max=-0.001"),
         ({"speculative_gap_max": float("inf")}, "speculative_gap_max=inf"),
         (

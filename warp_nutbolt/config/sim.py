@@ -120,7 +120,9 @@ class HandEParams:
     stiction: bool = False
     """Hold a nut that both pads touch with a weld to the gripper's housing, the pads' friction off
     meanwhile (sim/grip_stiction.py): MuJoCo's friction holds velocity, not position, and a nut
-    squeezed by pads that swing with the wrist creeps out of them at coarse steps (docs/grip.md)."""
+    squeezed by pads that swing with the wrist creeps out of them at coarse steps (docs/grip.md).
+    Needs integrator "discrete": implicitfast solves the pads' contacts without the finger drives
+    and at 1/120 s the fingers break loose round the welded nut."""
     grip_solimp: tuple[float, ...] = (0.99, 0.999, 0.0005, 0.5, 2.0)
     """MuJoCo impedance of pad and nut contacts (d0, dmax, width, mid, power) [-]: MuJoCo's default
     (0.9, 0.95, 0.001) lets the squeezing pads sink millimetres into the nut (docs/grip.md)."""
@@ -366,10 +368,8 @@ def validate(cfg: SimConfig) -> None:
     for name, value in bounds.items():
         if not value > 0.0:
             raise ConfigError(f"{name}={value!r} must be positive")
-    if not isinstance(cfg.worlds, int) or cfg.worlds < 1:
-        raise ConfigError(f"worlds={cfg.worlds!r} must be a positive integer")
-    if cfg.worlds > MAX_WORLDS:
-        raise ConfigError(f"worlds={cfg.worlds:,} is more than one simulator builds ({MAX_WORLDS:,}); use fewer")
+    if not isinstance(cfg.worlds, int) or cfg.worlds < 1 or cfg.worlds > MAX_WORLDS:
+        raise ConfigError(f"worlds={cfg.worlds!r} must be a whole number from 1 to {MAX_WORLDS:,} (the most one simulator builds)")
     if cfg.substeps < 1:
         raise ConfigError(f"substeps={cfg.substeps!r} must be at least 1")
     every = cfg.collide_every
@@ -382,10 +382,10 @@ def validate(cfg: SimConfig) -> None:
     if cfg.integrator not in INTEGRATORS:
         raise ConfigError(f"integrator={cfg.integrator!r} is not an integrator; allowed: {', '.join(INTEGRATORS)}")
     if cfg.speculative_contacts and cfg.integrator not in SPECULATIVE_INTEGRATORS:
-        raise ConfigError(
-            f"speculative_contacts=true needs integrator={' or '.join(map(repr, SPECULATIVE_INTEGRATORS))} "
-            f"(SolverMuJoCo refuses them with {cfg.integrator!r}); set integrator='implicitfast' or speculative_contacts=false"
-        )
+        raise ConfigError(f"speculative_contacts=true needs integrator={' or '.join(map(repr, SPECULATIVE_INTEGRATORS))} "
+                          f"(SolverMuJoCo refuses them with {cfg.integrator!r}); set integrator='implicitfast' or speculative_contacts=false")
+    if cfg.gripper.stiction and cfg.integrator != "discrete":
+        raise ConfigError(f"gripper.stiction=true needs integrator='discrete': under {cfg.integrator!r} the fingers shake loose round the welded nut (docs/grip.md); set integrator='discrete' or gripper.stiction=false")
     if cfg.speculative_contacts and cfg.thread == "sdf" and cfg.sdf.contact_model == "hydroelastic":
         raise ConfigError(
             "speculative_contacts=true does not work with sdf.contact_model='hydroelastic' (Newton 1.8 does not generate "
