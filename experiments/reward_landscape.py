@@ -7,6 +7,9 @@ which succeeds, well above every behaviour that makes no progress. The table in 
 comes from this script:
 
     python experiments/reward_landscape.py --worlds 4 --out experiments/results/reward_landscape.json
+
+`--set KEY=VALUE` sets an env field as `train --set` does (JSON value, dotted for a group): the
+landscape of another scene, e.g. the `learnable-gpu` preset's physics.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from pathlib import Path
 
 import torch
 
+from warp_nutbolt.cli.arguments import _put_setting, _setting
 from warp_nutbolt.config.task import REWARD_PRESETS
 from warp_nutbolt.experts.unscrew_expert import TURN, ExpertPlan, PushUnscrewExpert
 from warp_nutbolt.kernels.observations import obs_columns
@@ -90,9 +94,9 @@ PROGRESS_FREE = ("hold open", "grip and hold", "oscillate while gripping", "idea
 """Behaviours that leave the nut where it started (the test's comparison set)."""
 
 
-def play(name: str, preset: str, worlds: int, seed: int, gamma: float, variant: str = "rt-ir", steps: int = 700) -> dict:
+def play(name: str, preset: str, worlds: int, seed: int, gamma: float, variant: str = "rt-ir", steps: int = 700, settings: dict | None = None) -> dict:
     """Returns of one behaviour, mean over worlds: undiscounted, discounted at t = 0, successes."""
-    env = make_env(device="cpu", worlds=worlds, variant=variant, seed=seed, auto_reset=False, episode_length=steps, reward={"preset": preset})
+    env = make_env(device="cpu", worlds=worlds, variant=variant, seed=seed, auto_reset=False, episode_length=steps, reward={"preset": preset}, **(settings or {}))
     behaviour = BEHAVIOURS[name](env)
     obs = env.reset()
     ret = torch.zeros(worlds, dtype=torch.float64)
@@ -120,11 +124,11 @@ def play(name: str, preset: str, worlds: int, seed: int, gamma: float, variant: 
     }
 
 
-def landscape(worlds: int = 4, seed: int = 0, gamma: float | None = None, names=None, presets=None) -> dict:
+def landscape(worlds: int = 4, seed: int = 0, gamma: float | None = None, names=None, presets=None, settings: dict | None = None) -> dict:
     gamma = PPOConfig().gamma if gamma is None else gamma
-    out = {"gamma": gamma, "worlds": worlds, "seed": seed, "steps": 700, "behaviours": {}}
+    out = {"gamma": gamma, "worlds": worlds, "seed": seed, "steps": 700, "settings": settings or {}, "behaviours": {}}
     for name in names or BEHAVIOURS:
-        out["behaviours"][name] = {p: play(name, p, worlds, seed, gamma) for p in presets or REWARD_PRESETS}
+        out["behaviours"][name] = {p: play(name, p, worlds, seed, gamma, settings=settings) for p in presets or REWARD_PRESETS}
     return out
 
 
@@ -144,11 +148,16 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--gamma", type=float, default=None, help="discount (default: the trainer's)")
+    ap.add_argument("--set", dest="settings", action="append", type=_setting, default=[], metavar="KEY=VALUE",
+                    help="set an env field, nested with dots, VALUE in JSON (e.g. gripper.stiction=true); repeatable")  # fmt: skip
     ap.add_argument("--out", type=Path, default=Path("experiments/results/reward_landscape.json"))
     args = ap.parse_args()
     from warp_nutbolt.io.atomic_write import write_json_atomic
 
-    result = landscape(args.worlds, args.seed, args.gamma)
+    settings: dict = {}
+    for path, value in args.settings:
+        _put_setting(settings, path, value)
+    result = landscape(args.worlds, args.seed, args.gamma, settings=settings)
     write_json_atomic(args.out, result)
     print(markdown(result))
     print(json.dumps({"written_to": str(args.out)}))

@@ -15,13 +15,17 @@ stage's success can come from its easy starts alone (the nut already free, carri
 
 import warp as wp
 
-from warp_nutbolt.kernels.episode import GRASPED, SUCCESS
+from warp_nutbolt.kernels.episode import GRASPED, PAPER_START_KIND, SUCCESS
 
-START_KINDS = ("off_thread", "held", "not_held")
-"""Where an episode started, after its first step."""
+START_KINDS = ("off_thread", "held", "not_held", "paper_start")
+"""Where an episode started: one of the expert's states, by what it was after the first step, or
+the paper's start (tagged by the reset)."""
+BANK_START_KINDS = START_KINDS[:3]
+"""The kinds of a start drawn from the expert's states."""
 START_KIND_LABELS = {"off_thread": "nut off the thread", "held": "nut held on the thread", "not_held": "nut not held, on the thread"}
-"""The same kinds as eval.json's `by_start_state` names them."""
-ON_THREAD_KINDS = ("held", "not_held")
+"""The expert-state kinds as eval.json's `by_start_state` names them."""
+ON_THREAD_KINDS = ("held", "not_held", "paper_start")
+assert START_KINDS.index("paper_start") == PAPER_START_KIND
 OFF_THREAD = wp.constant(0)
 HELD = wp.constant(1)
 NOT_HELD = wp.constant(2)
@@ -48,7 +52,7 @@ def count_stage_episodes_kernel(
     """After the step's episode bookkeeping, before the resets: note where an episode began
     (at its first step), latch success, count the ended episodes of the current stage."""
     w = wp.tid()
-    if step[w] == 1:
+    if step[w] == 1 and start_kind[w] != PAPER_START_KIND:
         kind = NOT_HELD
         if engaged[w] == 0:
             kind = OFF_THREAD
@@ -73,7 +77,7 @@ def tag_started_episodes_kernel(
     succeeded: wp.array[wp.int32],
 ):
     """Each world reset now starts an episode at the current stage, not yet successful, its
-    start kind unknown until its first step."""
+    start kind unknown until the reset (the paper's start) or its first step."""
     w = wp.tid()
     if reset[w] != 0:
         episode_stage_turns[w] = stage_turns[0]

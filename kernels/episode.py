@@ -35,6 +35,9 @@ GRASPED = wp.constant(METRIC_NAMES.index("grasped"))
 LIFTED = wp.constant(METRIC_NAMES.index("lifted"))
 TURNS_TO_GO = wp.constant(METRIC_NAMES.index("turns_to_go"))
 LOG_FAULTS = wp.constant(LOG_NAMES.index("faults"))
+PAPER_START_KIND = wp.constant(3)
+"""The start kind (kernels/curriculum_count.START_KINDS) the reset gives an episode that begins at
+the paper's start; the other kinds are read at the first step."""
 LOG_EPISODES = wp.constant(LOG_NAMES.index("episodes"))
 LOG_SUCCESSES = wp.constant(LOG_NAMES.index("successes"))
 LOG_NONFINITE_ACTIONS = wp.constant(LOG_NAMES.index("nonfinite_actions"))
@@ -190,6 +193,9 @@ class ResetSpec:
     turns to go than the stage before allowed; 0 at stage 0) ..."""
     band_share: float
     """... and this share of the starts is drawn from them alone, the rest from all the stage's."""
+    replay_share: float
+    """At the paper's start (turns_left_max < 0), the share of starts drawn from the first
+    bank_count states of the bank instead (bank_count is 0 there unless it replays)."""
     bank_arm: wp.array2d[float]
     """Start states, fewest turns to go first: arm joints [S, 6] [rad] ..."""
     bank_finger: wp.array2d[float]
@@ -232,6 +238,7 @@ def reset_worlds_kernel(
     wrist_direction: wp.array[wp.int32],
     engaged: wp.array[wp.int32],
     thread_angle: wp.array[float],
+    start_kind: wp.array[wp.int32],
 ):
     """Re-randomise each flagged world's start (the thread model and the solver then reset their
     own state for the same flags: Simulator.after_reset)."""
@@ -244,6 +251,10 @@ def reset_worlds_kernel(
     rng = wp.rand_init(spec.seed + w, episode_index[w])
     stage = spec.turns_left_max[0]
     banked = stage >= 0.0 and spec.bank_count[0] > 0
+    if stage < 0.0 and spec.bank_count[0] > 0:
+        banked = wp.randf(rng) < spec.replay_share
+    if stage < 0.0 and not banked:
+        start_kind[w] = PAPER_START_KIND
     pick = int(0)
     if banked:
         first = int(0)

@@ -89,8 +89,8 @@ def test_eval_refuses_a_checkpoint_of_another_observation_layout(tmp_path, capsy
 
 
 def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
-    """`--preset learnable-gpu` gives its 1/480 s physics under discrete with the pose target
-    (docs/grip.md), its curriculum and its exploration; a `--set` inside the preset's nested curriculum changes
+    """`--preset learnable-gpu` gives the paper's 1/120 s physics with the stiction weld under
+    discrete with the pose target (docs/grip.md), its curriculum and its exploration; a `--set` inside the preset's nested curriculum changes
     this run's config, not the preset itself."""
     from warp_nutbolt.cli.main import build_parser
     from warp_nutbolt.cli.train import _train_config
@@ -100,7 +100,8 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     cfg = _train_config(build_parser().parse_args(argv))
     env = cfg.env_overrides
     assert env["physics_dt"] * env["substeps"] == pytest.approx(0.05)  # still 20 Hz
-    assert env["physics_dt"] == pytest.approx(1 / 480) and env["integrator"] == "discrete" and env["controller"]["hold_pose"] is True
+    assert env["physics_dt"] == pytest.approx(1 / 120) and env["integrator"] == "discrete" and env["controller"]["hold_pose"] is True
+    assert env["gripper"]["stiction"] is True
     assert env["curriculum"]["min_episodes"] == 8 and cfg.worlds == 2
     assert cfg.ppo.init_action_mean[6] == -0.5
     assert cfg.ppo.entropy_coef == pytest.approx(0.005) and cfg.stagger_episodes is True  # exploration past stage 1

@@ -203,7 +203,7 @@ def test_stage_counts_latch_success_and_skip_other_stages():
             outputs=[kinds, succeeded, log],
         )  # fmt: skip
     assert kinds.numpy().tolist() == [0, 1, 2]  # START_KINDS: off_thread, held, not_held
-    assert log.numpy().tolist() == [1, 1, 1, 0, 0, 0]  # per kind: episodes, successes
+    assert log.numpy().tolist() == [1, 1, 1, 0, 0, 0, 0, 0]  # per kind: episodes, successes (none started at the paper's start)
     assert succeeded.numpy().tolist() == [1, 0, 1]
 
 
@@ -225,3 +225,37 @@ def test_on_thread_judging_leaves_out_the_free_nut_starts():
     kinds = {k: r[f"curriculum_start/{k}/episodes"] for k in ("off_thread", "held", "not_held")}
     assert sum(kinds.values()) == 6 and kinds["off_thread"] > 0 and kinds["held"] + kinds["not_held"] > 0, kinds
     assert r["curriculum_episodes"] == kinds["held"] + kinds["not_held"]
+
+
+def test_final_replay_share_mixes_the_experts_states_into_the_paper_start():
+    """At the paper's start (the last stage) `final_replay_share` of the starts come from the
+    expert's states: each such world starts exactly in a bank pose, every other one in the
+    paper's start pose (its joints within the arm noise of the start command), tagged
+    'paper_start' by the reset and counted so in the stage log. Without it every start is the
+    paper's."""
+    import torch
+
+    from warp_nutbolt.kernels.curriculum_count import START_KINDS
+
+    worlds = 16
+    cu = {"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "start_stage": 2}
+    for share in (0.0, 0.5):
+        env = make_env(worlds=worlds, seed=5, episode_length=2, curriculum=cu | {"final_replay_share": share})
+        env.reset()
+        arm = env.obs_t.numpy()[:, 14:20]
+        from_bank = np.array([np.abs(env.start_bank["arm"] - a).max(axis=1).min() < 1e-5 for a in arm])
+        paper = env.start_kind.numpy() == START_KINDS.index("paper_start")
+        np.testing.assert_array_equal(paper, ~from_bank)
+        noise = env.task_cfg.reset.arm_joint_noise
+        start = env.start_command_wp.numpy()[:, :6]
+        assert np.all(np.abs(arm[paper] - start[paper]) <= noise + 1e-5)
+        if share == 0.0:
+            assert paper.all()
+        else:
+            assert 0 < from_bank.sum() < worlds, from_bank  # 2 in 65,536 for a fair coin
+        for _ in range(2):
+            env.step(torch.zeros(worlds, env.action_dim))
+        record = env.end_iteration(worlds, 0.0)
+        assert record["curriculum_start/paper_start/episodes"] == int(paper.sum())
+    with pytest.raises(ConfigError, match="final_replay_share"):
+        env_configs(curriculum={"stages": [0.5], "final_replay_share": 0.5})  # source 'nut': no bank to replay

@@ -48,6 +48,7 @@ PANEL_SETS = {
         ("success_rate", "success rate (episodes ended)"),
         ("phase/grasped", "fraction of steps grasped"),
         ("phase/lifted", "fraction of steps lifted"),
+        ("phase/turns_to_go", "turns to go, mean over steps"),
         ("curriculum_stage", "curriculum stage"),
     ),
     "curriculum": (

@@ -168,6 +168,10 @@ class CurriculumParams:
     """Which of a stage's episodes judge it: 'all', or 'on_thread': past stage 0, only those that
     started with the nut still on the thread (held or not), so that a stage whose starts are
     mostly a free nut on its way to C is not passed by lifting alone (docs/reproduction.md)."""
+    final_replay_share: float = 0.0
+    """At the paper's start, the last stage ('expert' source), the share of starts drawn from all
+    of the expert's states instead: without them a run that reached the paper's start forgot the
+    finish it had learned there (lift and carry to C) within 400 iterations (docs/reproduction.md)."""
     start_stage: int = 0
     """The stage the first episodes start at (0 .. len(stages), the last being the paper's start):
     a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages
@@ -274,6 +278,8 @@ def validate_task(cfg: TaskConfig) -> None:
         raise ConfigError(f"curriculum.new_band_share={cu.new_band_share!r} must lie in [0, 1]")
     if cu.new_band_share > 0.0 and cu.source != "expert":
         raise ConfigError("curriculum.new_band_share needs curriculum.source='expert' (the bank of expert states it draws from)")
+    if not 0.0 <= cu.final_replay_share < 1.0 or (cu.final_replay_share > 0.0 and not cu.draws_expert_states):
+        raise ConfigError(f"curriculum.final_replay_share={cu.final_replay_share!r} must lie in [0, 1) and needs curriculum stages with source 'expert'")
     if cu.expert_episodes < 1:
         raise ConfigError("curriculum.expert_episodes must be at least 1")
     if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:

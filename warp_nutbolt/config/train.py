@@ -136,9 +136,11 @@ PRESETS = {
     "quick-cpu": dict(worlds=4, iterations=40, env_overrides={"episode_length": 100}, ppo=PPOConfig(rollout_steps=25)),
     # The paper's scale: 128 worlds; 250k environment steps is about 61 iterations of 32 steps.
     "paper": dict(worlds=128, iterations=62, env_overrides={"episode_length": 700}, ppo=PPOConfig(rollout_steps=32)),
-    # The learnable setup on one GPU (docs/reproduction.md): 1/480 s physics with the discrete
-    # integrator and the controller's pose target, with which the pads hold the nut through 100
-    # steps of the preset's exploration (docs/grip.md, "Found: the held nut creeps"), the expert-state curriculum,
+    # The learnable setup on one GPU (docs/reproduction.md): the paper's 1/120 s physics with the
+    # stiction weld, the discrete integrator it needs and the controller's pose target, which hold
+    # the nut under a first policy's exploration (docs/grip.md) and learn: continued at 1/120 s
+    # with the weld, a lineage that had passed one stage at 1/480 s passed three more, on more
+    # transitions per second (docs/reproduction.md). The expert-state curriculum,
     # and a first policy that keeps the gripper closed on the nut it starts with. Past stage 0 a
     # stage is judged by its starts with the nut still on the thread: the 2026-12-17 run passed
     # stage 1 on its free-nut starts alone (docs/reproduction.md), and half of a stage's starts come
@@ -151,9 +153,10 @@ PRESETS = {
         iterations=500,
         stagger_episodes=True,
         env_overrides={
-            "physics_dt": 1.0 / 480.0,
-            "substeps": 24,
+            "physics_dt": 1.0 / 120.0,
+            "substeps": 6,
             "integrator": "discrete",
+            "gripper": {"stiction": True},
             "controller": {"hold_pose": True},
             "curriculum": {"stages": [0, 0.25, 1, 3, 6], "source": "expert", "min_episodes": 128, "advance_success": 0.5, "expert_episodes": 64, "judge": "on_thread", "new_band_share": 0.5},
         },

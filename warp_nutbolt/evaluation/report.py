@@ -10,7 +10,7 @@ from warp_nutbolt.evaluation.trials import PAPER_TABLE_I, POST, PRE, table_one
 from warp_nutbolt.io.atomic_write import atomic_file, write_text_atomic
 from warp_nutbolt.io.episode_file import read_episode
 from warp_nutbolt.io.lineage import lineage_of
-from warp_nutbolt.kernels.curriculum_count import START_KIND_LABELS, START_KINDS
+from warp_nutbolt.kernels.curriculum_count import BANK_START_KINDS, START_KIND_LABELS
 
 LABELS = {"fingertip_nut_xy": "Fingertip midpoint-nut xy distance (m)", "fingertip_nut_z": "Fingertip midpoint-nut z distance (m)", "nut_target": "Nut-target distance (m)"}
 
@@ -71,7 +71,7 @@ def evaluate(
     return result
 
 
-START_STATES = tuple(START_KIND_LABELS[kind] for kind in START_KINDS)
+START_STATES = tuple(START_KIND_LABELS[kind] for kind in BANK_START_KINDS)
 
 
 def outcomes_by_start_state(per_trial: list[dict]) -> dict:

@@ -23,7 +23,7 @@ def paper_start_task(task_cfg, auto_reset: bool):
     from warp_nutbolt.config.task import TaskConfig
 
     return dataclasses.replace(
-        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0), auto_reset=auto_reset,
+        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0, final_replay_share=0.0), auto_reset=auto_reset,
         episode_length=TaskConfig().episode_length, episode_length_range=None,
     )  # fmt: skip
 

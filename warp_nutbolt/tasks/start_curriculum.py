@@ -60,6 +60,7 @@ class StartCurriculum:
         rs.bank_count = self.bank_count
         rs.bank_band_first = self.bank_band_first
         rs.band_share = self.params.new_band_share
+        rs.replay_share = self.params.final_replay_share
 
     def set_stage(self, stage: int) -> None:
         """Start later episodes at `stage` (0 easiest; `stages - 1` is the paper's start)."""
@@ -75,6 +76,15 @@ class StartCurriculum:
         the bank follow)."""
         stages = np.array(list(self.params.stages) + [-1.0])
         self.set_stage(int(np.argmin(np.abs(stages - float(self.turns.numpy()[0])))))
+
+    def widen_saved_log(self, saved: dict) -> dict:
+        """A checkpoint's env arrays with its stage log padded to this log's size: checkpoints from
+        before the paper's-start kind was counted hold three kinds (the log is kind-major, and
+        zero between iterations)."""
+        log = saved.get("stage_log")
+        if log is None or log.numel() >= STAGE_LOG_SIZE:
+            return saved
+        return {**saved, "stage_log": torch.nn.functional.pad(log, (0, STAGE_LOG_SIZE - log.numel()))}
 
     def end_iteration(self, sum_over_ranks=None) -> dict:
         """Move on when the iteration's ended episodes that started at the current stage
@@ -112,5 +122,7 @@ class StartCurriculum:
             count = int(np.searchsorted(bank["turns_left"], stages[stage], side="right"))
             if stage > 0:
                 first = int(np.searchsorted(bank["turns_left"], stages[stage - 1], side="right"))
+        elif bank is not None and self.params.final_replay_share > 0.0:
+            count = len(bank["turns_left"])  # the paper's start, replaying all of the bank
         self.bank_count.assign(np.array([count], dtype=np.int32))
         self.bank_band_first.assign(np.array([first], dtype=np.int32))

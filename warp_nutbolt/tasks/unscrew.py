@@ -264,6 +264,7 @@ class UnscrewEnv:
                 self.wrist_direction,
                 sim.thread.engaged,
                 sim.thread.thread_angle,
+                self.start_kind,
             ],
         )
         if self.jerk_limited:
@@ -455,7 +456,7 @@ class UnscrewEnv:
     def load_state(self, arrays: dict) -> None:
         """Restore `state_arrays()` from a checkpoint; the curriculum's stage follows the restored
         `curriculum_turns`."""
-        assign_saved_arrays(self.state_arrays(), arrays)
+        assign_saved_arrays(self.state_arrays(), self.curriculum.widen_saved_log(arrays))
         self.curriculum.restore_stage()
 
     @property
