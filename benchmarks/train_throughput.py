@@ -1,10 +1,12 @@
 """Training throughput at the learning preset's physics step and at coarser ones, in one run.
 
-The `learnable-gpu` preset trains at 1/480 s with the discrete integrator and the controller's
+The `learnable-gpu` preset trained at 1/480 s with the discrete integrator and the controller's
 pose target, because at coarser steps, or with implicitfast, the held nut creeps out of the pads
-under exploration (docs/grip.md). This measures what each setting costs or would buy: it runs the preset's PPO at each setting in turn, in one
-process, on the paper's start (no curriculum: its expert episodes are set-up, not training), and
-records the transitions per second of each iteration after the first (which compiles and captures).
+under exploration; it now trains at the paper's 1/120 s with the stiction weld (docs/grip.md).
+This measures what each setting costs or buys, over the first, the preset's former step: it runs
+the preset's PPO at each setting in turn, in one process, on the paper's start (no curriculum:
+its expert episodes are set-up, not training), and records the transitions per second of each
+iteration after the first (which compiles and captures).
 
 Usage: python benchmarks/train_throughput.py --device cpu --worlds 16 --out benchmarks/results/train-throughput-cpu-16.json
        python benchmarks/train_throughput.py --device cpu --worlds 16 --iterations 5 --also 4 5 \
@@ -26,12 +28,12 @@ from warp_nutbolt.learners.training import make_trainer
 from warp_nutbolt.sim.bench import device_name
 
 SETTINGS = {
-    "1/480 s, discrete, pose target (the learnable-gpu preset's)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "discrete", "controller": {"hold_pose": True}},
+    "1/480 s, discrete, pose target (the learnable-gpu preset's before the weld)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/480 s, implicitfast (the preset's before)": {"physics_dt": 1.0 / 480.0, "substeps": 24, "integrator": "implicitfast"},
     "1/240 s, discrete, pose target": {"physics_dt": 1.0 / 240.0, "substeps": 12, "integrator": "discrete", "controller": {"hold_pose": True}},
     "1/120 s, discrete (the paper's step)": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete"},
     "1/120 s, discrete, pose target": {"physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete", "controller": {"hold_pose": True}},
-    "1/120 s, discrete, pose target, stiction weld": {
+    "1/120 s, discrete, pose target, stiction weld (the learnable-gpu preset's)": {
         "physics_dt": 1.0 / 120.0, "substeps": 6, "integrator": "discrete", "controller": {"hold_pose": True}, "gripper": {"stiction": True},
     },  # fmt: skip
 }

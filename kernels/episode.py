@@ -207,8 +207,12 @@ class ResetSpec:
     bank_height: wp.array[float]
     """... its centre's height above the bolt base [S] [m] ..."""
     bank_nut_pose: wp.array[wp.transform]
-    """... and its pose [S]: centre relative to the bolt base [m], orientation (xyzw), where a nut
-    off the thread starts (in the pads as the expert held it, not where the thread let it go)."""
+    """... its pose [S]: centre relative to the bolt base [m], orientation (xyzw), where a nut
+    off the thread starts (in the pads as the expert held it, not where the thread let it go) ..."""
+    bank_step: wp.array[wp.int32]
+    """... and the expert's policy step there [S]."""
+    expert_time: int
+    """1: a start drawn from the bank begins at its bank_step (within the episode), not at 0."""
 
 
 @wp.kernel
@@ -323,6 +327,8 @@ def reset_worlds_kernel(
     episode_len[w] = spec.length_min
     if spec.length_max > spec.length_min:
         episode_len[w] = wp.randi(rng, spec.length_min, spec.length_max + 1)
+    if banked and spec.expert_time != 0:
+        step[w] = wp.min(spec.bank_step[pick], episode_len[w] - 1)
 
 
 @wp.kernel

@@ -259,3 +259,29 @@ def test_final_replay_share_mixes_the_experts_states_into_the_paper_start():
         assert record["curriculum_start/paper_start/episodes"] == int(paper.sum())
     with pytest.raises(ConfigError, match="final_replay_share"):
         env_configs(curriculum={"stages": [0.5], "final_replay_share": 0.5})  # source 'nut': no bank to replay
+
+
+def test_expert_time_starts_an_episode_at_the_experts_step():
+    """With `expert_time` a start drawn from the expert's states begins at the expert's own step
+    there: the step counter is the bank's step of the pose drawn, and the remaining time observed
+    is (length - step) / length. Without it every episode begins at step 0, all its time left."""
+    from warp_nutbolt.kernels.observations import obs_columns
+
+    cu = {"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "start_stage": 1}
+    for expert_time in (False, True):
+        env = make_env(worlds=6, seed=2, auto_reset=False, variant="rt-ir", curriculum=cu | {"expert_time": expert_time})
+        bank = env.start_bank
+        assert bank["step"].dtype == np.int32 and bank["step"].min() >= 1
+        env.reset()
+        obs = env.obs_t.numpy()
+        drawn = [int(np.abs(bank["arm"] - a).max(axis=1).argmin()) for a in obs[:, 14:20]]
+        step = env.step_count.numpy()
+        length = env.episode_len.numpy()
+        expected = np.minimum(bank["step"][drawn], length - 1) if expert_time else np.zeros(6, np.int32)
+        np.testing.assert_array_equal(step, expected)
+        if expert_time:
+            assert np.all(step > 0)
+        time = obs[:, slice(*obs_columns(True)["remaining_time"])][:, 0]
+        np.testing.assert_allclose(time, (length - expected) / length, atol=1e-6)
+    with pytest.raises(ConfigError, match="expert_time"):
+        env_configs(curriculum={"stages": [0.5], "expert_time": True})

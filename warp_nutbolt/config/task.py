@@ -172,6 +172,12 @@ class CurriculumParams:
     """At the paper's start, the last stage ('expert' source), the share of starts drawn from all
     of the expert's states instead: without them a run that reached the paper's start forgot the
     finish it had learned there (lift and carry to C) within 400 iterations (docs/reproduction.md)."""
+    expert_time: bool = False
+    """Start an episode drawn from the expert's states at the expert's own step there ('expert'
+    source), not at step 0: the remaining time it observes, and the time limit it meets, are then
+    those of an episode from the paper's start that got there as fast as the expert. At step 0 a
+    policy learns to finish only with most of its time left, and from the paper's start it comes
+    to the finish with little."""
     start_stage: int = 0
     """The stage the first episodes start at (0 .. len(stages), the last being the paper's start):
     a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages
@@ -280,6 +286,8 @@ def validate_task(cfg: TaskConfig) -> None:
         raise ConfigError("curriculum.new_band_share needs curriculum.source='expert' (the bank of expert states it draws from)")
     if not 0.0 <= cu.final_replay_share < 1.0 or (cu.final_replay_share > 0.0 and not cu.draws_expert_states):
         raise ConfigError(f"curriculum.final_replay_share={cu.final_replay_share!r} must lie in [0, 1) and needs curriculum stages with source 'expert'")
+    if cu.expert_time and not cu.draws_expert_states:
+        raise ConfigError("curriculum.expert_time=true needs curriculum stages with source 'expert' (the expert's states it starts from)")
     if cu.expert_episodes < 1:
         raise ConfigError("curriculum.expert_episodes must be at least 1")
     if not 0.0 <= cu.advance_success <= 1.0 or cu.min_episodes < 1:

@@ -131,13 +131,22 @@ def policy_env(
     there; returns (env, act, train config).
     Refuses a policy that observes another layout than this version's variant."""
     from warp_nutbolt.config.train import TrainConfig
-    from warp_nutbolt.io.checkpoint import policy_observation_size
-    from warp_nutbolt.learners.ppo.agent import PPOAgent
     from warp_nutbolt.tasks.make_env import make_env
 
     cfg = TrainConfig.from_dict(state["config"])
     overrides = evaluation_overrides(cfg.env_overrides, episode_length, start_turns)
     env = make_env(device=device, worlds=trials, variant=cfg.variant, thread=thread or cfg.thread, seed=seed, **overrides)
+    agent = load_policy_agent(checkpoint, state, cfg, env)
+    # batch_invariant: trial i acts exactly as it would alone.
+    return env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), cfg
+
+
+def load_policy_agent(checkpoint: Path, state: dict, cfg, env):
+    """The checkpoint's learner (actor, critic and normalisers) for `env`, its train config
+    `cfg`. Refuses a policy that observes another layout than this version's variant."""
+    from warp_nutbolt.io.checkpoint import policy_observation_size
+    from warp_nutbolt.learners.ppo.agent import PPOAgent
+
     agent = PPOAgent(cfg.ppo, env.obs_dim, env.action_dim, env.torch_device)
     saved_dim = policy_observation_size(state)
     if saved_dim != env.obs_dim:
@@ -146,8 +155,7 @@ def policy_env(
             f"{env.obs_dim} (the wrist direction was added); evaluate it with the version that trained it, or retrain"
         )
     agent.load_state_dict(state["agent"])
-    # batch_invariant: trial i acts exactly as it would alone.
-    return env, lambda obs: agent.act_deterministic(obs, batch_invariant=True), cfg
+    return agent
 
 
 def record_policy(

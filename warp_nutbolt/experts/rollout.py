@@ -23,7 +23,7 @@ def paper_start_task(task_cfg, auto_reset: bool):
     from warp_nutbolt.config.task import TaskConfig
 
     return dataclasses.replace(
-        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0, final_replay_share=0.0), auto_reset=auto_reset,
+        task_cfg, curriculum=dataclasses.replace(task_cfg.curriculum, stages=(), start_stage=0, final_replay_share=0.0, expert_time=False), auto_reset=auto_reset,
         episode_length=TaskConfig().episode_length, episode_length_range=None,
     )  # fmt: skip
 
@@ -85,7 +85,8 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     """Every state after an expert step before its first success, sorted by turns to separation
     (fewest first; negative once the nut is off the thread and on its way up to C): arm joints,
     each finger's opening, the controller's command (arm and fingers), the nut's thread angle (its yaw;
-    it stops at release), height and pose from the bolt's base (where a nut off the thread is held)."""
+    it stops at release), height and pose from the bolt's base (where a nut off the thread is held),
+    and the expert's policy step there (1 after its first action)."""
     col = obs_columns(rollout["time_input"])
     o = rollout["next_obs"]
     before_success = ~np.maximum.accumulate(rollout["success"], axis=0)
@@ -93,7 +94,9 @@ def expert_start_bank(rollout: dict, nut_bolt) -> dict:
     left = (nut_bolt.separation_height - height) / nut_bolt.pitch
     order = np.argsort(left[before_success], kind="stable")
     pick = lambda a: a[before_success][order].astype(np.float32)  # noqa: E731
+    steps = np.broadcast_to(np.arange(1, left.shape[0] + 1)[:, None], left.shape)  # next_obs[t] is after step t + 1
     return {
+        "step": steps[before_success][order].astype(np.int32),
         "arm": pick(o[..., slice(*col["arm_joints"])]),
         "finger": pick(rollout["fingers"]),
         "command": pick(rollout["command"]),

@@ -16,6 +16,7 @@ from warp_nutbolt.kernels.curriculum_count import ON_THREAD_KINDS, STAGE_LOG_SIZ
 EMPTY_BANK = {
     "arm": np.zeros((1, 6), np.float32), "finger": np.zeros((1, 2), np.float32), "command": np.zeros((1, 7), np.float32),
     "theta": np.zeros(1, np.float32), "height": np.zeros(1, np.float32), "nut_pose": np.zeros((1, 7), np.float32),
+    "step": np.zeros(1, np.int32),
 }  # fmt: skip
 """A one-state bank of zeros for a curriculum that draws nothing from the expert: the reset
 kernel's bank arrays must exist, and a bank count of 0 keeps it from reading them."""
@@ -42,6 +43,7 @@ class StartCurriculum:
             "bank_arm": wp.array(b["arm"], dtype=float), "bank_finger": wp.array(b["finger"], dtype=float),
             "bank_command": wp.array(b["command"], dtype=float), "bank_theta": wp.array(b["theta"], dtype=float),
             "bank_height": wp.array(b["height"], dtype=float), "bank_nut_pose": wp.array(b["nut_pose"], dtype=wp.transform),
+            "bank_step": wp.array(b["step"], dtype=wp.int32),
         }  # fmt: skip
         self.stage = 0
         self.set_stage(params.start_stage)
@@ -61,6 +63,7 @@ class StartCurriculum:
         rs.bank_band_first = self.bank_band_first
         rs.band_share = self.params.new_band_share
         rs.replay_share = self.params.final_replay_share
+        rs.expert_time = int(self.params.expert_time)
 
     def set_stage(self, stage: int) -> None:
         """Start later episodes at `stage` (0 easiest; `stages - 1` is the paper's start)."""
