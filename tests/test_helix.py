@@ -5,11 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from warp_nutbolt.config.sim import SimConfig
+from warp_nutbolt.config.sim import HandEParams, SimConfig
 from warp_nutbolt.evaluation.turn_counter import TurnCounter
 from warp_nutbolt.sim.simulator import CapacityOverflow, Simulator
 
 CFG = SimConfig(worlds=4)
+LEARNABLE_SCENE = SimConfig(worlds=4, integrator="discrete", gripper=HandEParams(stiction=True))
+"""The scene of `train --preset learnable-gpu` (at the paper's step): the thread must not change with it."""
 
 
 def _run(sim, policy_steps):
@@ -26,7 +28,9 @@ def sim():
     return Simulator(CFG)
 
 
-def test_advances_one_pitch_per_turn_at_the_closed_form_speed(sim):
+@pytest.mark.parametrize("cfg", [CFG, LEARNABLE_SCENE], ids=["defaults", "discrete-stiction"])
+def test_advances_one_pitch_per_turn_at_the_closed_form_speed(cfg):
+    sim = Simulator(cfg)
     friction = sim.thread.spec.friction_torque
     excess = 0.001  # [N m] above the thread friction
     sim.set_nut_torque(friction + excess)
