@@ -285,3 +285,20 @@ def test_expert_time_starts_an_episode_at_the_experts_step():
         np.testing.assert_allclose(time, (length - expected) / length, atol=1e-6)
     with pytest.raises(ConfigError, match="expert_time"):
         env_configs(curriculum={"stages": [0.5], "expert_time": True})
+
+
+def test_a_checkpoints_three_kind_stage_log_is_widened_on_resume():
+    """Checkpoints from before the paper's-start kind hold a stage log of three kinds; loading one
+    pads it with the new kind's zeros and leaves the other arrays as they were."""
+    import torch
+
+    from warp_nutbolt.config.task import CurriculumParams
+    from warp_nutbolt.kernels.curriculum_count import STAGE_LOG_SIZE
+    from warp_nutbolt.tasks.start_curriculum import StartCurriculum
+
+    curriculum = StartCurriculum(CurriculumParams(stages=(0.5,)), None)
+    old = {"stage_log": torch.tensor([3, 1, 4, 1, 5, 9], dtype=torch.int32), "step_count": torch.tensor([7])}
+    widened = curriculum.widen_saved_log(old)
+    assert widened["stage_log"].tolist() == [3, 1, 4, 1, 5, 9] + [0] * (STAGE_LOG_SIZE - 6)
+    assert widened["step_count"] is old["step_count"]
+    assert curriculum.widen_saved_log(widened)["stage_log"] is widened["stage_log"]
