@@ -385,7 +385,7 @@ def validate(cfg: SimConfig) -> None:
         raise ConfigError(f"speculative_contacts=true needs integrator={' or '.join(map(repr, SPECULATIVE_INTEGRATORS))} "
                           f"(SolverMuJoCo refuses them with {cfg.integrator!r}); set integrator='implicitfast' or speculative_contacts=false")
     if cfg.gripper.stiction and cfg.integrator != "discrete":
-        raise ConfigError(f"gripper.stiction=true needs integrator='discrete': under {cfg.integrator!r} the fingers shake loose round the welded nut (docs/grip.md); set integrator='discrete' or gripper.stiction=false")
+        raise ConfigError(f"gripper.stiction=true needs integrator='discrete': under {cfg.integrator!r} the fingers break loose round the welded nut (docs/grip.md); set integrator='discrete' or gripper.stiction=false")
     if cfg.speculative_contacts and cfg.thread == "sdf" and cfg.sdf.contact_model == "hydroelastic":
         raise ConfigError(
             "speculative_contacts=true does not work with sdf.contact_model='hydroelastic' (Newton 1.8 does not generate "

@@ -171,13 +171,13 @@ class CurriculumParams:
     final_replay_share: float = 0.0
     """At the paper's start, the last stage ('expert' source), the share of starts drawn from all
     of the expert's states instead: without them a run that reached the paper's start forgot the
-    finish it had learned there (lift and carry to C) within 400 iterations (docs/reproduction.md)."""
+    finish it had learned from them, the lift and carry to C (docs/reproduction.md)."""
     expert_time: bool = False
     """Start an episode drawn from the expert's states at the expert's own step there ('expert'
     source), not at step 0: the remaining time it observes, and the time limit it meets, are then
     those of an episode from the paper's start that got there as fast as the expert. At step 0 a
-    policy learns to finish only with most of its time left, and from the paper's start it comes
-    to the finish with little."""
+    policy learns to finish only with all of its time left, and from the paper's start it comes to
+    the finish with much of it spent."""
     start_stage: int = 0
     """The stage the first episodes start at (0 .. len(stages), the last being the paper's start):
     a run that continues an earlier run's learner (`train --init-from`) need not repeat the stages
