@@ -34,9 +34,7 @@ from grip_hold import (  # beside this script
 )
 
 import warp_nutbolt.sim.scene as scene_module
-
-MJ_WELD = 1
-"""MuJoCo's mjEQ_WELD."""
+from warp_nutbolt.sim.grip_stiction import MJ_WELD, harden_weld
 
 
 def scene_with_finger_welds():
@@ -73,15 +71,9 @@ def weld_where_it_is(sim, finger: np.ndarray, nut: np.ndarray) -> None:
 
 
 def harden_the_weld(sim) -> None:
-    """Make the weld as stiff as MuJoCo allows at this step: its time constant at the floor of
-    two physics steps and its impedance at 0.9999 whatever the violation."""
-    solver = sim.solver
-    weld = int(np.flatnonzero(solver.mjw_model.eq_type.numpy() == MJ_WELD)[0])
-    solref, solimp = solver.mjw_model.eq_solref.numpy(), solver.mjw_model.eq_solimp.numpy()
-    solref[:, weld] = [2.0 * sim.cfg.physics_dt, 1.0]
-    solimp[:, weld] = [0.9999, 0.9999, 0.001, 0.5, 2.0]
-    solver.mjw_model.eq_solref.assign(solref)
-    solver.mjw_model.eq_solimp.assign(solimp)
+    """Make the finger's weld as stiff as the stiction weld is (sim/grip_stiction.harden_weld)."""
+    weld = int(np.flatnonzero(sim.solver.mjw_model.eq_type.numpy() == MJ_WELD)[0])
+    harden_weld(sim.solver.mjw_model, weld, sim.cfg.physics_dt)
 
 
 def take_friction_off_the_grip(sim, shapes: set[int]) -> None:

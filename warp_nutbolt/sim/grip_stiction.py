@@ -50,6 +50,20 @@ TAKE_SPEED = 0.005
 MJ_WELD = 1
 """MuJoCo's mjEQ_WELD."""
 
+HARD_WELD_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+"""A weld's impedance near one whatever its violation (d0, dmax, width, mid, power) [-]."""
+
+
+def harden_weld(mjw_model, weld: int, physics_dt: float) -> None:
+    """Make MuJoCo-Warp's equality `weld` as stiff as MuJoCo admits at this step, in every world:
+    its time constant at the floor of two physics steps, its impedance `HARD_WELD_SOLIMP`."""
+    solref, solimp = mjw_model.eq_solref.numpy(), mjw_model.eq_solimp.numpy()
+    solref[:, weld] = [2.0 * physics_dt, 1.0]
+    solimp[:, weld] = HARD_WELD_SOLIMP
+    mjw_model.eq_solref.assign(solref)
+    mjw_model.eq_solimp.assign(solimp)
+
+
 EQ_DATA_LENGTH = 12
 eq_data_row = wp.types.vector(length=EQ_DATA_LENGTH, dtype=wp.float32)
 """One equality's numeric data in MuJoCo-Warp (mjNEQDATA floats, padded)."""
@@ -183,12 +197,7 @@ class GripStiction:
             raise RuntimeError("gripper.stiction needs MuJoCo-Warp's eq_data and geom_friction per world")
         if mjw_model.eq_data.dtype._length_ != EQ_DATA_LENGTH:
             raise RuntimeError(f"gripper.stiction: MuJoCo-Warp's eq_data rows hold {mjw_model.eq_data.dtype._length_} floats, not {EQ_DATA_LENGTH}")
-        # The weld as hard as MuJoCo admits at this step: its time constant at the floor of two steps.
-        solref, solimp = mjw_model.eq_solref.numpy(), mjw_model.eq_solimp.numpy()
-        solref[:, self.weld] = [2.0 * sim.cfg.physics_dt, 1.0]
-        solimp[:, self.weld] = [0.9999, 0.9999, 0.001, 0.5, 2.0]
-        mjw_model.eq_solref.assign(solref)
-        mjw_model.eq_solimp.assign(solimp)
+        harden_weld(mjw_model, self.weld, sim.cfg.physics_dt)
 
         pads = sim.pad_shapes()
         shape_body = model.shape_body.numpy()
