@@ -108,6 +108,23 @@ def test_learnable_preset_resolves_and_set_edits_a_copy(tmp_path):
     assert PRESETS["learnable-gpu"]["env_overrides"]["curriculum"]["min_episodes"] == 128
 
 
+def test_scratch_preset_is_learnable_gpu_with_the_finish_kept(tmp_path):
+    """`--preset scratch` is learnable-gpu's scene and curriculum with half of the paper-start
+    starts still on the expert's states, each at the expert's own step, and no expert actions in
+    its lineage; building it leaves learnable-gpu's own curriculum as it was."""
+    from warp_nutbolt.cli.main import build_parser
+    from warp_nutbolt.cli.train import _train_config
+    from warp_nutbolt.config.train import PRESETS
+
+    cfg = _train_config(build_parser().parse_args(["train", "--preset", "scratch", "--worlds", "2", "--out", str(tmp_path / "run")]))
+    curriculum = cfg.env_overrides["curriculum"]
+    assert curriculum["final_replay_share"] == pytest.approx(0.5) and curriculum["expert_time"] is True
+    assert curriculum["stages"] == [0, 0.25, 1, 3, 6] and curriculum.get("start_stage", 0) == 0
+    assert cfg.env_overrides["gripper"]["stiction"] is True and cfg.env_overrides["physics_dt"] == pytest.approx(1 / 120)
+    assert cfg.pretrain_expert_episodes == 0 and cfg.dagger_rounds == 0 and cfg.iterations == 2000
+    assert "final_replay_share" not in PRESETS["learnable-gpu"]["env_overrides"]["curriculum"]
+
+
 def test_fit_steps_sets_each_fit_to_the_expert(tmp_path):
     from warp_nutbolt.cli.main import build_parser
     from warp_nutbolt.cli.train import _train_config

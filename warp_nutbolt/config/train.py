@@ -163,3 +163,16 @@ PRESETS = {
         ppo=PPOConfig(init_log_std=-1.0, entropy_coef=0.005, init_action_mean=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5)),
     ),
 }
+# The demonstration-free recipe (docs/reproduction.md, "PPO without demonstrations"):
+# learnable-gpu's scene and curriculum from stage 0, without expert actions, plus the two options
+# a lineage that reached the paper's start lacked when it forgot the finish there: half of the
+# paper-start stage's starts still drawn from all of the expert's states, and every banked start
+# at the expert's own step, so that the remaining time it sees is what the paper's start leaves.
+PRESETS["scratch"] = dict(
+    PRESETS["learnable-gpu"],
+    iterations=2000,
+    env_overrides=dict(
+        PRESETS["learnable-gpu"]["env_overrides"],
+        curriculum=dict(PRESETS["learnable-gpu"]["env_overrides"]["curriculum"], final_replay_share=0.5, expert_time=True),
+    ),
+)
