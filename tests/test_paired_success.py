@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from warp_nutbolt.analysis.paired_success import exact_mcnemar, main
+from warp_nutbolt.analysis.paired_success import exact_mcnemar, holm_adjusted, main
 
 
 def write_eval(directory: Path, successes: list[bool], seed: int = 700000, limit: float = 35.0) -> Path:
@@ -25,6 +25,40 @@ def test_exact_mcnemar_closed_form():
     assert exact_mcnemar(9, 1) == pytest.approx(2 * (comb(10, 0) + comb(10, 1)) / 2**10)
     assert exact_mcnemar(5, 5) == 1.0 and exact_mcnemar(0, 0) == 1.0
     assert exact_mcnemar(3, 7) == exact_mcnemar(7, 3)
+
+
+def test_holm_adjusted_closed_form():
+    # m = 4, sorted p 0.01, 0.02, 0.03, 0.04: 4 x 0.01, 3 x 0.02, 2 x 0.03 -> 0.06 (kept at
+    # least the one before), 1 x 0.04 -> 0.06; returned in the order given.
+    assert holm_adjusted([0.03, 0.01, 0.04, 0.02]) == pytest.approx([0.06, 0.04, 0.06, 0.06])
+    assert holm_adjusted([0.5, 0.4]) == pytest.approx([0.8, 0.8]) and holm_adjusted([0.9, 0.9, 0.9]) == [1.0, 1.0, 1.0]
+    assert holm_adjusted([]) == []
+
+
+def test_holm_family_is_every_pair_or_the_named_variants(tmp_path):
+    # a solves trials 0-19 of 20, b 0-9, c 0-14, s (a start) none: raw p from exact McNemar.
+    t = 20
+    ev = {name: write_eval(tmp_path / name, [i < k for i in range(t)]) for name, k in (("a", 20), ("b", 10), ("c", 15), ("s", 0))}
+    cells = [x for name, d in ev.items() for x in ("--cell", name, "0", str(d))]
+    main([*cells, "--out", str(tmp_path / "all")])
+    pairs = json.loads((tmp_path / "all" / "paired.json").read_text())["pairs"]
+    assert len(pairs) == 6
+    assert [p["p_holm"] for p in pairs] == pytest.approx(holm_adjusted([p["p"] for p in pairs]))
+    main([*cells, "--holm-among", "a", "b", "c", "--out", str(tmp_path / "three")])
+    summary = json.loads((tmp_path / "three" / "paired.json").read_text())
+    by_pair = {(p["first"], p["second"]): p for p in summary["pairs"]}
+    assert by_pair[("a", "s")]["p_holm"] is None and summary["holm_family"]["pairs"] == 3
+    # a vs b: 10 / 0, p = 2 / 2^10, the smallest of the three: times 3.
+    assert by_pair[("a", "b")]["p_holm"] == pytest.approx(3 * 2 / 2**10)
+    assert "| a vs b | 0 | 10 / 0 | 0.002 | 0.0059 |" in (tmp_path / "three" / "paired.md").read_text()
+
+
+def test_holm_among_an_unknown_variant_exits_2(tmp_path, capsys):
+    a = write_eval(tmp_path / "a", [True, False])
+    b = write_eval(tmp_path / "b", [False, True])
+    with pytest.raises(SystemExit) as e:
+        main(["--cell", "a", "0", str(a), "--cell", "b", "0", str(b), "--holm-among", "a", "peb", "--out", str(tmp_path / "out")])
+    assert e.value.code == 2 and "peb" in capsys.readouterr().err
 
 
 def test_discordant_trials_pool_across_seeds(tmp_path):

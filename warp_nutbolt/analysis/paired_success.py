@@ -20,6 +20,11 @@ commas (`A/eval-700000,A/eval-700100`): their trials are concatenated in that or
 is compared over more trials than one evaluation holds. Every cell must then give the same
 blocks.
 
+Each pair's p is also Holm-adjusted over a family of pairs (`p_holm`): every pair computed, or
+with `--holm-among V ...` only the pairs of those variants (e.g. the five variants at one budget,
+leaving out the starts and other budgets given for context); pairs outside the family get null.
+A pair differs at level alpha past the correction when its `p_holm` is below alpha.
+
 writes DIR/paired.json and DIR/paired.md. The per-seed successes are Wilson intervals over 100
 trials each; the sum over seeds is not a rate over independent trials (the trials repeat), so it
 gets no interval.
@@ -49,6 +54,17 @@ def exact_mcnemar(only_first: int, only_second: int) -> float:
         return 1.0
     k = min(only_first, only_second)
     return min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2**n)
+
+
+def holm_adjusted(p_values: list[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the order given: the i-th smallest of m is
+    (m - i + 1) times its p, kept at least the adjusted p before it and at most 1."""
+    order = sorted(range(len(p_values)), key=lambda i: p_values[i])
+    adjusted, running = [0.0] * len(p_values), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p_values) - rank) * p_values[i]))
+        adjusted[i] = running
+    return adjusted
 
 
 def read_trials(directory: Path) -> dict:
@@ -96,7 +112,9 @@ def check_same_trials(cells: dict[tuple[str, int], dict]) -> None:
         )
 
 
-def compare(cells: dict[tuple[str, int], dict]) -> dict:
+def compare(cells: dict[tuple[str, int], dict], holm_among: list[str] | None = None) -> dict:
+    """Per-variant successes, and each pair's discordant trials pooled over their common seeds,
+    with the exact McNemar p, Holm-adjusted over the pairs of `holm_among` (default: all)."""
     variants = list(dict.fromkeys(v for v, _ in cells))
     summary: dict = {"variants": {}, "pairs": []}
     for v in variants:
@@ -120,6 +138,12 @@ def compare(cells: dict[tuple[str, int], dict]) -> dict:
             by_seed[s] = [sum(p and not q for p, q in zip(x, y)), sum(q and not p for p, q in zip(x, y))]
         first, second = sum(f for f, _ in by_seed.values()), sum(g for _, g in by_seed.values())
         summary["pairs"].append({"first": a, "second": b, "seeds": list(by_seed), "only_first": first, "only_second": second, "p": exact_mcnemar(first, second), "by_seed": by_seed})
+    family = [p for p in summary["pairs"] if holm_among is None or (p["first"] in holm_among and p["second"] in holm_among)]
+    for pair, adjusted in zip(family, holm_adjusted([p["p"] for p in family])):
+        pair["p_holm"] = adjusted
+    for pair in summary["pairs"]:
+        pair.setdefault("p_holm", None)
+    summary["holm_family"] = {"variants": holm_among if holm_among is not None else variants, "pairs": len(family)}
     return summary
 
 
@@ -132,9 +156,13 @@ def markdown(summary: dict) -> str:
             p = row["per_seed"].get(s)
             cells.append(f"{p['successes']} ({100 * p['wilson95'][0]:.0f}-{100 * p['wilson95'][1]:.0f}%)" if p else "-")
         lines.append(f"| {v} | " + " | ".join(cells) + f" | {row['sum']} of {row['of']} |")
-    lines += ["", "| pair | seeds | only the first / only the second | exact McNemar p |", "|---|---|---|---|"]
+    family = summary["holm_family"]
+    lines += [
+        "", f"| pair | seeds | only the first / only the second | exact McNemar p | Holm-adjusted p (over {family['pairs']} pairs) |", "|---|---|---|---|---|",
+    ]  # fmt: skip
     for p in summary["pairs"]:
-        lines.append(f"| {p['first']} vs {p['second']} | {', '.join(map(str, p['seeds']))} | {p['only_first']} / {p['only_second']} | {p['p']:.2g} |")
+        holm = "-" if p["p_holm"] is None else f"{p['p_holm']:.2g}"
+        lines.append(f"| {p['first']} vs {p['second']} | {', '.join(map(str, p['seeds']))} | {p['only_first']} / {p['only_second']} | {p['p']:.2g} | {holm} |")
     return "\n".join(lines) + "\n"
 
 
@@ -145,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
         help="a policy: its variant, training seed and eval folder (or folders of disjoint trial blocks, joined with commas)",
     )  # fmt: skip
     ap.add_argument("--out", type=Path, required=True, help="folder for paired.json and paired.md")
+    ap.add_argument("--holm-among", nargs="+", metavar="VARIANT", default=None,
+                    help="Holm-correct over the pairs of these variants only (default: over every pair)")
     args = ap.parse_args(argv)
     cells: dict[tuple[str, int], dict] = {}
     for variant, seed, directory in args.cell:
@@ -162,7 +192,10 @@ def main(argv: list[str] | None = None) -> int:
         check_same_trials(cells)
     except PairingError as e:
         ap.error(str(e))
-    summary = compare(cells)
+    unknown = sorted(set(args.holm_among or ()) - {v for v, _ in cells})
+    if unknown:
+        ap.error(f"--holm-among names {', '.join(unknown)}, which no --cell gives: name variants given with --cell")
+    summary = compare(cells, args.holm_among)
     args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "paired.json", json.dumps(summary, indent=1) + "\n")
     table = markdown(summary)
