@@ -13,13 +13,13 @@ import argparse
 import json
 import sys
 
-from warp_nutbolt.cli import episodes, evaluate, hardware, simulate, train
+from warp_nutbolt.cli import episodes, evaluate, hardware, simulate, table1, train
 from warp_nutbolt.cli.arguments import _check_device, _device, _positive_int
 from warp_nutbolt.cli.command import Command
 from warp_nutbolt.config.sim import ConfigError
 from warp_nutbolt.sysid.commands import SYSID_COMMANDS, add_sysid_parsers, check_sysid_args
 
-GROUPS = (simulate, train, evaluate, hardware, episodes)
+GROUPS = (simulate, train, evaluate, hardware, episodes, table1)
 
 
 def _check_sysid(args) -> str:

@@ -1,0 +1,209 @@
+"""`warp-nutbolt table1`: the paper's experiment as one command. It trains every time-limit variant
+at every training seed the same way, evaluates each policy on one block of held-out trials, and
+writes each seed's table and the paired comparison (exact McNemar pooled over seeds, Holm over the
+variants' pairs).
+
+Run again with the same flags, it goes on where it stopped: a finished run (its metrics at the
+config's iterations) is not trained again, an unfinished one is resumed from its checkpoint, and
+an evaluation with its eval.json is kept. Each run is an ordinary `train` folder
+(DIR/seed-S/VARIANT) with its evaluation in DIR/seed-S/VARIANT/eval.
+
+Held-out means held out from the worlds: a training run seeded s simulates worlds seeded s to
+s + worlds - 1, and trial i of the evaluation is a world seeded eval_seed + i, so the command
+refuses training seeds whose worlds meet the trials' seeds or each other's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from warp_nutbolt.cli.arguments import _device, _positive_int
+from warp_nutbolt.cli.command import Command
+from warp_nutbolt.config.sim import ConfigError
+from warp_nutbolt.config.train import PRESETS
+from warp_nutbolt.io.atomic_write import write_text_atomic
+
+VARIANT_ORDER = ("rt-ir", "rt-i", "rt-r", "ppo", "peb")
+STUDY_FILE = "study.json"
+# What makes two invocations the same study (the device may change between them).
+FIXED = ("preset", "worlds", "iterations", "settings", "eval_trials", "eval_seed")
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("table1", help="train the five time-limit variants at several seeds, evaluate each, table and pair them")
+    p.add_argument("--out", type=Path, required=True, help="the study's folder; run the same command again to go on")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="scratch", help="how every run trains (default scratch)")
+    p.add_argument("--variants", nargs="+", choices=VARIANT_ORDER, default=list(VARIANT_ORDER), help="default: all five")
+    p.add_argument("--seeds", nargs="+", type=int, default=[610000, 620000, 630000],
+                   help="training seeds, spaced by at least --worlds (default 610000 620000 630000)")  # fmt: skip
+    p.add_argument("--device", type=_device, default="cpu", help="cpu, cuda or cuda:N, for training and evaluation")
+    p.add_argument("--worlds", type=_positive_int, default=None, help="worlds per run (default: the preset's)")
+    p.add_argument("--iterations", type=_positive_int, default=None, help="PPO iterations per run (default: the preset's)")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE", help="as train --set, for every run")
+    p.add_argument("--eval-trials", type=_positive_int, default=100, help="held-out trials per policy (default 100)")
+    p.add_argument("--eval-seed", type=int, default=5600000, help="first trial's seed (default 5600000)")
+    p.add_argument("--no-progress", action="store_true", help="no per-iteration progress lines")
+
+
+def _arguments(args) -> dict:
+    import dataclasses
+
+    from warp_nutbolt.config.train import TrainConfig
+
+    default = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    preset = PRESETS[args.preset]
+    return {
+        "preset": args.preset,
+        "worlds": args.worlds if args.worlds is not None else preset.get("worlds", default["worlds"]),
+        "iterations": args.iterations if args.iterations is not None else preset.get("iterations", default["iterations"]),
+        "settings": list(args.settings),
+        "eval_trials": args.eval_trials,
+        "eval_seed": args.eval_seed,
+    }
+
+
+def check_seeds(seeds: list[int], worlds: int, eval_seed: int, eval_trials: int) -> None:
+    """ConfigError unless every training seed's worlds miss the trials' seeds and each other's."""
+    if len(set(seeds)) < len(seeds):
+        raise ConfigError(f"--seeds {' '.join(map(str, seeds))} repeats a seed: give each training seed once")
+    spans = sorted((s, s + worlds) for s in seeds)
+    for (a, a_end), (b, _) in zip(spans, spans[1:]):
+        if b < a_end:
+            raise ConfigError(f"training seeds {a} and {b} share worlds' seeds ({worlds} worlds each): space --seeds by at least --worlds")
+    for s, end in spans:
+        if s < eval_seed + eval_trials and eval_seed < end:
+            raise ConfigError(
+                f"training seed {s} simulates worlds seeded {s}-{end - 1}, which meets the trials' seeds "
+                f"{eval_seed}-{eval_seed + eval_trials - 1}: choose --seeds or --eval-seed apart"
+            )
+
+
+def _check(args) -> str:
+    study = _arguments(args)
+    check_seeds(args.seeds, study["worlds"], args.eval_seed, args.eval_trials)
+    saved = args.out / STUDY_FILE
+    if saved.is_file():
+        before = json.loads(saved.read_text())["arguments"]
+        changed = [k for k in FIXED if before.get(k) != study[k]]
+        if changed:
+            raise ConfigError(
+                f"{args.out} is a study with other {', '.join(changed)} ({', '.join(f'{k}={before.get(k)!r}' for k in changed)}):"
+                " repeat its flags to go on, or choose a new --out"
+            )
+    elif args.out.exists() and any(args.out.iterdir()):
+        raise ConfigError(f"--out {args.out} already holds files that are not a study: choose a new --out")
+    args.study = study
+    # A mistyped --set or a flag the preset refuses fails here, before the first run trains.
+    _check_train(_train_argv(args, args.out / "seed-check" / args.variants[0], args.variants[0], args.seeds[0]))
+    return args.device
+
+
+def _train_argv(args, run: Path, variant: str, seed: int) -> list[str]:
+    study = args.study
+    argv = ["train", "--out", str(run), "--preset", study["preset"], "--variant", variant, "--seed", str(seed),
+            "--device", args.device, "--worlds", str(study["worlds"]), "--iterations", str(study["iterations"])]  # fmt: skip
+    for setting in study["settings"]:
+        argv += ["--set", setting]
+    return argv
+
+
+def _check_train(argv: list[str]) -> None:
+    args, command = _parse(argv)
+    command.check(args)
+
+
+def _finished_iterations(run: Path) -> int:
+    """The last iteration in the run's metrics (0 if none)."""
+    metrics = run / "metrics.jsonl"
+    if not metrics.is_file():
+        return 0
+    lines = [line for line in metrics.read_text().splitlines() if line.strip()]
+    return json.loads(lines[-1])["iteration"] if lines else 0
+
+
+def _parse(argv: list[str]):
+    """`train ...` or `eval ...` parsed as the command line parses them (main.py is not imported:
+    it imports this module)."""
+    from warp_nutbolt.cli import evaluate, train
+
+    parser = argparse.ArgumentParser(prog="warp-nutbolt")
+    sub = parser.add_subparsers(dest="command", required=True)
+    train.add_parsers(sub)
+    evaluate.add_parsers(sub)
+    args = parser.parse_args(argv)
+    args.argv = argv
+    return args, (train.COMMANDS | evaluate.COMMANDS)[args.command]
+
+
+def _subcommand(argv: list[str]):
+    """One command of the CLI, checked and run in this process as `main` would."""
+    args, command = _parse(argv)
+    command.check(args)
+    return command.run(args)
+
+
+def _train(args, run: Path, variant: str, seed: int) -> str:
+    from warp_nutbolt.cli.train import TrainingInterrupted
+
+    if (run / "config.json").is_file():
+        if _finished_iterations(run) >= json.loads((run / "config.json").read_text())["iterations"]:
+            return "trained before"
+        argv = ["train", "--resume", str(run)]
+    else:
+        argv = _train_argv(args, run, variant, seed)
+    if args.no_progress:
+        argv.append("--no-progress")
+    print(f"warp-nutbolt: table1: {' '.join(argv)}", file=sys.stderr)
+    try:
+        _subcommand(argv)
+    except TrainingInterrupted as err:
+        raise TrainingInterrupted(f"{err}; or run the same `warp-nutbolt table1 --out {args.out} ...` again to go on with the study") from None
+    return "trained"
+
+
+def _evaluate(args, run: Path) -> dict:
+    out = run / "eval"
+    if not (out / "eval.json").is_file():
+        argv = ["eval", "--checkpoint", str(run / "checkpoints" / "latest.pt"), "--trials", str(args.study["eval_trials"]),
+                "--seed", str(args.study["eval_seed"]), "--device", args.device, "--out", str(out)]  # fmt: skip
+        print(f"warp-nutbolt: table1: {' '.join(argv)}", file=sys.stderr)
+        _subcommand(argv)
+    return json.loads((out / "eval.json").read_text())
+
+
+def _run(args) -> dict:
+    from warp_nutbolt.analysis.paired_success import check_same_trials, compare, markdown, read_trials
+    from warp_nutbolt.evaluation.report import table
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    variants = [v for v in VARIANT_ORDER if v in args.variants]
+    record = {"arguments": args.study, "runs": {}}
+    saved = args.out / STUDY_FILE
+    if saved.is_file():
+        record["runs"] = json.loads(saved.read_text())["runs"]
+    cells = {}
+    for seed in args.seeds:
+        for variant in variants:
+            run = args.out / f"seed-{seed}" / variant
+            status = _train(args, run, variant, seed)
+            result = _evaluate(args, run)
+            cells[(variant, seed)] = read_trials(run / "eval")
+            record["runs"][f"seed-{seed}/{variant}"] = {
+                "status": status, "iterations": _finished_iterations(run), "success_rate": result["success_rate"],
+                "success_rate_wilson95": result["success_rate_wilson95"], "separation_time_s": result["separation_time_s"],
+                "lineage": result.get("lineage"),
+            }  # fmt: skip
+            write_text_atomic(saved, json.dumps(record, indent=1) + "\n")
+        table([args.out / f"seed-{seed}" / v / "eval" for v in variants], args.out / f"seed-{seed}" / "table.md")
+    check_same_trials(cells)
+    summary = compare(cells, variants)
+    (args.out / "paired").mkdir(exist_ok=True)
+    write_text_atomic(args.out / "paired" / "paired.json", json.dumps(summary, indent=1) + "\n")
+    write_text_atomic(args.out / "paired" / "paired.md", markdown(summary))
+    return {"out": str(args.out), "runs": {k: r["success_rate"] for k, r in record["runs"].items()}, "paired": str(args.out / "paired" / "paired.md")}
+
+
+COMMANDS = {"table1": Command(_check, _run)}
