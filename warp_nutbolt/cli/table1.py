@@ -116,12 +116,11 @@ def _check_train(argv: list[str]) -> None:
 
 
 def _finished_iterations(run: Path) -> int:
-    """The last iteration in the run's metrics (0 if none)."""
-    metrics = run / "metrics.jsonl"
-    if not metrics.is_file():
-        return 0
-    lines = [line for line in metrics.read_text().splitlines() if line.strip()]
-    return json.loads(lines[-1])["iteration"] if lines else 0
+    """The iteration of the run's latest checkpoint, the one its evaluation plays (0 if none)."""
+    from warp_nutbolt.io.checkpoint import load_checkpoint
+
+    latest = run / "checkpoints" / "latest.pt"
+    return int(load_checkpoint(latest)["iteration"]) if latest.is_file() else 0
 
 
 def _parse(argv: list[str]):
