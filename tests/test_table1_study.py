@@ -51,3 +51,11 @@ def test_a_small_study_trains_evaluates_tables_and_goes_on(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main([*flags[:8], "2", *flags[9:]])  # --iterations 2: another study
     assert e.value.code == 2 and "other iterations" in capsys.readouterr().err
+
+    # A later call with another seed adds its runs; the pairing covers both calls' runs.
+    more = [*flags[:9], "--variants", "rt-ir", "--seeds", "200", *flags[14:]]
+    assert more.count("--seeds") == 1 and main(more) == 0
+    assert list(json.loads((out / "study.json").read_text())["runs"]) == ["seed-100/rt-ir", "seed-100/ppo", "seed-200/rt-ir"]
+    paired = json.loads((out / "paired" / "paired.json").read_text())
+    assert set(paired["variants"]["rt-ir"]["per_seed"]) == {"100", "200"} and paired["pairs"][0]["seeds"] == [100]
+    assert (out / "seed-200" / "table.md").is_file()

@@ -178,27 +178,29 @@ def _run(args) -> dict:
     from warp_nutbolt.evaluation.report import table
 
     args.out.mkdir(parents=True, exist_ok=True)
-    variants = [v for v in VARIANT_ORDER if v in args.variants]
     record = {"arguments": args.study, "runs": {}}
     saved = args.out / STUDY_FILE
     if saved.is_file():
         record["runs"] = json.loads(saved.read_text())["runs"]
-    cells = {}
     for seed in args.seeds:
-        for variant in variants:
+        for variant in [v for v in VARIANT_ORDER if v in args.variants]:
             run = args.out / f"seed-{seed}" / variant
             status = _train(args, run, variant, seed)
             result = _evaluate(args, run)
-            cells[(variant, seed)] = read_trials(run / "eval")
             record["runs"][f"seed-{seed}/{variant}"] = {
-                "status": status, "iterations": _finished_iterations(run), "success_rate": result["success_rate"],
-                "success_rate_wilson95": result["success_rate_wilson95"], "separation_time_s": result["separation_time_s"],
-                "lineage": result.get("lineage"),
+                "seed": seed, "variant": variant, "status": status, "iterations": _finished_iterations(run),
+                "success_rate": result["success_rate"], "success_rate_wilson95": result["success_rate_wilson95"],
+                "separation_time_s": result["separation_time_s"], "lineage": result.get("lineage"),
             }  # fmt: skip
             write_text_atomic(saved, json.dumps(record, indent=1) + "\n")
-        table([args.out / f"seed-{seed}" / v / "eval" for v in variants], args.out / f"seed-{seed}" / "table.md")
+    # The tables and the pairing cover every run of the study, also those of earlier calls
+    # with other --seeds or --variants.
+    runs = sorted(record["runs"].values(), key=lambda r: (r["seed"], VARIANT_ORDER.index(r["variant"])))
+    for seed in sorted({r["seed"] for r in runs}):
+        table([args.out / f"seed-{seed}" / r["variant"] / "eval" for r in runs if r["seed"] == seed], args.out / f"seed-{seed}" / "table.md")
+    cells = {(r["variant"], r["seed"]): read_trials(args.out / f"seed-{r['seed']}" / r["variant"] / "eval") for r in runs}
     check_same_trials(cells)
-    summary = compare(cells, variants)
+    summary = compare(cells, [v for v in VARIANT_ORDER if any(r["variant"] == v for r in runs)])
     (args.out / "paired").mkdir(exist_ok=True)
     write_text_atomic(args.out / "paired" / "paired.json", json.dumps(summary, indent=1) + "\n")
     write_text_atomic(args.out / "paired" / "paired.md", markdown(summary))
