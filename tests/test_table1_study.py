@@ -42,6 +42,14 @@ def test_a_small_study_trains_evaluates_tables_and_goes_on(tmp_path, capsys):
     assert paired["holm_family"] == {"variants": ["rt-ir", "ppo"], "pairs": 1}
     capsys.readouterr()
 
+    # The study's second run (after rt-ir, in the same process) is the run `train` gives alone.
+    solo = tmp_path / "solo"
+    assert main(["train", "--out", str(solo), "--preset", "quick-cpu", "--variant", "ppo", "--seed", "100", "--worlds", "2", "--iterations", "1", "--no-progress"]) == 0
+    learned = [{k: v for k, v in json.loads(line).items() if k not in ("transitions_per_s", "update_fraction") and not k.endswith("_s")}
+               for line in ((out / "seed-100" / "ppo" / "metrics.jsonl").read_text(), (solo / "metrics.jsonl").read_text())]  # fmt: skip
+    assert learned[0] == learned[1] and "episode_return_mean" in learned[0]
+    capsys.readouterr()
+
     metrics_before = (out / "seed-100" / "ppo" / "metrics.jsonl").read_text()
     assert main(flags) == 0
     study = json.loads((out / "study.json").read_text())
