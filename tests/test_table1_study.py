@@ -67,3 +67,19 @@ def test_a_small_study_trains_evaluates_tables_and_goes_on(tmp_path, capsys):
     paired = json.loads((out / "paired" / "paired.json").read_text())
     assert set(paired["variants"]["rt-ir"]["per_seed"]) == {"100", "200"} and paired["pairs"][0]["seeds"] == [100]
     assert (out / "seed-200" / "table.md").is_file()
+
+
+def test_an_out_that_is_no_study_exits_2(tmp_path, capsys):
+    file = tmp_path / "file"
+    file.write_text("x")
+    used = tmp_path / "used"
+    used.mkdir()
+    (used / "notes.txt").write_text("x")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "study.json").write_text("{")
+    for out, says in ((file, "is a file"), (used, "not a study"), (broken, "not a study's record")):
+        with pytest.raises(SystemExit) as e:
+            main(["table1", "--out", str(out), "--preset", "quick-cpu"])
+        assert e.value.code == 2 and says in capsys.readouterr().err
+

@@ -85,8 +85,13 @@ def _check(args) -> str:
     study = _arguments(args)
     check_seeds(args.seeds, study["worlds"], args.eval_seed, args.eval_trials)
     saved = args.out / STUDY_FILE
+    if args.out.exists() and not args.out.is_dir():
+        raise ConfigError(f"--out {args.out} is a file: give a folder for the study")
     if saved.is_file():
-        before = json.loads(saved.read_text())["arguments"]
+        try:
+            before = json.loads(saved.read_text())["arguments"]
+        except (ValueError, KeyError) as err:
+            raise ConfigError(f"{saved} is not a study's record ({err}): choose a new --out") from None
         changed = [k for k in FIXED if before.get(k) != study[k]]
         if changed:
             raise ConfigError(
