@@ -3,8 +3,8 @@ at every training seed the same way, evaluates each policy on one block of held-
 writes each seed's table and the paired comparison (exact McNemar pooled over seeds, Holm over the
 variants' pairs).
 
-Run again with the same flags, it goes on where it stopped: a finished run (its metrics at the
-config's iterations) is not trained again, an unfinished one is resumed from its checkpoint, and
+Run again with the same flags, it goes on where it stopped: a finished run (its latest checkpoint
+at the config's iterations) is not trained again, an unfinished one is resumed from its checkpoint, and
 an evaluation with its eval.json is kept. Each run is an ordinary `train` folder
 (DIR/seed-S/VARIANT) with its evaluation in DIR/seed-S/VARIANT/eval.
 
@@ -48,23 +48,6 @@ def add_parsers(sub) -> None:
     p.add_argument("--no-progress", action="store_true", help="no per-iteration progress lines")
 
 
-def _arguments(args) -> dict:
-    import dataclasses
-
-    from warp_nutbolt.config.train import TrainConfig
-
-    default = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
-    preset = PRESETS[args.preset]
-    return {
-        "preset": args.preset,
-        "worlds": args.worlds if args.worlds is not None else preset.get("worlds", default["worlds"]),
-        "iterations": args.iterations if args.iterations is not None else preset.get("iterations", default["iterations"]),
-        "settings": list(args.settings),
-        "eval_trials": args.eval_trials,
-        "eval_seed": args.eval_seed,
-    }
-
-
 def check_seeds(seeds: list[int], worlds: int, eval_seed: int, eval_trials: int) -> None:
     """ConfigError unless every training seed's worlds miss the trials' seeds and each other's."""
     if len(set(seeds)) < len(seeds):
@@ -82,7 +65,14 @@ def check_seeds(seeds: list[int], worlds: int, eval_seed: int, eval_trials: int)
 
 
 def _check(args) -> str:
-    study = _arguments(args)
+    # The first run's `train`, checked as `train` checks it: a mistyped --set or a flag the preset
+    # refuses fails here, before anything trains, and its resolved config (preset, then flags)
+    # gives the study's worlds and iterations.
+    cfg = _check_train(_train_argv(args, args.out / "seed-check" / args.variants[0], args.variants[0], args.seeds[0], args.worlds, args.iterations))
+    study = {
+        "preset": args.preset, "worlds": cfg.worlds, "iterations": cfg.iterations, "settings": list(args.settings),
+        "eval_trials": args.eval_trials, "eval_seed": args.eval_seed,
+    }  # fmt: skip
     check_seeds(args.seeds, study["worlds"], args.eval_seed, args.eval_trials)
     saved = args.out / STUDY_FILE
     if args.out.exists() and not args.out.is_dir():
@@ -101,23 +91,25 @@ def _check(args) -> str:
     elif args.out.exists() and any(args.out.iterdir()):
         raise ConfigError(f"--out {args.out} already holds files that are not a study: choose a new --out")
     args.study = study
-    # A mistyped --set or a flag the preset refuses fails here, before the first run trains.
-    _check_train(_train_argv(args, args.out / "seed-check" / args.variants[0], args.variants[0], args.seeds[0]))
     return args.device
 
 
-def _train_argv(args, run: Path, variant: str, seed: int) -> list[str]:
-    study = args.study
-    argv = ["train", "--out", str(run), "--preset", study["preset"], "--variant", variant, "--seed", str(seed),
-            "--device", args.device, "--worlds", str(study["worlds"]), "--iterations", str(study["iterations"])]  # fmt: skip
-    for setting in study["settings"]:
+def _train_argv(args, run: Path, variant: str, seed: int, worlds: int | None, iterations: int | None) -> list[str]:
+    """`train` for one run of the study; worlds and iterations left to the preset where None."""
+    argv = ["train", "--out", str(run), "--preset", args.preset, "--variant", variant, "--seed", str(seed), "--device", args.device]
+    for flag, value in (("--worlds", worlds), ("--iterations", iterations)):
+        if value is not None:
+            argv += [flag, str(value)]
+    for setting in args.settings:
         argv += ["--set", setting]
     return argv
 
 
-def _check_train(argv: list[str]) -> None:
+def _check_train(argv: list[str]):
+    """The TrainConfig `train` would run for `argv`, after train's own checks."""
     args, command = _parse(argv)
     command.check(args)
+    return args.train_config
 
 
 def _finished_iterations(run: Path) -> int:
@@ -149,23 +141,26 @@ def _subcommand(argv: list[str]):
     return command.run(args)
 
 
-def _train(args, run: Path, variant: str, seed: int) -> str:
+def _train(args, run: Path, variant: str, seed: int) -> tuple[str, int]:
+    """Train the run to the study's iterations if it is not there yet: (what was done, the
+    iteration its latest checkpoint is at)."""
     from warp_nutbolt.cli.train import TrainingInterrupted
 
     if (run / "config.json").is_file():
-        if _finished_iterations(run) >= json.loads((run / "config.json").read_text())["iterations"]:
-            return "trained before"
+        done = _finished_iterations(run)
+        if done >= json.loads((run / "config.json").read_text())["iterations"]:
+            return "trained before", done
         argv = ["train", "--resume", str(run)]
     else:
-        argv = _train_argv(args, run, variant, seed)
+        argv = _train_argv(args, run, variant, seed, args.study["worlds"], args.study["iterations"])
     if args.no_progress:
         argv.append("--no-progress")
     print(f"warp-nutbolt: table1: {' '.join(argv)}", file=sys.stderr)
     try:
-        _subcommand(argv)
+        summary = _subcommand(argv)
     except TrainingInterrupted as err:
         raise TrainingInterrupted(f"{err}; or run the same `warp-nutbolt table1 --out {args.out} ...` again to go on with the study") from None
-    return "trained"
+    return "trained", summary["iteration"]  # a run that ends uninterrupted checkpoints its last iteration
 
 
 def _evaluate(args, run: Path) -> dict:
@@ -190,10 +185,10 @@ def _run(args) -> dict:
     for seed in args.seeds:
         for variant in [v for v in VARIANT_ORDER if v in args.variants]:
             run = args.out / f"seed-{seed}" / variant
-            status = _train(args, run, variant, seed)
+            status, iterations = _train(args, run, variant, seed)
             result = _evaluate(args, run)
             record["runs"][f"seed-{seed}/{variant}"] = {
-                "seed": seed, "variant": variant, "status": status, "iterations": _finished_iterations(run),
+                "seed": seed, "variant": variant, "status": status, "iterations": iterations,
                 "success_rate": result["success_rate"], "success_rate_wilson95": result["success_rate_wilson95"],
                 "separation_time_s": result["separation_time_s"], "lineage": result.get("lineage"),
             }  # fmt: skip
