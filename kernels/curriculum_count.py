@@ -40,7 +40,6 @@ SLOTS_PER_KIND = wp.constant(len(STAGE_SLOTS))
 @wp.kernel
 def count_stage_episodes_kernel(
     done: wp.array[wp.int32],
-    step: wp.array[wp.int32],
     metrics: wp.array2d[float],
     engaged: wp.array[wp.int32],
     stage_turns: wp.array[float],
@@ -50,9 +49,14 @@ def count_stage_episodes_kernel(
     stage_log: wp.array[wp.int32],
 ):
     """After the step's episode bookkeeping, before the resets: note where an episode began
-    (at its first step), latch success, count the ended episodes of the current stage."""
+    (at its first step), latch success, count the ended episodes of the current stage.
+
+    The first step is told by the kind still being unknown (-1, set at the reset), not by the
+    step counter: an episode started at the expert's own step (`curriculum.expert_time`) or
+    staggered into its time limit never has step 1, and keyed on the counter none of its
+    episodes was counted, so such a curriculum never left stage 0 (docs/reproduction.md)."""
     w = wp.tid()
-    if step[w] == 1 and start_kind[w] != PAPER_START_KIND:
+    if start_kind[w] == -1:
         kind = NOT_HELD
         if engaged[w] == 0:
             kind = OFF_THREAD

@@ -199,7 +199,7 @@ def test_stage_counts_latch_success_and_skip_other_stages():
         metrics[:, col["grasped"]] = [1.0, 1.0, 0.0] if step == 1 else [1.0, 0.0, 1.0]
         wp.launch(
             count_stage_episodes_kernel, dim=3, device="cpu",
-            inputs=[wp.array(done, dtype=wp.int32, **cpu), wp.full(3, step, dtype=wp.int32, **cpu), wp.array(metrics, dtype=float, **cpu), engaged, stage, tags],
+            inputs=[wp.array(done, dtype=wp.int32, **cpu), wp.array(metrics, dtype=float, **cpu), engaged, stage, tags],
             outputs=[kinds, succeeded, log],
         )  # fmt: skip
     assert kinds.numpy().tolist() == [0, 1, 2]  # START_KINDS: off_thread, held, not_held
@@ -285,6 +285,28 @@ def test_expert_time_starts_an_episode_at_the_experts_step():
         np.testing.assert_allclose(time, (length - expected) / length, atol=1e-6)
     with pytest.raises(ConfigError, match="expert_time"):
         env_configs(curriculum={"stages": [0.5], "expert_time": True})
+
+
+def test_episodes_started_at_the_experts_step_judge_the_stage():
+    """An episode that starts at the expert's step never sees step 1; it must still be counted by
+    the kind of its start. Episodes two steps long, each start at step min(bank step, 1) = 1: one
+    step ends all six, and all six are in the stage log, as they are without expert_time (the
+    from-scratch preset once stayed at stage 0 for 577 iterations with none counted)."""
+    import torch
+
+    from warp_nutbolt.kernels.curriculum_count import BANK_START_KINDS
+
+    cu = {"stages": [0.0, 0.5], "source": "expert", "expert_episodes": 1, "min_episodes": 6, "advance_success": 0.0}
+    for expert_time in (False, True):
+        env = make_env(worlds=6, seed=2, episode_length=2, variant="rt-ir", curriculum=cu | {"expert_time": expert_time})
+        env.reset()
+        assert env.step_count.numpy().tolist() == [1 if expert_time else 0] * 6
+        steps = 1 if expert_time else 2
+        for _ in range(steps):
+            env.step(torch.zeros(6, env.action_dim))
+        record = env.end_iteration(6 * steps, 0.0)
+        assert sum(record[f"curriculum_start/{kind}/episodes"] for kind in BANK_START_KINDS) == 6, (expert_time, record)
+        assert record["curriculum_episodes"] == 6 and record["curriculum_stage"] == 1
 
 
 def test_a_checkpoints_three_kind_stage_log_is_widened_on_resume():

@@ -384,7 +384,7 @@ class UnscrewEnv:
             wp.launch(
                 count_stage_episodes_kernel,
                 dim=n,
-                inputs=[self.done, self.step_count, self.metrics, self.sim.thread.engaged, self.curriculum_turns, self.episode_stage_turns],
+                inputs=[self.done, self.metrics, self.sim.thread.engaged, self.curriculum_turns, self.episode_stage_turns],
                 outputs=[self.start_kind, self.succeeded, self.stage_log],
             )
             self._reset_flagged()
