@@ -205,7 +205,8 @@ def test_export_of_a_profiled_episode_refuses_another_rate_or_looser_bounds(prof
     [({"command_profile": "smooth"}, "allowed: min-jerk, jerk-limited"), ({"profile_jerk": 0.0}, "robot.profile_jerk=0.0 must be positive")],
 )
 def test_a_bad_profile_setting_is_refused_by_name(robot, message):
-    from warp_nutbolt.config.sim import ConfigError, SimConfig, config_from_dict
+    from warp_nutbolt.config.from_dict import config_from_dict
+    from warp_nutbolt.config.sim import ConfigError, SimConfig
 
     with pytest.raises(ConfigError, match=message):
         config_from_dict(SimConfig, {"robot": robot})

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from warp_nutbolt.config.sim import SimConfig, config_from_dict
+from warp_nutbolt.config.from_dict import config_from_dict
+from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.io.episode_file import Episode
 
 

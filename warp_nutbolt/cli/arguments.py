@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from warp_nutbolt.config.sim import THREAD_MODELS, ConfigError, SimConfig, config_from_dict
+from warp_nutbolt.config.from_dict import config_from_dict
+from warp_nutbolt.config.sim import THREAD_MODELS, ConfigError, SimConfig
 from warp_nutbolt.config.task import VARIANTS
 
 VARIANT_NAMES = tuple(VARIANTS)

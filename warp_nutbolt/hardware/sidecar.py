@@ -14,7 +14,8 @@ def episode_sim_config(meta: dict, device: str, thread: str):
     """One world of the simulation the exported episode ran in (its physics step, substeps, robot
     and scene, from the sidecar's sim_config), on `device` with `thread`; the defaults for a file
     whose sidecar has none."""
-    from warp_nutbolt.config.sim import SimConfig, config_from_dict
+    from warp_nutbolt.config.from_dict import config_from_dict
+    from warp_nutbolt.config.sim import SimConfig
 
     recorded = meta.get("sim_config")
     if not recorded:

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from warp_nutbolt.config.sim import HandEParams, SimConfig, UR5eParams, config_from_dict
+from warp_nutbolt.config.from_dict import config_from_dict
+from warp_nutbolt.config.sim import HandEParams, SimConfig, UR5eParams
 from warp_nutbolt.io.atomic_write import atomic_file, write_text_atomic
 from warp_nutbolt.sysid.arm_batch import ArmBatch
 from warp_nutbolt.sysid.levenberg_marquardt import levenberg_marquardt

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from warp_nutbolt.config.sim import ConfigError, SimConfig, config_from_dict
+from warp_nutbolt.config.from_dict import config_from_dict
+from warp_nutbolt.config.sim import ConfigError, SimConfig
 from warp_nutbolt.config.task import TaskConfig
 from warp_nutbolt.experts.rollout import curriculum_start_bank
 from warp_nutbolt.tasks.unscrew import UnscrewEnv

@@ -6,6 +6,7 @@ after a step; the thread angle is the one a reset placed the nut at (the nut's p
 from __future__ import annotations
 
 import newton
+import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh
@@ -34,6 +35,32 @@ def _sdf_mesh(cfg: SimConfig, kind: str) -> newton.Mesh:
 
 
 class SdfThread(ThreadModel):
+    def __init__(self, sim):
+        super().__init__(sim)
+        if sim.cfg.sdf.thread_solimp is not None:
+            self._stiffen_thread_contacts(sim.cfg.sdf.thread_solimp)
+
+    def _stiffen_thread_contacts(self, solimp) -> None:
+        """Give the bolt's geoms `solimp` and priority over the nut's, once, at start-up.
+
+        MuJoCo mixes two geoms' solimp half and half, and the nut's mesh carries the pads' grip
+        impedance, so a solimp for the thread alone goes on the bolt with a higher priority (the
+        contact then takes the bolt's solimp, friction and condim, which the thread shapes share).
+        Newton's builder sets neither per shape; we write MuJoCo-Warp's arrays as for the grip.
+        """
+        sim = self.sim
+        scene, m = sim.scene, sim.solver.mjw_model
+        wanted = np.concatenate([scene.shape_index(int(s)) for s in scene.layout.bolt_shapes])
+        bolt = np.isin(sim.solver.mjc_geom_to_newton_shape.numpy(), wanted)
+        if bolt.sum() != len(wanted):
+            raise RuntimeError(f"found {bolt.sum()} MuJoCo geoms for {len(wanted)} bolt shapes")
+        geom_solimp = m.geom_solimp.numpy()
+        geom_solimp[bolt] = solimp
+        m.geom_solimp.assign(geom_solimp)
+        priority = m.geom_priority.numpy()
+        priority[bolt.any(axis=0)] = priority.max() + 1
+        m.geom_priority.assign(priority)
+
     @classmethod
     def contacts_per_world(cls, cfg: SimConfig) -> int:
         return cfg.sdf.contacts_per_world
