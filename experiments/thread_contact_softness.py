@@ -35,6 +35,7 @@ import newton
 import numpy as np
 import warp as wp
 
+from warp_nutbolt.assets.thread_profile import CREST_END, CREST_START
 from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.io.atomic_write import write_json_atomic
 from warp_nutbolt.sim.scene import nut_mass_properties
@@ -121,8 +122,10 @@ def main() -> None:
 
     cfg = SimConfig()  # the sdf defaults share its step, integrator and contact gap; sdf needs CUDA to build
     mass = nut_mass_properties(cfg.nut_bolt).mass
-    timeconst, dampratio = 2.0 / newton.ModelBuilder.ShapeConfig().kd, 1.0  # Newton's convert_solref of its default ke, kd
-    crest = cfg.nut_bolt.pitch / 8.0
+    # Newton's convert_solref of its default shape ke, kd: timeconst 2/kd, dampratio kd/2 sqrt(1/ke).
+    shape = newton.ModelBuilder.ShapeConfig()
+    timeconst, dampratio = 2.0 / shape.kd, 0.5 * shape.kd / math.sqrt(shape.ke)
+    crest = (1.0 - CREST_START + CREST_END) * cfg.nut_bolt.pitch  # the basic profile's crest flat, P/8
     grip = tuple(cfg.gripper.grip_solimp)
     pairs = {
         "nut mesh (grip_solimp) on bolt (MuJoCo default): the sdf defaults": mixed(grip, MUJOCO_DEFAULT_SOLIMP),

@@ -312,10 +312,16 @@ class Simulator:
     def pad_and_nut_geoms(self) -> np.ndarray:
         """Where MuJoCo-Warp's per-world geom arrays hold the finger pads and the nut: a mask of
         shape (worlds, geoms), bool."""
-        wanted = np.concatenate([self.scene.shape_index(int(s)) for s in [*self.pad_shapes(), self.scene.layout.nut_shape]])
+        return self.geoms_of([*self.pad_shapes(), self.scene.layout.nut_shape], "pad and nut")
+
+    def geoms_of(self, local_shapes, what: str) -> np.ndarray:
+        """Where MuJoCo-Warp's per-world geom arrays hold these shapes of every world (indices
+        within one world): a mask of shape (worlds, geoms), bool; `what` names them in the error
+        if a shape has no geom."""
+        wanted = np.concatenate([self.scene.shape_index(int(s)) for s in local_shapes])
         hit = np.isin(self.solver.mjc_geom_to_newton_shape.numpy(), wanted)
         if hit.sum() != len(wanted):
-            raise RuntimeError(f"found {hit.sum()} MuJoCo geoms for {len(wanted)} pad and nut shapes")
+            raise RuntimeError(f"found {hit.sum()} MuJoCo geoms for {len(wanted)} {what} shapes")
         return hit
 
     def finger_dofs(self) -> np.ndarray:

@@ -6,7 +6,6 @@ after a step; the thread angle is the one a reset placed the nut at (the nut's p
 from __future__ import annotations
 
 import newton
-import numpy as np
 import warp as wp
 
 from warp_nutbolt.assets.nut_bolt_mesh import cached_mesh
@@ -48,12 +47,8 @@ class SdfThread(ThreadModel):
         contact then takes the bolt's solimp, friction and condim, which the thread shapes share).
         Newton's builder sets neither per shape; we write MuJoCo-Warp's arrays as for the grip.
         """
-        sim = self.sim
-        scene, m = sim.scene, sim.solver.mjw_model
-        wanted = np.concatenate([scene.shape_index(int(s)) for s in scene.layout.bolt_shapes])
-        bolt = np.isin(sim.solver.mjc_geom_to_newton_shape.numpy(), wanted)
-        if bolt.sum() != len(wanted):
-            raise RuntimeError(f"found {bolt.sum()} MuJoCo geoms for {len(wanted)} bolt shapes")
+        m = self.sim.solver.mjw_model
+        bolt = self.sim.geoms_of(self.sim.scene.layout.bolt_shapes, "bolt")
         geom_solimp = m.geom_solimp.numpy()
         geom_solimp[bolt] = solimp
         m.geom_solimp.assign(geom_solimp)
