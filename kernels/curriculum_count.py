@@ -26,6 +26,9 @@ START_KIND_LABELS = {"off_thread": "nut off the thread", "held": "nut held on th
 """The expert-state kinds as eval.json's `by_start_state` names them."""
 ON_THREAD_KINDS = ("held", "not_held", "paper_start")
 assert START_KINDS.index("paper_start") == PAPER_START_KIND
+UNKNOWN_START_KIND = wp.constant(-1)
+"""A world's start kind from its reset until its first step classifies it (the paper's start is
+tagged at the reset instead): what marks an episode's first step, whatever its step counter."""
 OFF_THREAD = wp.constant(0)
 HELD = wp.constant(1)
 NOT_HELD = wp.constant(2)
@@ -51,12 +54,12 @@ def count_stage_episodes_kernel(
     """After the step's episode bookkeeping, before the resets: note where an episode began
     (at its first step), latch success, count the ended episodes of the current stage.
 
-    The first step is told by the kind still being unknown (-1, set at the reset), not by the
-    step counter: an episode started at the expert's own step (`curriculum.expert_time`) or
+    The first step is told by the kind still being UNKNOWN_START_KIND (set at the reset), not by
+    the step counter: an episode started at the expert's own step (`curriculum.expert_time`) or
     staggered into its time limit never has step 1, and keyed on the counter none of its
     episodes was counted, so such a curriculum never left stage 0 (docs/reproduction.md)."""
     w = wp.tid()
-    if start_kind[w] == -1:
+    if start_kind[w] == UNKNOWN_START_KIND:
         kind = NOT_HELD
         if engaged[w] == 0:
             kind = OFF_THREAD
@@ -85,5 +88,5 @@ def tag_started_episodes_kernel(
     w = wp.tid()
     if reset[w] != 0:
         episode_stage_turns[w] = stage_turns[0]
-        start_kind[w] = -1
+        start_kind[w] = UNKNOWN_START_KIND
         succeeded[w] = 0

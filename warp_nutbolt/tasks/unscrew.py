@@ -23,7 +23,7 @@ from warp_nutbolt.config.sim import SimConfig
 from warp_nutbolt.config.task import TaskConfig, target_point
 from warp_nutbolt.io.checkpoint import assign_saved_arrays
 from warp_nutbolt.kernels.controller import COMMANDS, blend_targets_kernel, dls_command_kernel
-from warp_nutbolt.kernels.curriculum_count import count_stage_episodes_kernel, tag_started_episodes_kernel
+from warp_nutbolt.kernels.curriculum_count import UNKNOWN_START_KIND, count_stage_episodes_kernel, tag_started_episodes_kernel
 from warp_nutbolt.kernels.episode import (
     LOG_NAMES,
     METRIC_NAMES,
@@ -182,7 +182,7 @@ class UnscrewEnv:
         # The curriculum stage (its most turns to go) each world's episode started at; -2 is none
         # until the first reset.
         self.episode_stage_turns = wp.full(n, -2.0, dtype=float)
-        self.start_kind = wp.full(n, -1, dtype=i32)
+        self.start_kind = wp.full(n, UNKNOWN_START_KIND, dtype=i32)
         self.succeeded = wp.zeros(n, dtype=i32)
 
         t = wp.to_torch
